@@ -1,0 +1,75 @@
+cmake_minimum_required(VERSION 3.16)
+project(riskaware_nav C CXX)
+
+find_package(ament_cmake REQUIRED)
+find_package(ament_cmake_python REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(std_msgs REQUIRED)
+find_package(nav_msgs REQUIRED)
+find_package(geometry_msgs REQUIRED)
+
+# PyPI-wheel workaround (harmless on an apt-installed Jazzy): the ROS wheels export CMake
+# targets whose include directories name paths of the machine that built them. Drop the
+# paths that do not exist here, otherwise CMake refuses to generate.
+get_property(_imported_targets DIRECTORY PROPERTY IMPORTED_TARGETS)
+foreach(_target IN LISTS _imported_targets)
+  get_target_property(_dirs ${_target} INTERFACE_INCLUDE_DIRECTORIES)
+  if(_dirs)
+    set(_existing "")
+    foreach(_dir IN LISTS _dirs)
+      if(EXISTS "${_dir}" OR _dir MATCHES "^\\$<")
+        list(APPEND _existing "${_dir}")
+      endif()
+    endforeach()
+    if(NOT "${_existing}" STREQUAL "${_dirs}")
+      set_target_properties(${_target} PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${_existing}")
+    endif()
+  endif()
+endforeach()
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/RiskCostMap.msg"
+  "msg/MethodResult.msg"
+  "msg/EvaluationSummary.msg"
+  DEPENDENCIES std_msgs nav_msgs geometry_msgs
+)
+
+# Second part of the workaround: with the venv inside this checkout, the numpy include path
+# of the generated Python typesupport lies in the source tree, which CMake refuses to export.
+# Mark such paths build-only.
+set(_py_target ${PROJECT_NAME}__rosidl_generator_py)
+if(TARGET ${_py_target})
+  get_target_property(_dirs ${_py_target} INTERFACE_INCLUDE_DIRECTORIES)
+  if(_dirs)
+    set(_fixed "")
+    foreach(_dir IN LISTS _dirs)
+      string(FIND "${_dir}" "${CMAKE_SOURCE_DIR}/" _pos)
+      if(_pos EQUAL 0)
+        list(APPEND _fixed "$<BUILD_INTERFACE:${_dir}>")
+      else()
+        list(APPEND _fixed "${_dir}")
+      endif()
+    endforeach()
+    set_target_properties(${_py_target} PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${_fixed}")
+  endif()
+endif()
+
+# The hand-written Python package shares the directory of the generated riskaware_nav.msg.
+_ament_cmake_python_get_python_install_dir()
+install(DIRECTORY riskaware_nav/
+  DESTINATION ${PYTHON_INSTALL_DIR}/riskaware_nav
+  PATTERN "__pycache__" EXCLUDE
+  PATTERN "*.c" EXCLUDE
+  PATTERN "*.so" EXCLUDE
+)
+
+install(PROGRAMS
+  scripts/segmentation_node
+  scripts/planner_node
+  scripts/evaluator_node
+  DESTINATION lib/${PROJECT_NAME}
+)
+install(PROGRAMS scripts/riskaware-nav DESTINATION bin)
+install(DIRECTORY config launch DESTINATION share/${PROJECT_NAME})
+
+ament_package()

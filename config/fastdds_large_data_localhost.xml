@@ -1,0 +1,35 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<!--
+  Fast DDS profile for camera-sized messages (FASTRTPS_DEFAULT_PROFILES_FILE=this file).
+  With Fast DDS's defaults a best-effort reader gets nothing of a 1.2 MB rgb8 frame between
+  processes: the default shared-memory segment is 512 KiB and the UDP fallback loses fragments.
+  This profile gives shared memory a 16 MiB segment and keeps UDP for discovery and for peers on
+  other hosts. UDP restricted to loopback: for tests, CI and the demo.
+-->
+<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <profiles>
+    <transport_descriptors>
+      <transport_descriptor>
+        <transport_id>riskaware_shm_large</transport_id>
+        <type>SHM</type>
+        <segment_size>16777216</segment_size>
+      </transport_descriptor>
+      <transport_descriptor>
+        <transport_id>riskaware_udp</transport_id>
+        <type>UDPv4</type>
+        <interfaceWhiteList>
+          <address>127.0.0.1</address>
+        </interfaceWhiteList>
+      </transport_descriptor>
+    </transport_descriptors>
+    <participant profile_name="riskaware_nav_large_data" is_default_profile="true">
+      <rtps>
+        <userTransports>
+          <transport_id>riskaware_shm_large</transport_id>
+          <transport_id>riskaware_udp</transport_id>
+        </userTransports>
+        <useBuiltinTransports>false</useBuiltinTransports>
+      </rtps>
+    </participant>
+  </profiles>
+</dds>

@@ -1,0 +1,58 @@
+"""The ``riskaware-nav`` command-line tool: one subcommand per job, each in its own module."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from typing import NamedTuple
+
+
+class Command(NamedTuple):
+    """A subcommand: its module provides ``configure_parser(parser)`` and ``run(args) -> int``."""
+
+    module: str
+    help: str
+
+
+COMMANDS: dict[str, Command] = {
+    'synth': Command('riskaware_nav.synth', 'write synthetic aerial scenes in the Aeroscapes layout'),
+    'train': Command('riskaware_nav.training', 'train a Bayesian SegNet or bootstrap SegNets'),
+    'make-bag': Command('riskaware_nav.bags', 'write a rosbag2 bag of images and labels'),
+    'evaluate': Command('riskaware_nav.evaluation', 'surprise factor of a bag, in one process'),
+    'experiments': Command('riskaware_nav.experiments', "reproduce the paper's results section"),
+    'graph': Command('riskaware_nav.nodes.graph', 'run the three nodes in one process'),
+}
+
+
+class CliError(Exception):
+    """An error the CLI reports as one line and exit status 2."""
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog='riskaware-nav', description=__doc__)
+    sub = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
+    for name, command in COMMANDS.items():
+        sub.add_parser(name, help=command.help, add_help=False)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one subcommand; errors of the library become one line on stderr and exit status 2."""
+    argv = sys.argv[1:] if argv is None else argv
+    if not argv or argv[0] not in COMMANDS:
+        _parser().parse_args(argv)  # prints usage or help and exits
+        return 2
+    name, rest = argv[0], argv[1:]
+    command = COMMANDS[name]
+    module = importlib.import_module(command.module)
+    parser = argparse.ArgumentParser(prog=f'riskaware-nav {name}', description=command.help)
+    module.configure_parser(parser)
+    args = parser.parse_args(rest)
+    try:
+        return int(module.run(args))
+    except KeyboardInterrupt:
+        return 130
+    except (CliError, ValueError, OSError) as exc:
+        print(f'riskaware-nav {name}: error: {exc}', file=sys.stderr)
+        return 2

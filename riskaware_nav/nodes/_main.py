@@ -1,0 +1,30 @@
+"""The ``main()`` shape shared by every node (as in ros2/demos)."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+
+def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
+    """Init rclpy, spin the node until SIGINT/SIGTERM, then shut down cleanly."""
+    args = sys.argv if args is None else args
+    if '-h' in args or '--help' in args:
+        print(make_node.__doc__ or '')
+        return 0
+    rclpy.init(args=args)
+    node: Node | None = None
+    try:
+        node = make_node()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
