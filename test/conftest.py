@@ -1,0 +1,60 @@
+"""Shared fixtures: an rclpy probe in the test process and node processes started like ros2 run."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from ros_harness import NodeProcess, Probe, ros_env
+
+
+@pytest.fixture(scope='session')
+def rclpy_session() -> Iterator[None]:
+    """Initialise rclpy once for the test process, on the same domain as the node processes."""
+    import rclpy
+
+    os.environ.update(ros_env())
+    rclpy.init()
+    yield
+    rclpy.try_shutdown()
+
+
+@pytest.fixture
+def probe(rclpy_session: None) -> Iterator[Probe]:
+    """A fresh probe node for one test."""
+    p = Probe(f'test_probe_{os.getpid()}')
+    yield p
+    p.node.destroy_node()
+
+
+class Processes:
+    """The processes one test started; all are stopped with SIGINT and must exit cleanly."""
+
+    def __init__(self) -> None:
+        self.started: list[NodeProcess] = []
+
+    def ros2_run(self, executable: str, *args: str) -> NodeProcess:
+        """Start a node of this package as ``ros2 run`` would."""
+        self.started.append(NodeProcess.ros2_run(executable, *args))
+        return self.started[-1]
+
+    def python(self, script: Path, *args: str) -> NodeProcess:
+        """Start one of the test suite's helper scripts."""
+        self.started.append(NodeProcess.python(script, *args))
+        return self.started[-1]
+
+
+@pytest.fixture
+def processes() -> Iterator[Processes]:
+    """Start node processes for one test; check afterwards that each exited cleanly."""
+    group = Processes()
+    yield group
+    failures = []
+    for node in group.started:
+        status = node.stop()
+        if status != 0 or 'Traceback' in node.output:
+            failures.append(f'{node.executable} exited with {status}:\n{node.output}')
+    assert not failures, '\n'.join(failures)
