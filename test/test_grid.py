@@ -64,5 +64,5 @@ def test_occupancy_read_back_as_positive_costs() -> None:
     assert list(cost[:3]) == [1.0, 43.0, 100.0]
     assert math.isinf(cost[3]) and math.isinf(cost[4])
     assert occupancy_to_cost([-1], allow_unknown=True, unknown_cost=7.0)[0] == 7.0
-    with pytest.raises(ValueError, match='-1..100'):
+    with pytest.raises(ValueError, match=r'-1\.\.100'):
         occupancy_to_cost([101])
