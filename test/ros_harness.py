@@ -105,6 +105,23 @@ class Probe:
                     raise AssertionError(f'{node.executable} exited early:\n{node.output}')
             rclpy.spin_once(self.node, timeout_sec=0.05)
 
+    def spin_for(self, seconds: float) -> None:
+        """Spin the probe for a while (lets DDS deliver)."""
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            rclpy.spin_once(self.node, timeout_sec=0.05)
+
+    def wait_for_subscriber(
+        self, publisher: Any, *nodes: NodeProcess, timeout: float = 20.0
+    ) -> None:
+        """Wait until a publisher of the probe is matched by a subscriber."""
+        self.spin_until(
+            lambda: publisher.get_subscription_count() > 0,
+            timeout,
+            f'a subscriber of {publisher.topic_name}',
+            *nodes,
+        )
+
     def wait_for_node(self, name: str, *nodes: NodeProcess, timeout: float = 20.0) -> None:
         """Wait until a node of that name is discovered."""
         self.spin_until(

@@ -1,12 +1,186 @@
-"""planner_node (not implemented yet)."""
+"""planner_node: A* on the latest risk-aware cost map → nav_msgs/Path, and /plan_path."""
 
 from __future__ import annotations
 
-import sys
+import math
+from typing import NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
+from nav_msgs.msg import OccupancyGrid, Path
+from nav_msgs.srv import GetPlan
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from std_msgs.msg import Header
+
+from riskaware_nav.grid import MapGeometry, occupancy_to_cost, point_to_pixel
+from riskaware_nav.msg import RiskCostMap
+from riskaware_nav.nodes._main import run_node
+from riskaware_nav.nodes.messages import (
+    MAP_QOS,
+    occupancy_grid_values,
+    path_msg,
+    risk_costmap_to_arrays,
+)
+from riskaware_nav.planner import NoPathError, plan
+
+MAP_SOURCES = ('auto', 'full', 'grid')
+
+
+class CostMap(NamedTuple):
+    """The map the planner plans on."""
+
+    header: Header
+    geometry: MapGeometry
+    cost: npt.NDArray[np.float64]
+    source: str
+
+
+class PlannerNode(Node):
+    """A* on /risk_costmap/full (or any /risk_costmap OccupancyGrid) → /plan, /plan_path."""
+
+    def __init__(self) -> None:
+        super().__init__('planner_node')
+        self.declare_parameter('map_source', 'auto')
+        self.declare_parameter('connectivity', 8)
+        self.declare_parameter('diagonal', 'uniform')
+        self.declare_parameter('allow_unknown', False)
+        self.declare_parameter('unknown_cost', 50.0)
+        self.declare_parameter('start', Parameter.Type.DOUBLE_ARRAY)
+        self.add_on_set_parameters_callback(self._check_parameters)
+
+        self._map: CostMap | None = None
+        self._start: tuple[float, float] | None = None
+        self._goal: PoseStamped | None = None
+        self._path_pub = self.create_publisher(Path, 'plan', 1)
+        self.create_subscription(RiskCostMap, 'risk_costmap/full', self._on_full_map, MAP_QOS)
+        self.create_subscription(OccupancyGrid, 'risk_costmap', self._on_grid_map, MAP_QOS)
+        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, 10)
+        self.create_subscription(PoseWithCovarianceStamped, 'initialpose', self._on_start, 10)
+        self.create_service(GetPlan, 'plan_path', self._on_plan_request)
+
+    def _check_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        for p in params:
+            if p.name == 'map_source' and p.value not in MAP_SOURCES:
+                return SetParametersResult(successful=False, reason=f'map_source: {MAP_SOURCES}')
+            if p.name == 'connectivity' and p.value not in (4, 8):
+                return SetParametersResult(successful=False, reason='connectivity: 4 or 8')
+            if p.name == 'diagonal' and p.value not in ('uniform', 'sqrt2'):
+                return SetParametersResult(successful=False, reason="diagonal: 'uniform', 'sqrt2'")
+            if p.name == 'start' and p.value is not None and len(p.value) != 2:
+                return SetParametersResult(successful=False, reason='start: [x, y]')
+        return SetParametersResult(successful=True)
+
+    def _on_full_map(self, msg: RiskCostMap) -> None:
+        if self.get_parameter('map_source').value == 'grid':
+            return
+        try:
+            geometry, cost, _, _ = risk_costmap_to_arrays(msg)
+        except ValueError as exc:
+            self.get_logger().error(f'ignoring malformed RiskCostMap: {exc}')
+            return
+        self._set_map(CostMap(msg.header, geometry, cost, 'full'))
+
+    def _on_grid_map(self, msg: OccupancyGrid) -> None:
+        source = self.get_parameter('map_source').value
+        if source == 'full' or (source == 'auto' and self._map and self._map.source == 'full'):
+            return
+        try:
+            geometry, values = occupancy_grid_values(msg)
+            cost = occupancy_to_cost(
+                values,
+                allow_unknown=self.get_parameter('allow_unknown').value,
+                unknown_cost=self.get_parameter('unknown_cost').value,
+            )
+        except ValueError as exc:
+            self.get_logger().error(f'ignoring malformed OccupancyGrid: {exc}')
+            return
+        self._set_map(CostMap(msg.header, geometry, cost, 'grid'))
+
+    def _set_map(self, costmap: CostMap) -> None:
+        self._map = costmap
+        if self._goal is not None:
+            self._publish_plan()
+
+    def _on_start(self, msg: PoseWithCovarianceStamped) -> None:
+        self._start = (msg.pose.pose.position.x, msg.pose.pose.position.y)
+        if self._goal is not None:
+            self._publish_plan()
+
+    def _on_goal(self, msg: PoseStamped) -> None:
+        self._goal = msg
+        self._publish_plan()
+
+    def _current_start(self) -> tuple[float, float] | None:
+        start = self.get_parameter_or('start', None).value
+        if self._start is not None:
+            return self._start
+        return (float(start[0]), float(start[1])) if start is not None else None
+
+    def _publish_plan(self) -> None:
+        start = self._current_start()
+        if start is None or self._goal is None:
+            self.get_logger().warning('no start pose yet: set /initialpose or the start parameter')
+            return
+        goal = (self._goal.pose.position.x, self._goal.pose.position.y)
+        path = self._plan(start, goal, self._goal.header.frame_id, 0.0)
+        if path is not None:
+            self._path_pub.publish(path)
+
+    def _on_plan_request(
+        self, request: GetPlan.Request, response: GetPlan.Response
+    ) -> GetPlan.Response:
+        start_frame = request.start.header.frame_id
+        start = (request.start.pose.position.x, request.start.pose.position.y)
+        if not start_frame:
+            current = self._current_start()
+            if current is None:
+                self.get_logger().error('plan_path: request has no start and none is set')
+                return response
+            start, start_frame = current, ''
+        goal = (request.goal.pose.position.x, request.goal.pose.position.y)
+        frames = {start_frame, request.goal.header.frame_id} - {''}
+        frame = frames.pop() if len(frames) == 1 else ('?' if frames else '')
+        path = self._plan(start, goal, frame, float(request.tolerance))
+        if path is not None:
+            response.plan = path
+        return response
+
+    def _plan(
+        self, start: tuple[float, float], goal: tuple[float, float], frame: str, tolerance: float
+    ) -> Path | None:
+        """Plan between map-frame points; log and return None on any bad request."""
+        costmap = self._map
+        log = self.get_logger()
+        if costmap is None:
+            log.error('cannot plan: no map received yet')
+            return None
+        if frame and frame != costmap.header.frame_id:
+            log.error(
+                f"cannot plan: pose frame '{frame}' is not the map's '{costmap.header.frame_id}'"
+            )
+            return None
+        geometry = costmap.geometry
+        try:
+            start_px = point_to_pixel(geometry, *start)
+            goal_px = point_to_pixel(geometry, *goal)
+            result = plan(
+                costmap.cost,
+                start_px,
+                goal_px,
+                connectivity=self.get_parameter('connectivity').value,
+                diagonal=self.get_parameter('diagonal').value,
+                tolerance=tolerance / geometry.resolution if math.isfinite(tolerance) else 0.0,
+            )
+        except (ValueError, NoPathError) as exc:
+            log.error(f'cannot plan from {start} to {goal}: {exc}')
+            return None
+        log.info(f'planned {len(result.path)} cells, cost {result.cost:.1f}')
+        return path_msg(costmap.header, geometry, result.path)
 
 
 def main(args: list[str] | None = None) -> int:
-    """Print that the node is not implemented yet."""
-    del args
-    print('planner_node: not implemented yet', file=sys.stderr)
-    return 0
+    """Run the planner node."""
+    return run_node(PlannerNode, args)

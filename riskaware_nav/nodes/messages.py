@@ -1,0 +1,176 @@
+"""Message ⇄ array conversions and the QoS profiles of the graph (the ROS edge of the core)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import MapMetaData, OccupancyGrid, Path
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
+from sensor_msgs.msg import Image
+from std_msgs.msg import Header
+
+from riskaware_nav.grid import MapGeometry, cell_centre, grid_to_image, image_to_grid
+from riskaware_nav.msg import RiskCostMap
+
+#: Maps: reliable, transient local, keep last 1 (the map_server / Nav2 convention).
+MAP_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+
+def image_qos(reliability: str, depth: int = 1) -> QoSProfile:
+    """Camera-input QoS: 'best_effort' (sensor data, the default) or 'reliable'."""
+    if reliability == 'best_effort':
+        profile = QoSProfile(depth=depth)
+        profile.reliability = qos_profile_sensor_data.reliability
+        profile.durability = qos_profile_sensor_data.durability
+        return profile
+    if reliability == 'reliable':
+        return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
+    raise ValueError(f"image_reliability must be 'best_effort' or 'reliable', got {reliability!r}")
+
+
+def stamp_ns(stamp: Time) -> int:
+    """Nanoseconds of a builtin_interfaces/Time."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def geometry_of(info: MapMetaData) -> MapGeometry:
+    """Map geometry of a MapMetaData; ValueError for a malformed one."""
+    if not (info.resolution > 0 and math.isfinite(info.resolution)):
+        raise ValueError(f'map resolution must be positive, got {info.resolution}')
+    if info.width == 0 or info.height == 0:
+        raise ValueError(f'map is empty ({info.width} × {info.height})')
+    q = info.origin.orientation
+    if abs(q.x) + abs(q.y) + abs(q.z) > 1e-6:
+        raise ValueError('rotated map origins are not supported')
+    return MapGeometry(
+        int(info.height),
+        int(info.width),
+        float(info.resolution),
+        float(info.origin.position.x),
+        float(info.origin.position.y),
+    )
+
+
+def map_info(geometry: MapGeometry, stamp: Time) -> MapMetaData:
+    """MapMetaData of a map geometry."""
+    info = MapMetaData()
+    info.map_load_time = stamp
+    info.resolution = float(geometry.resolution)
+    info.width = geometry.width
+    info.height = geometry.height
+    info.origin.position.x = geometry.origin_x
+    info.origin.position.y = geometry.origin_y
+    info.origin.orientation.w = 1.0
+    return info
+
+
+def risk_costmap_to_arrays(
+    msg: RiskCostMap,
+) -> tuple[MapGeometry, npt.NDArray[np.float64], npt.NDArray[np.float32], npt.NDArray[np.uint8]]:
+    """Geometry, C, L and labels (image-shaped) of a RiskCostMap; ValueError if malformed."""
+    geometry = geometry_of(msg.info)
+    h, w = geometry.height, geometry.width
+    cost = grid_to_image(np.asarray(msg.cost, dtype=np.float64), h, w)
+    class_cost = grid_to_image(np.asarray(msg.class_cost, dtype=np.float32), h, w)
+    labels = grid_to_image(np.frombuffer(bytes(msg.labels), dtype=np.uint8), h, w)
+    return geometry, cost, class_cost, labels
+
+
+def risk_costmap_msg(
+    header: Header,
+    geometry: MapGeometry,
+    *,
+    method: str,
+    measure: str,
+    num_samples: int,
+    risk_weight: float,
+    class_cost: npt.NDArray[np.float32],
+    uncertainty: npt.NDArray[np.float32],
+    cost: npt.NDArray[np.float32],
+    labels: npt.NDArray[np.uint8],
+    class_names: Sequence[str],
+    class_costs: npt.NDArray[np.float32],
+    inference_ms: float,
+) -> RiskCostMap:
+    """A RiskCostMap from image-shaped arrays."""
+    msg = RiskCostMap()
+    msg.header = header
+    msg.info = map_info(geometry, header.stamp)
+    msg.method = method
+    msg.uncertainty_measure = measure
+    msg.num_samples = int(num_samples)
+    msg.risk_weight = float(risk_weight)
+    msg.class_cost = image_to_grid(class_cost.astype(np.float32))
+    msg.uncertainty = image_to_grid(uncertainty.astype(np.float32))
+    msg.cost = image_to_grid(cost.astype(np.float32))
+    msg.labels = image_to_grid(labels.astype(np.uint8)).tobytes()
+    msg.class_names = list(class_names)
+    msg.class_costs = np.asarray(class_costs, dtype=np.float32)
+    msg.inference_ms = float(inference_ms)
+    return msg
+
+
+def occupancy_grid_msg(
+    header: Header, geometry: MapGeometry, values: npt.NDArray[np.int8]
+) -> OccupancyGrid:
+    """An OccupancyGrid from image-shaped values (see riskaware_nav.grid for the value rule)."""
+    msg = OccupancyGrid()
+    msg.header = header
+    msg.info = map_info(geometry, header.stamp)
+    msg.data = image_to_grid(values.astype(np.int8))
+    return msg
+
+
+def occupancy_grid_values(msg: OccupancyGrid) -> tuple[MapGeometry, npt.NDArray[np.int8]]:
+    """Geometry and image-shaped values of an OccupancyGrid; ValueError if malformed."""
+    geometry = geometry_of(msg.info)
+    values = np.asarray(msg.data, dtype=np.int8)
+    return geometry, grid_to_image(values, geometry.height, geometry.width)
+
+
+def path_msg(header: Header, geometry: MapGeometry, path: npt.NDArray[np.int64]) -> Path:
+    """A nav_msgs/Path through the centres of the path's pixels, oriented along the path."""
+    msg = Path()
+    msg.header = header
+    points = [cell_centre(geometry, int(r), int(c)) for r, c in path]
+    yaw = 0.0
+    for k, (x, y) in enumerate(points):
+        if k + 1 < len(points):
+            nx, ny = points[k + 1]
+            yaw = math.atan2(ny - y, nx - x)
+        pose = PoseStamped()
+        pose.header = header
+        pose.pose.position.x = x
+        pose.pose.position.y = y
+        pose.pose.orientation.z = math.sin(yaw / 2.0)
+        pose.pose.orientation.w = math.cos(yaw / 2.0)
+        msg.poses.append(pose)
+    return msg
+
+
+def image_msg(header: Header, array: npt.NDArray[np.generic], encoding: str) -> Image:
+    """A sensor_msgs/Image of an H × W (× channels) array."""
+    msg = Image()
+    msg.header = header
+    msg.height, msg.width = int(array.shape[0]), int(array.shape[1])
+    msg.encoding = encoding
+    data = np.ascontiguousarray(array)
+    msg.step = int(data.strides[0])
+    msg.data = data.tobytes()
+    return msg
