@@ -1,0 +1,121 @@
+"""Image message payloads ⇄ numpy arrays, shared by the bag reader and the ROS nodes.
+
+The functions take the fields of ``sensor_msgs/Image`` and ``sensor_msgs/CompressedImage``
+(not the message objects), so rosbags messages and rclpy messages both convert the same way.
+Colour images come back as H×W×3 uint8 RGB, ``mono8`` as H×W uint8.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import cv2
+import numpy as np
+
+if TYPE_CHECKING:
+    from array import array
+    from typing import TypeAlias
+
+    from numpy.typing import NDArray
+
+    ImageData: TypeAlias = bytes | bytearray | memoryview | array[int] | NDArray[np.uint8]
+    """A message's ``data`` field: bytes (rclpy), ``array.array`` or a numpy array (rosbags)."""
+
+__all__ = ['ENCODINGS', 'ImageError', 'decode_compressed', 'decode_image', 'encode_image']
+
+ENCODINGS: dict[str, int] = {
+    'rgb8': 3,
+    'bgr8': 3,
+    'rgba8': 4,
+    'bgra8': 4,
+    'mono8': 1,
+    '8UC1': 1,
+}
+"""Supported ``sensor_msgs/Image`` encodings and their channel counts (8 bits each)."""
+
+_TO_RGB: dict[str, int] = {
+    'bgr8': cv2.COLOR_BGR2RGB,
+    'rgba8': cv2.COLOR_RGBA2RGB,
+    'bgra8': cv2.COLOR_BGRA2RGB,
+}
+
+
+class ImageError(ValueError):
+    """An image payload that cannot be decoded."""
+
+
+def decode_image(
+    encoding: str, height: int, width: int, step: int, data: ImageData
+) -> NDArray[np.uint8]:
+    """Decode a ``sensor_msgs/Image`` payload to RGB (H×W×3) or mono (H×W) uint8.
+
+    Rows may be padded (``step`` ≥ width × channels); the padding is dropped.
+    """
+    channels = ENCODINGS.get(encoding)
+    if channels is None:
+        msg = f'unsupported image encoding {encoding!r} (supported: {", ".join(ENCODINGS)})'
+        raise ImageError(msg)
+    if height <= 0 or width <= 0:
+        msg = f'image has zero size ({height}×{width})'
+        raise ImageError(msg)
+    if step < width * channels:
+        msg = f'image step {step} is less than width × channels = {width * channels}'
+        raise ImageError(msg)
+    buffer = np.frombuffer(data, dtype=np.uint8)
+    if buffer.size != step * height:
+        msg = (
+            f'image data has {buffer.size} bytes, expected step × height = '
+            f'{step} × {height} = {step * height}'
+        )
+        raise ImageError(msg)
+    pixels = buffer.reshape(height, step)[:, : width * channels]
+    if channels == 1:
+        return pixels.reshape(height, width).copy()
+    pixels = pixels.reshape(height, width, channels)
+    if encoding == 'rgb8':
+        return pixels.copy()
+    return np.asarray(cv2.cvtColor(pixels, _TO_RGB[encoding]), dtype=np.uint8)
+
+
+def decode_compressed(format: str, data: ImageData) -> NDArray[np.uint8]:
+    """Decode a ``sensor_msgs/CompressedImage`` (jpeg or png) to RGB (H×W×3) or mono (H×W).
+
+    ``format`` is the message's field: ``jpeg``, ``png`` or image_transport's longer form
+    such as ``rgb8; jpeg compressed bgr8``.
+    """
+    kind = format.lower()
+    if not any(name in kind for name in ('jpeg', 'jpg', 'png')):
+        msg = f'unsupported compressed image format {format!r} (supported: jpeg, png)'
+        raise ImageError(msg)
+    buffer = np.frombuffer(data, dtype=np.uint8)
+    if buffer.size == 0:
+        msg = f'compressed image ({format}) has no data'
+        raise ImageError(msg)
+    pixels = cv2.imdecode(buffer, cv2.IMREAD_UNCHANGED)
+    if pixels is None:
+        msg = f'compressed image ({format}, {buffer.size} bytes) is corrupt or truncated'
+        raise ImageError(msg)
+    if pixels.dtype != np.uint8:
+        msg = f'compressed image ({format}) has {pixels.dtype} pixels, expected 8-bit'
+        raise ImageError(msg)
+    if pixels.ndim == 2:
+        return np.asarray(pixels)
+    code = cv2.COLOR_BGR2RGB if pixels.shape[2] == 3 else cv2.COLOR_BGRA2RGB
+    return np.asarray(cv2.cvtColor(pixels, code), dtype=np.uint8)
+
+
+def encode_image(pixels: NDArray[np.uint8]) -> tuple[str, int, int, int, bytes]:
+    """Encode RGB (H×W×3) or mono (H×W) uint8 as ``(encoding, height, width, step, data)``.
+
+    The encoding is ``rgb8`` or ``mono8``; rows are not padded.
+    """
+    if pixels.dtype != np.uint8 or pixels.ndim not in (2, 3) or 0 in pixels.shape:
+        msg = f'expected a non-empty H×W or H×W×3 uint8 array, got {pixels.dtype} {pixels.shape}'
+        raise ImageError(msg)
+    if pixels.ndim == 3 and pixels.shape[2] != 3:
+        msg = f'expected 3 colour channels, got {pixels.shape[2]}'
+        raise ImageError(msg)
+    height, width = pixels.shape[:2]
+    encoding = 'mono8' if pixels.ndim == 2 else 'rgb8'
+    step = width * ENCODINGS[encoding]
+    return encoding, height, width, step, np.ascontiguousarray(pixels).tobytes()
