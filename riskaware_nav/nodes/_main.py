@@ -23,6 +23,9 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except (ValueError, OSError) as exc:  # bad parameters or checkpoints at start-up
+        print(f'{make_node.__name__}: error: {exc}', file=sys.stderr)
+        return 1
     finally:
         if node is not None:
             node.destroy_node()

@@ -1,0 +1,48 @@
+"""``riskaware-nav graph``: the three nodes in one process (a MultiThreadedExecutor).
+
+The primary way is one process per node (``ros2 run``); this is a convenience.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+
+
+def configure_parser(parser: argparse.ArgumentParser) -> None:
+    """Options of ``riskaware-nav graph``."""
+    parser.add_argument('--params-file', help='ROS 2 parameters file (config/riskaware_nav.yaml)')
+    parser.add_argument('--bag', help='also run evaluator_node replaying this bag')
+
+
+def run(args: argparse.Namespace) -> int:
+    """Spin segmentation_node, planner_node and (with --bag) evaluator_node until interrupted."""
+    from riskaware_nav.nodes.evaluator_node import EvaluatorNode
+    from riskaware_nav.nodes.planner_node import PlannerNode
+    from riskaware_nav.nodes.segmentation_node import SegmentationNode
+
+    ros_args = ['--ros-args']
+    if args.params_file:
+        ros_args += ['--params-file', args.params_file]
+    if args.bag:
+        ros_args += ['-p', f'evaluator_node:bag:={args.bag}']
+    rclpy.init(args=ros_args)
+    nodes: list[Node] = []
+    executor = MultiThreadedExecutor()
+    try:
+        nodes = [SegmentationNode(), PlannerNode()]
+        if args.bag:
+            nodes.append(EvaluatorNode())
+        for node in nodes:
+            executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
