@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterator
-from pathlib import Path
 
 import pytest
 
-from ros_harness import NodeProcess, Probe, ros_env
+from ros_harness import Probe, Processes, ros_env
 
 
 @pytest.fixture(scope='session')
@@ -28,23 +27,6 @@ def probe(rclpy_session: None) -> Iterator[Probe]:
     p = Probe(f'test_probe_{os.getpid()}')
     yield p
     p.node.destroy_node()
-
-
-class Processes:
-    """The processes one test started; all are stopped with SIGINT and must exit cleanly."""
-
-    def __init__(self) -> None:
-        self.started: list[NodeProcess] = []
-
-    def ros2_run(self, executable: str, *args: str) -> NodeProcess:
-        """Start a node of this package as ``ros2 run`` would."""
-        self.started.append(NodeProcess.ros2_run(executable, *args))
-        return self.started[-1]
-
-    def python(self, script: Path, *args: str) -> NodeProcess:
-        """Start one of the test suite's helper scripts."""
-        self.started.append(NodeProcess.python(script, *args))
-        return self.started[-1]
 
 
 @pytest.fixture

@@ -149,3 +149,20 @@ class Probe:
         future = client.call_async(request)
         self.spin_until(future.done, timeout, f'response of {client.srv_name}', *nodes)
         return future.result()
+
+
+class Processes:
+    """The processes one test started; all are stopped with SIGINT and must exit cleanly."""
+
+    def __init__(self) -> None:
+        self.started: list[NodeProcess] = []
+
+    def ros2_run(self, executable: str, *args: str) -> NodeProcess:
+        """Start a node of this package as ``ros2 run`` would."""
+        self.started.append(NodeProcess.ros2_run(executable, *args))
+        return self.started[-1]
+
+    def python(self, script: Path, *args: str) -> NodeProcess:
+        """Start one of the test suite's helper scripts."""
+        self.started.append(NodeProcess.python(script, *args))
+        return self.started[-1]

@@ -14,8 +14,7 @@ import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from riskaware_nav.msg import RiskCostMap
 
-from conftest import Processes
-from ros_harness import Probe, resolve_executable, ros_env
+from ros_harness import Probe, Processes, resolve_executable, ros_env
 
 REPO = Path(__file__).resolve().parents[1]
 TOOLS = Path(__file__).parent / 'tools'

@@ -126,7 +126,7 @@ class PlannerNode(Node):
             return
         goal = (self._goal.pose.position.x, self._goal.pose.position.y)
         path = self._plan(start, goal, self._goal.header.frame_id, 0.0)
-        if path is not None:
+        if path.poses:
             self._path_pub.publish(path)
 
     def _on_plan_request(
@@ -143,25 +143,27 @@ class PlannerNode(Node):
         goal = (request.goal.pose.position.x, request.goal.pose.position.y)
         frames = {start_frame, request.goal.header.frame_id} - {''}
         frame = frames.pop() if len(frames) == 1 else ('?' if frames else '')
-        path = self._plan(start, goal, frame, float(request.tolerance))
-        if path is not None:
-            response.plan = path
+        response.plan = self._plan(start, goal, frame, float(request.tolerance))
         return response
 
     def _plan(
         self, start: tuple[float, float], goal: tuple[float, float], frame: str, tolerance: float
-    ) -> Path | None:
-        """Plan between map-frame points; log and return None on any bad request."""
+    ) -> Path:
+        """Plan between map-frame points; log and return an empty path on a bad request.
+
+        The path's header is the map's, also when empty, so a caller can tell which map was
+        used.
+        """
         costmap = self._map
         log = self.get_logger()
         if costmap is None:
             log.error('cannot plan: no map received yet')
-            return None
+            return Path()
+        empty = Path(header=costmap.header)
         if frame and frame != costmap.header.frame_id:
-            log.error(
-                f"cannot plan: pose frame '{frame}' is not the map's '{costmap.header.frame_id}'"
-            )
-            return None
+            map_frame = costmap.header.frame_id
+            log.error(f"cannot plan: pose frame '{frame}' is not the map's '{map_frame}'")
+            return empty
         geometry = costmap.geometry
         try:
             start_px = point_to_pixel(geometry, *start)
@@ -176,7 +178,7 @@ class PlannerNode(Node):
             )
         except (ValueError, NoPathError) as exc:
             log.error(f'cannot plan from {start} to {goal}: {exc}')
-            return None
+            return empty
         log.info(f'planned {len(result.path)} cells, cost {result.cost:.1f}')
         return path_msg(costmap.header, geometry, result.path)
 

@@ -12,10 +12,9 @@ from nav_msgs.srv import GetPlan
 from riskaware_nav.msg import RiskCostMap
 from std_msgs.msg import Header
 
-from conftest import Processes
 from riskaware_nav.grid import MapGeometry, cell_centre, cost_to_occupancy
 from riskaware_nav.nodes.messages import MAP_QOS, occupancy_grid_msg, risk_costmap_msg
-from ros_harness import Probe
+from ros_harness import Probe, Processes
 
 GEOMETRY = MapGeometry(height=20, width=30, resolution=0.5, origin_x=-2.0, origin_y=1.0)
 
