@@ -63,6 +63,14 @@ install(DIRECTORY riskaware_nav/
   PATTERN "*.so" EXCLUDE
 )
 
+# The planner's compiled core: plain C, loaded with ctypes by riskaware_nav/planner.py.
+add_library(riskaware_nav_astar MODULE riskaware_nav/_astar.c)
+set_target_properties(riskaware_nav_astar PROPERTIES OUTPUT_NAME _astar PREFIX "" C_STANDARD 99)
+if(NOT CMAKE_BUILD_TYPE AND NOT MSVC)
+  target_compile_options(riskaware_nav_astar PRIVATE -O2)  # colcon builds without a build type
+endif()
+install(TARGETS riskaware_nav_astar LIBRARY DESTINATION ${PYTHON_INSTALL_DIR}/riskaware_nav)
+
 install(PROGRAMS
   scripts/segmentation_node
   scripts/planner_node

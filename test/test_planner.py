@@ -1,0 +1,262 @@
+"""The planner: exact optimum of the cost model, every bad input, no path, goal tolerance."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+from numpy.typing import NDArray
+
+from grid_dijkstra import optimal_costs
+from riskaware_nav.planner import NoPathError, PlanningError, PlanResult, plan
+
+INF = math.inf
+MODELS = [(8, 'uniform'), (8, 'sqrt2'), (4, 'uniform')]
+
+
+def path_cost(cost: NDArray[np.floating], path: NDArray[np.int64], diagonal: str) -> float:
+    """The cost model evaluated along a path, in float64."""
+    cells = cost[path[:, 0], path[:, 1]].astype(np.float64)
+    diagonal_steps = np.abs(np.diff(path, axis=0)).sum(axis=1) == 2
+    factor = math.sqrt(2) if diagonal == 'sqrt2' else 1.0
+    return float(cells[0] + (cells[1:] * np.where(diagonal_steps, factor, 1.0)).sum())
+
+
+def assert_valid_path(
+    result: PlanResult,
+    cost: NDArray[np.floating],
+    start: tuple[int, int],
+    end: tuple[int, int],
+    connectivity: int,
+    diagonal: str,
+) -> None:
+    path = result.path
+    assert path.dtype == np.int64
+    assert path.ndim == 2
+    assert path.shape[1] == 2
+    assert tuple(path[0]) == start
+    assert tuple(path[-1]) == end
+    steps = np.abs(np.diff(path, axis=0))
+    assert np.all(steps.max(axis=1, initial=1) == 1), 'every step goes to a neighbour'
+    if connectivity == 4:
+        assert np.all(steps.sum(axis=1) == 1)
+    assert np.all(np.isfinite(cost[path[:, 0], path[:, 1]]))
+    assert path_cost(cost, path, diagonal) == pytest.approx(result.cost, rel=1e-9)
+
+
+@st.composite
+def maps_and_pairs(
+    draw: st.DrawFn,
+) -> tuple[NDArray[np.floating], tuple[int, int], tuple[int, int]]:
+    """A small map with impassable cells, and a passable start and goal."""
+    dtype = draw(st.sampled_from([np.float32, np.float64]))
+    shape = draw(st.tuples(st.integers(1, 8), st.integers(1, 8)))
+    finite = st.floats(0.0625, 200.0, width=32)
+    cost = draw(arrays(dtype, shape, elements=st.one_of(finite, finite, st.just(INF))))
+    passable = np.argwhere(np.isfinite(cost))
+    if len(passable) == 0:
+        cost.flat[0] = 1.0
+        passable = np.argwhere(np.isfinite(cost))
+    cells = [(int(r), int(c)) for r, c in passable]
+    return cost, draw(st.sampled_from(cells)), draw(st.sampled_from(cells))
+
+
+@settings(max_examples=300, deadline=None)
+@given(maps_and_pairs(), st.sampled_from(MODELS))
+def test_plan_cost_equals_dijkstra_optimum(
+    case: tuple[NDArray[np.floating], tuple[int, int], tuple[int, int]],
+    model: tuple[int, str],
+) -> None:
+    cost, start, goal = case
+    connectivity, diagonal = model
+    (optimum,) = optimal_costs(cost, [(start, goal)], connectivity, diagonal)
+    if optimum == INF:
+        with pytest.raises(NoPathError):
+            plan(cost, start, goal, connectivity=connectivity, diagonal=diagonal)
+        return
+    result = plan(cost, start, goal, connectivity=connectivity, diagonal=diagonal)
+    assert result.cost == pytest.approx(optimum, rel=1e-9)
+    assert_valid_path(result, cost, start, goal, connectivity, diagonal)
+
+
+@pytest.mark.parametrize(('connectivity', 'diagonal'), MODELS)
+def test_plan_is_optimal_on_risk_like_maps(connectivity: int, diagonal: str) -> None:
+    rng = np.random.default_rng(7)
+    classes = np.kron(rng.integers(0, 4, (6, 8)), np.ones((8, 8), dtype=np.int64))
+    cost = np.float32([1, 10, 60, 150])[classes] + rng.uniform(0, 3, classes.shape).astype(
+        np.float32
+    )
+    cost[rng.random(cost.shape) < 0.05] = INF
+    cells = np.argwhere(np.isfinite(cost))
+    pairs = [
+        ((int(cells[i][0]), int(cells[i][1])), (int(cells[j][0]), int(cells[j][1])))
+        for i, j in rng.integers(0, len(cells), (10, 2))
+    ]
+    optima = optimal_costs(cost, pairs, connectivity, diagonal)
+    for (start, goal), optimum in zip(pairs, optima, strict=True):
+        result = plan(cost, start, goal, connectivity=connectivity, diagonal=diagonal)
+        assert result.cost == pytest.approx(optimum, rel=1e-9)
+        assert_valid_path(result, cost, start, goal, connectivity, diagonal)
+
+
+def test_plan_accumulates_a_float32_map_in_float64() -> None:
+    cost = np.full((1, 20001), 0.1, dtype=np.float32)
+    result = plan(cost, (0, 0), (0, 20000))
+    assert result.cost == pytest.approx(20001 * float(np.float32(0.1)), rel=1e-12)
+    assert len(result.path) == 20001
+
+
+def test_plan_from_a_cell_to_itself_is_that_cell() -> None:
+    result = plan([[3.0, 1.0], [1.0, 1.0]], (0, 0), (0, 0))
+    assert result.path.tolist() == [[0, 0]]
+    assert result.cost == 3.0
+
+
+def test_plan_counts_start_and_goal_and_takes_the_cheap_detour() -> None:
+    cost = [
+        [1.0, 9.0, 1.0],
+        [1.0, 9.0, 1.0],
+        [1.0, 1.0, 1.0],
+    ]
+    result = plan(cost, (0, 0), (0, 2), connectivity=4)
+    assert result.cost == 7.0
+    assert result.path.tolist() == [[0, 0], [1, 0], [2, 0], [2, 1], [2, 2], [1, 2], [0, 2]]
+
+
+def test_sqrt2_diagonal_prefers_two_straight_steps_when_cheaper() -> None:
+    cost = [[1.0, 1.0], [1.0, 1.0]]
+    assert plan(cost, (0, 0), (1, 1)).cost == 2.0
+    assert plan(cost, (0, 0), (1, 1), diagonal='sqrt2').cost == pytest.approx(1 + math.sqrt(2))
+    assert plan(cost, (0, 0), (1, 1), connectivity=4).cost == 3.0
+
+
+def test_plan_raises_no_path_error_behind_a_wall() -> None:
+    cost = np.ones((5, 5))
+    cost[:, 2] = INF
+    with pytest.raises(NoPathError, match=r'no path from \(0, 0\) to \(4, 4\)'):
+        plan(cost, (0, 0), (4, 4))
+
+
+def test_diagonal_gap_is_closed_for_four_connectivity_only() -> None:
+    cost = [[1.0, INF], [INF, 1.0]]
+    assert plan(cost, (0, 0), (1, 1)).path.tolist() == [[0, 0], [1, 1]]
+    with pytest.raises(NoPathError):
+        plan(cost, (0, 0), (1, 1), connectivity=4)
+
+
+@pytest.mark.parametrize(
+    ('cost', 'match'),
+    [
+        (np.ones(5), 'must be 2-D'),
+        (np.ones((2, 2, 2)), 'must be 2-D'),
+        (np.ones((0, 4)), 'empty'),
+        (np.array([[1.0, math.nan]]), 'NaN'),
+        (np.array([[1.0, 0.0]]), 'zero or negative'),
+        (np.array([[1.0, -2.0]]), 'zero or negative'),
+        (np.array([[1.0, -INF]]), 'zero or negative'),
+        (np.array([['a', 'b']]), 'numeric'),
+        (np.array([[True, True]]), 'numeric'),
+    ],
+)
+def test_bad_cost_maps_are_rejected(cost: NDArray[np.generic], match: str) -> None:
+    with pytest.raises(PlanningError, match=match):
+        plan(cost, (0, 0), (0, 0))
+
+
+@pytest.mark.parametrize(
+    ('start', 'goal', 'match'),
+    [
+        ((-1, 0), (1, 1), r'start \(-1, 0\) is outside the 3×4 map'),
+        ((3, 0), (1, 1), r'start \(3, 0\) is outside'),
+        ((0, 4), (1, 1), r'start \(0, 4\) is outside'),
+        ((0, 0), (0, -1), r'goal \(0, -1\) is outside'),
+        ((0, 0), (5, 5), r'goal \(5, 5\) is outside'),
+        ((0.5, 0), (1, 1), 'start must be a \\(row, col\\) pair of integers'),
+        ((0, 0, 0), (1, 1), 'start must be a \\(row, col\\) pair'),
+        ((0, 0), 7, 'goal must be a \\(row, col\\) pair'),
+        ((2, 3), (1, 1), r'start \(2, 3\) is in an impassable cell'),
+        ((0, 0), (2, 3), r'goal \(2, 3\) is in an impassable cell'),
+    ],
+)
+def test_bad_start_and_goal_are_rejected(start: object, goal: object, match: str) -> None:
+    cost = np.ones((3, 4))
+    cost[2, 3] = INF
+    with pytest.raises(PlanningError, match=match):
+        plan(cost, start, goal)
+
+
+@pytest.mark.parametrize(
+    ('options', 'match'),
+    [
+        ({'connectivity': 6}, 'connectivity must be 4 or 8'),
+        ({'diagonal': 'euclidean'}, "diagonal must be 'uniform' or 'sqrt2'"),
+        ({'tolerance': -1.0}, 'tolerance must be a finite number >= 0'),
+        ({'tolerance': math.nan}, 'tolerance must be'),
+        ({'tolerance': INF}, 'tolerance must be'),
+        ({'tolerance': '2'}, 'tolerance must be'),
+    ],
+)
+def test_bad_options_are_rejected(options: dict[str, object], match: str) -> None:
+    with pytest.raises(PlanningError, match=match):
+        plan(np.ones((2, 2)), (0, 0), (1, 1), **options)
+
+
+def test_planning_errors_are_value_errors() -> None:
+    assert issubclass(PlanningError, ValueError)
+    assert issubclass(NoPathError, PlanningError)
+
+
+def test_costs_too_far_apart_for_float64_are_reported() -> None:
+    with pytest.raises(PlanningError, match='too wide a range'):
+        plan([[1e20, 1e-10, 1e-10]], (0, 0), (0, 2))
+
+
+def test_tolerance_plans_to_the_cheapest_cell_near_a_blocked_goal() -> None:
+    cost = np.array(
+        [
+            [1.0, 1.0, 1.0, 1.0, 1.0],
+            [1.0, 1.0, 5.0, 1.0, 1.0],
+            [1.0, 5.0, INF, 5.0, 1.0],
+            [1.0, 1.0, 5.0, 1.0, 1.0],
+        ]
+    )
+    result = plan(cost, (0, 0), (2, 2), tolerance=1.0)
+    assert tuple(result.path[-1]) in {(1, 2), (2, 1)}
+    assert result.cost == 7.0  # e.g. (0, 0) (1, 1) (1, 2): 1 + 1 + 5
+    diagonal = plan(cost, (0, 0), (2, 2), tolerance=1.5)
+    assert diagonal.path.tolist() == [[0, 0], [1, 1]]
+    assert diagonal.cost == 2.0
+
+
+def test_tolerance_reaches_around_an_enclosed_goal() -> None:
+    cost = np.ones((7, 7))
+    cost[2:5, 2:5] = INF
+    cost[3, 3] = 1.0  # passable, but walled in
+    with pytest.raises(NoPathError):
+        plan(cost, (0, 0), (3, 3))
+    with pytest.raises(NoPathError, match=r'within 1\.0 cells'):
+        plan(cost, (0, 0), (3, 3), tolerance=1.0)
+    result = plan(cost, (0, 0), (3, 3), tolerance=2.0)
+    end = (int(result.path[-1, 0]), int(result.path[-1, 1]))
+    assert math.dist(end, (3, 3)) <= 2.0
+    candidates = [
+        (r, c)
+        for r in range(7)
+        for c in range(7)
+        if math.dist((r, c), (3, 3)) <= 2.0 and np.isfinite(cost[r, c]) and (r, c) != (3, 3)
+    ]
+    best = min(optimal_costs(cost, [((0, 0), cell) for cell in candidates]))
+    assert result.cost == pytest.approx(best)
+    assert_valid_path(result, cost, (0, 0), end, 8, 'uniform')
+
+
+def test_tolerance_keeps_a_reachable_goal() -> None:
+    cost = np.ones((4, 4))
+    cost[3, 3] = 50.0
+    result = plan(cost, (0, 0), (3, 3), tolerance=2.0)
+    assert tuple(result.path[-1]) == (3, 3)
+    assert result.cost == 53.0
