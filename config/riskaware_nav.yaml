@@ -37,3 +37,24 @@ planner_node:
     allow_unknown: false  # plan through OccupancyGrid -1 cells (at unknown_cost) instead of not at all
     unknown_cost: 50.0    # cost of an unknown cell when allow_unknown is true
     # start: [0.0, 0.0]   # map-frame start (x, y) until a /initialpose arrives
+
+# evaluator_node: replays a bag into the graph (lossless: one frame at a time, matched by stamp)
+# and writes the surprise-factor report; the same numbers as `riskaware-nav evaluate`.
+evaluator_node:
+  ros__parameters:
+    bag: ''                     # rosbag2 bag to replay (required), e.g. bags/aeroscapes_synth_val
+    image_topic: /uav/camera/image_raw  # the bag's image topic (Image or CompressedImage)
+    label_topic: /uav/camera/labels     # the bag's ground-truth labels (mono8 class indices)
+    output_dir: evaluation      # report.json, report.md, paths.csv and plots go here
+    methods: [ground_truth, deterministic, dropout, bootstrap]  # also: combined
+    risk_weights: [8.0]         # lambda values swept for the risk-aware methods
+    samples: [5]                # T values swept (dropout, combined)
+    bootstraps: [5]             # K values swept (bootstrap, combined)
+    pairs: 10                   # random start/goal pairs per frame (the same for every method)
+    seed: 0                     # seed of the pairs
+    unlabelled_cost: -1.0       # cost of unlabelled (255) ground truth; < 0 = Background's
+    result_timeout: 30.0        # seconds to wait for a frame's cost map before resending it
+    max_resends: 2              # resends before the frame is reported skipped (timeout)
+    segmentation_node: segmentation_node  # whose parameters the sweep sets
+    frame_id: map               # frame of the ground-truth maps the evaluator publishes
+    shutdown_when_done: true    # exit after writing the report
