@@ -4,10 +4,25 @@ On a ROS 2 machine, build with ``colcon build`` instead (CMakeLists.txt): that a
 the messages and installs the nodes for ``ros2 run``.
 """
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
+from setuptools.command.build_ext import build_ext
+
+
+class BuildCtypesLibrary(build_ext):
+    """Build plain C shared libraries that Python loads with ctypes (no module init function)."""
+
+    def get_export_symbols(self, ext: Extension) -> list[str]:
+        """Export the library's own functions, not a ``PyInit_`` function it lacks."""
+        return list(ext.export_symbols)
+
 
 setup(
     packages=find_packages(include=['riskaware_nav', 'riskaware_nav.*']),
     package_data={'riskaware_nav': ['py.typed', 'weights/*']},
+    # The planner's compiled core (riskaware_nav/planner.py loads it).
+    ext_modules=[
+        Extension('riskaware_nav._astar', ['riskaware_nav/_astar.c'], export_symbols=['ra_astar'])
+    ],
+    cmdclass={'build_ext': BuildCtypesLibrary},
     entry_points={'console_scripts': ['riskaware-nav = riskaware_nav.cli:main']},
 )
