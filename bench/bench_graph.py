@@ -1,0 +1,123 @@
+"""End-to-end latency of the graph over DDS, nodes in separate processes, shipped weights.
+
+image published → /risk_costmap received → /plan received, for deterministic, dropout T=5 and
+bootstrap K=5 at 360×480. Prints the median latency of each stage and the share of it that is
+inference (the rest is message conversion, DDS and planning overhead).
+
+Run: scripts/with_env.sh python bench/bench_graph.py [--frames 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import OccupancyGrid
+from nav_msgs.msg import Path as PathMsg
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import Image
+from std_msgs.msg import Header
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
+from riskaware_nav.msg import RiskCostMap
+
+from riskaware_nav.nodes.messages import MAP_QOS, image_msg, image_qos
+from riskaware_nav.synth import render_scene
+from ros_harness import NodeProcess, Probe
+
+SETTINGS = {
+    'deterministic': {'method': 'deterministic'},
+    'dropout T=5': {'method': 'dropout', 'num_samples': 5},
+    'bootstrap K=5': {'method': 'bootstrap', 'num_bootstraps': 5},
+}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument('--frames', type=int, default=10)
+    args = parser.parse_args()
+    rclpy.init()
+    probe = Probe('bench_graph')
+    seg = NodeProcess.ros2_run(
+        'segmentation_node', '--ros-args', '-p', 'image_reliability:=reliable'
+    )
+    planner = NodeProcess.ros2_run('planner_node', '--ros-args', '-p', 'start:=[1.0, 1.0]')
+    try:
+        images = probe.node.create_publisher(Image, '/uav/camera/image_raw', image_qos('reliable'))
+        goal = probe.node.create_publisher(PoseStamped, '/goal_pose', 10)
+        arrivals: dict[str, dict[int, float]] = {'grid': {}, 'plan': {}}
+        inference: dict[int, float] = {}
+
+        def stamp(msg: object) -> int:
+            return int(msg.header.stamp.sec)  # type: ignore[attr-defined]
+
+        probe.node.create_subscription(
+            OccupancyGrid,
+            '/risk_costmap',
+            lambda m: arrivals['grid'].setdefault(stamp(m), time.perf_counter()),
+            MAP_QOS,
+        )
+        probe.node.create_subscription(
+            RiskCostMap,
+            '/risk_costmap/full',
+            lambda m: inference.setdefault(stamp(m), m.inference_ms),
+            MAP_QOS,
+        )
+        probe.node.create_subscription(
+            PathMsg,
+            '/plan',
+            lambda m: arrivals['plan'].setdefault(stamp(m), time.perf_counter()),
+            10,
+        )
+        probe.wait_for_node('segmentation_node', seg, timeout=120)
+        probe.wait_for_subscriber(images, seg)
+        probe.wait_for_subscriber(goal, planner)
+        target = PoseStamped()
+        target.header.frame_id = 'map'
+        target.pose.position.x, target.pose.position.y = 46.0, 34.0
+        goal.publish(target)
+        client = probe.node.create_client(SetParameters, '/segmentation_node/set_parameters')
+        scenes = [render_scene(0, k).image for k in range(3)]
+        print(
+            f'{"setting":<16}{"→ map ms":>10}{"→ plan ms":>11}{"inference ms":>14}{"overhead":>10}'
+        )
+        sec = 0
+        for name, values in SETTINGS.items():
+            request = SetParameters.Request(
+                parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
+            )
+            probe.call(client, request, seg)
+            to_map, to_plan, infer = [], [], []
+            for k in range(args.frames + 1):  # the first frame warms up
+                sec += 1
+                msg = image_msg(Header(), scenes[k % 3], 'rgb8')
+                msg.header.stamp.sec = sec
+                sent = time.perf_counter()
+                images.publish(msg)
+                probe.spin_until(
+                    lambda s=sec: s in arrivals['plan'], 120, f'plan {sec}', seg, planner
+                )
+                if k:
+                    to_map.append(1000 * (arrivals['grid'][sec] - sent))
+                    to_plan.append(1000 * (arrivals['plan'][sec] - sent))
+                    infer.append(inference[sec])
+            total, ms = statistics.median(to_plan), statistics.median(infer)
+            print(
+                f'{name:<16}{statistics.median(to_map):>10.1f}{total:>11.1f}{ms:>14.1f}'
+                f'{1 - ms / total:>10.0%}'
+            )
+    finally:
+        seg.stop()
+        planner.stop()
+        probe.node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
