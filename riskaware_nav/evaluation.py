@@ -1,0 +1,654 @@
+"""The surprise-factor evaluation of a bag (the paper's Results section), in one process.
+
+For every frame and every setting (method, λ, T, K): N start/goal pairs drawn on traversable
+ground-truth cells (seeded, the same pairs for every setting), each planned on that setting's
+cost map C = L + λ·V̂; expected = Σ L(p) along the path (cost of the predicted class), actual =
+Σ cost of the ground-truth class along the path, surprise = |expected − actual| / actual.
+Ground-truth pixels labelled 255 (unlabelled) count at ``unlabelled_cost``, by default
+Background's. A setting's mean surprise is the mean of the per-path ratios.
+
+The per-frame building blocks (:func:`draw_pairs`, :func:`gt_cost_map`, :func:`evaluate_paths`,
+:func:`summarize`) are shared with ``evaluator_node``, which plans through the graph instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import math
+import platform
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+from tqdm import tqdm
+
+from riskaware_nav.bags import IMAGE_TOPIC, LABEL_TOPIC, check_bag, read_frames
+from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS, IGNORE_LABEL
+from riskaware_nav.costmap import risk_aware_cost
+from riskaware_nav.metrics import bootstrap_ci, paired_difference, surprise_factor
+from riskaware_nav.planner import PlanningError, plan
+
+if TYPE_CHECKING:
+    from collections.abc import Callable, Iterable, Sequence
+
+    from numpy.typing import NDArray
+
+    from riskaware_nav.sampler import Segmentation, Segmenter
+
+__all__ = [
+    'METHODS',
+    'REFERENCE',
+    'Evaluation',
+    'EvaluationConfig',
+    'EvaluationError',
+    'FrameAccount',
+    'MethodSummary',
+    'PathRecord',
+    'PathResult',
+    'QualitativeFrame',
+    'Setting',
+    'SkippedFrame',
+    'configure_parser',
+    'draw_pairs',
+    'evaluate_bag',
+    'evaluate_paths',
+    'gt_cost_map',
+    'load_segmenter',
+    'run',
+    'settings',
+    'summarize',
+]
+
+METHODS = ('ground_truth', 'deterministic', 'dropout', 'bootstrap', 'combined')
+"""The compared methods: planning on the ground truth, risk-neutral, and three risk-aware."""
+
+Cell = tuple[int, int]
+
+
+class EvaluationError(ValueError):
+    """Bad evaluation input: a setting, a label map or a frame that cannot be evaluated."""
+
+
+class Setting(NamedTuple):
+    """One evaluated configuration: method, λ, T (dropout passes) and K (bootstrap members).
+
+    ``num_samples`` and ``num_bootstraps`` are 0 where the method does not use them; the
+    risk-neutral methods (ground_truth, deterministic) have λ = 0.
+    """
+
+    method: str
+    risk_weight: float
+    num_samples: int
+    num_bootstraps: int
+
+    @property
+    def samples(self) -> int:
+        """Number of stochastic outputs combined: T, K, T + K, 1 (deterministic) or 0."""
+        return {'ground_truth': 0, 'deterministic': 1}.get(
+            self.method, self.num_samples + self.num_bootstraps
+        )
+
+    @property
+    def segmentation_key(self) -> tuple[str, int, int]:
+        """The settings that share this key share one segmentation of a frame."""
+        return self.method, self.num_samples, self.num_bootstraps
+
+    def label(self) -> str:
+        """Short human-readable name, e.g. ``dropout λ=8 T=5``."""
+        if self.method in ('ground_truth', 'deterministic'):
+            return self.method
+        parts = [self.method, f'λ={self.risk_weight:g}']
+        if self.num_samples:
+            parts.append(f'T={self.num_samples}')
+        if self.num_bootstraps:
+            parts.append(f'K={self.num_bootstraps}')
+        return ' '.join(parts)
+
+
+REFERENCE = Setting('dropout', 8.0, 5, 5)
+"""The paper's reference choice: λ = 8, T = K = 5."""
+
+
+def settings(
+    methods: Iterable[str],
+    risk_weights: Iterable[float],
+    samples: Iterable[int],
+    bootstraps: Iterable[int],
+) -> list[Setting]:
+    """Return every setting of the sweep (the product of the values each method uses)."""
+    weights, ts, ks = list(risk_weights), list(samples), list(bootstraps)
+    for name, values, low in (('risk weight', weights, 0), ('T', ts, 1), ('K', ks, 1)):
+        if not values or any(not math.isfinite(v) or v < low for v in values):
+            msg = f'{name} values must be finite and ≥ {low}, got {values}'
+            raise EvaluationError(msg)
+    out: list[Setting] = []
+    for method in methods:
+        if method not in METHODS:
+            msg = f'unknown method {method!r} (choose from {", ".join(METHODS)})'
+            raise EvaluationError(msg)
+        if method in ('ground_truth', 'deterministic'):
+            combos: Iterable[tuple[float, int, int]] = [(0.0, 0, 0)]
+        elif method == 'dropout':
+            combos = itertools.product(weights, ts, [0])
+        elif method == 'bootstrap':
+            combos = itertools.product(weights, [0], ks)
+        else:
+            combos = itertools.product(weights, ts, ks)
+        out.extend(Setting(method, float(w), t, k) for w, t, k in combos)
+    return list(dict.fromkeys(out))
+
+
+# Per-frame building blocks
+
+
+def gt_cost_map(
+    gt_labels: NDArray[np.integer],
+    class_costs: NDArray[np.floating],
+    unlabelled_cost: float | None = None,
+) -> NDArray[np.float32]:
+    """Return the cost of each pixel's ground-truth class (float32 H×W).
+
+    Pixels labelled 255 (unlabelled) cost ``unlabelled_cost``, by default Background's cost.
+    """
+    costs = np.asarray(class_costs, dtype=np.float32)
+    fill = float(costs[0]) if unlabelled_cost is None else unlabelled_cost
+    if not (math.isfinite(fill) and fill > 0):
+        msg = f'unlabelled cost must be finite and positive, got {fill}'
+        raise EvaluationError(msg)
+    labels = _check_labels(gt_labels, len(costs))
+    table = np.full(IGNORE_LABEL + 1, fill, dtype=np.float32)
+    table[: len(costs)] = costs
+    return np.asarray(table[labels], dtype=np.float32)
+
+
+def _check_labels(gt_labels: NDArray[np.integer], num_classes: int) -> NDArray[np.integer]:
+    labels = np.asarray(gt_labels)
+    if labels.ndim != 2 or labels.size == 0 or not np.issubdtype(labels.dtype, np.integer):
+        msg = f'ground-truth labels must be a non-empty H×W integer array, got {labels.shape}'
+        raise EvaluationError(msg)
+    bad = (labels < 0) | ((labels >= num_classes) & (labels != IGNORE_LABEL))
+    if bad.any():
+        values = sorted({int(v) for v in labels[bad][:100]})
+        msg = f'ground-truth labels hold values {values} outside 0..{num_classes - 1} and 255'
+        raise EvaluationError(msg)
+    return labels
+
+
+def draw_pairs(
+    gt_labels: NDArray[np.integer],
+    n: int,
+    *,
+    seed: int,
+    frame_index: int,
+    class_costs: NDArray[np.floating],
+    non_traversable: Iterable[int] = (),
+) -> NDArray[np.int64]:
+    """Draw ``n`` start/goal pairs on traversable ground-truth cells: int array n×2×2.
+
+    ``pairs[i] = [[start_row, start_col], [goal_row, goal_col]]``, start ≠ goal. Traversable:
+    labelled (not 255), of finite cost and not in ``non_traversable``. The pairs depend only
+    on (``seed``, ``frame_index``) and the labels, so every method gets the same ones.
+    """
+    if n < 1:
+        msg = f'number of pairs must be ≥ 1, got {n}'
+        raise EvaluationError(msg)
+    costs = np.asarray(class_costs, dtype=np.float64)
+    labels = _check_labels(gt_labels, len(costs))
+    allowed = np.isfinite(costs)
+    allowed[list(non_traversable)] = False
+    known = labels != IGNORE_LABEL
+    cells = np.flatnonzero(known & allowed[np.where(known, labels, 0)])
+    if cells.size < 2:
+        msg = f'frame {frame_index} has {cells.size} traversable labelled cells, 2 are needed'
+        raise EvaluationError(msg)
+    rng = np.random.default_rng([seed, frame_index])
+    chosen = np.stack([rng.choice(cells, size=2, replace=False) for _ in range(n)])
+    rows, cols = np.divmod(chosen, labels.shape[1])
+    return np.stack([rows, cols], axis=-1).astype(np.int64)
+
+
+class PathResult(NamedTuple):
+    """The outcome of one start/goal pair; a failed pair has ``error`` and NaN costs."""
+
+    pair: int
+    start: Cell
+    goal: Cell
+    expected_cost: float
+    actual_cost: float
+    surprise: float
+    cells: int
+    error: str | None
+    path: NDArray[np.integer] | None
+
+
+def evaluate_paths(
+    pairs: NDArray[np.integer],
+    plan_fn: Callable[[Cell, Cell], NDArray[np.integer]],
+    class_cost: NDArray[np.floating],
+    gt_cost: NDArray[np.floating],
+) -> list[PathResult]:
+    """Plan every pair with ``plan_fn(start, goal) -> path`` and score it.
+
+    Expected cost: the sum of ``class_cost`` (L, the predicted class's cost) along the path;
+    actual: the sum of ``gt_cost``. ``plan_fn`` raises ``planner.PlanningError`` (e.g.
+    ``NoPathError``) when it finds no path; that pair is then recorded as failed.
+    """
+    results = []
+    for index, (start_cell, goal_cell) in enumerate(np.asarray(pairs)):
+        start: Cell = (int(start_cell[0]), int(start_cell[1]))
+        goal: Cell = (int(goal_cell[0]), int(goal_cell[1]))
+        try:
+            path = np.asarray(plan_fn(start, goal))
+        except PlanningError as exc:
+            nan = math.nan
+            results.append(PathResult(index, start, goal, nan, nan, nan, 0, str(exc), None))
+            continue
+        score = surprise_factor(path, class_cost, gt_cost)
+        results.append(
+            PathResult(
+                index,
+                start,
+                goal,
+                float(score.expected),
+                float(score.actual),
+                float(score.surprise),
+                len(path),
+                None,
+                path,
+            )
+        )
+    return results
+
+
+class PathRecord(NamedTuple):
+    """A :class:`PathResult` with the frame and setting it belongs to."""
+
+    setting: Setting
+    frame_index: int
+    stamp_ns: int
+    result: PathResult
+
+
+class Interval(NamedTuple):
+    """A point estimate and its 95% confidence interval."""
+
+    mean: float
+    low: float
+    high: float
+
+
+class MethodSummary(NamedTuple):
+    """Aggregate of one setting over all pairs of all evaluated frames.
+
+    Means are over the successful paths; ``mean_surprise`` is a mean of per-path ratios, with
+    its 95% bootstrap ``ci95``. ``vs_deterministic``: the mean paired difference
+    (this − deterministic) in surprise over the pairs both planned, with its 95% interval.
+    """
+
+    method: str
+    risk_weight: float
+    num_samples: int
+    num_bootstraps: int
+    samples: int
+    frames: int
+    paths: int
+    failed_paths: int
+    mean_expected_cost: float
+    mean_actual_cost: float
+    mean_surprise: float
+    ci95: tuple[float, float]
+    inference_ms: float
+    vs_deterministic: Interval | None
+
+    @property
+    def setting(self) -> Setting:
+        """The setting summarised."""
+        return Setting(self.method, self.risk_weight, self.num_samples, self.num_bootstraps)
+
+
+def summarize(
+    setting: Setting,
+    records: Sequence[PathRecord],
+    inference_ms: Sequence[float],
+    baseline: Sequence[PathRecord] | None = None,
+    *,
+    seed: int = 0,
+) -> MethodSummary:
+    """Aggregate the records of ``setting`` (and pair them with the ``baseline`` records)."""
+    ok = [r.result for r in records if r.result.error is None]
+    surprises = np.array([r.surprise for r in ok], dtype=np.float64)
+    nan = math.nan
+    if ok:
+        low, high = bootstrap_ci(surprises, seed=seed)
+        ci95 = (float(low), float(high))
+    else:
+        ci95 = (nan, nan)
+    difference = None
+    if baseline is not None:
+        base = {
+            (r.frame_index, r.result.pair): r.result.surprise
+            for r in baseline
+            if r.result.error is None
+        }
+        paired = [
+            (r.result.surprise, base[key])
+            for r in records
+            if r.result.error is None and (key := (r.frame_index, r.result.pair)) in base
+        ]
+        if paired:
+            ours, theirs = np.array(paired, dtype=np.float64).T
+            result = paired_difference(ours, theirs, seed=seed)
+            difference = Interval(float(result.mean), float(result.low), float(result.high))
+    return MethodSummary(
+        method=setting.method,
+        risk_weight=setting.risk_weight,
+        num_samples=setting.num_samples,
+        num_bootstraps=setting.num_bootstraps,
+        samples=setting.samples,
+        frames=len({r.frame_index for r in records}),
+        paths=len(records),
+        failed_paths=len(records) - len(ok),
+        mean_expected_cost=float(np.mean([r.expected_cost for r in ok])) if ok else nan,
+        mean_actual_cost=float(np.mean([r.actual_cost for r in ok])) if ok else nan,
+        mean_surprise=float(surprises.mean()) if ok else nan,
+        ci95=ci95,
+        inference_ms=float(np.mean(inference_ms)) if len(inference_ms) else nan,
+        vs_deterministic=difference,
+    )
+
+
+# The whole bag
+
+
+@dataclass(frozen=True)
+class EvaluationConfig:
+    """What to evaluate and how; the defaults are the paper's."""
+
+    settings: tuple[Setting, ...]
+    pairs: int = 10
+    seed: int = 0
+    class_costs: tuple[float, ...] = tuple(float(c) for c in DEFAULT_CLASS_COSTS)
+    unlabelled_cost: float | None = None
+    non_traversable: tuple[int, ...] = ()
+    image_topic: str = IMAGE_TOPIC
+    label_topic: str = LABEL_TOPIC
+
+    @property
+    def effective_unlabelled_cost(self) -> float:
+        """The cost of unlabelled ground-truth pixels (default: Background's)."""
+        return self.class_costs[0] if self.unlabelled_cost is None else self.unlabelled_cost
+
+
+@dataclass(frozen=True)
+class SkippedFrame:
+    """A frame of the bag that was not evaluated, and why."""
+
+    index: int
+    stamp_ns: int | None
+    reason: str
+
+
+@dataclass
+class FrameAccount:
+    """Every frame of the bag: evaluated or skipped with its reason."""
+
+    total: int = 0
+    evaluated: int = 0
+    skipped: list[SkippedFrame] = field(default_factory=list)
+
+
+@dataclass
+class QualitativeFrame:
+    """One frame's pictures for the Figure-1-like panel: inputs, one method's view, paths."""
+
+    index: int
+    image: NDArray[np.uint8]
+    gt_labels: NDArray[np.uint8]
+    segmentations: dict[str, Segmentation] = field(default_factory=dict)
+    paths: dict[Setting, NDArray[np.integer]] = field(default_factory=dict)
+
+
+@dataclass
+class Evaluation:
+    """The result of :func:`evaluate_bag`."""
+
+    bag: Path
+    config: EvaluationConfig
+    frames: FrameAccount
+    summaries: list[MethodSummary]
+    records: list[PathRecord]
+    figure: QualitativeFrame | None
+    machine: dict[str, str]
+
+
+def evaluate_bag(
+    bag: Path,
+    segmenter: Segmenter | None,
+    config: EvaluationConfig,
+    *,
+    progress: bool | None = None,
+) -> Evaluation:
+    """Evaluate every setting of ``config`` on every frame of ``bag``.
+
+    Each frame is segmented once per (method, T, K) and that segmentation is reused for every
+    λ. ``segmenter`` may be None when only ``ground_truth`` is evaluated. ``progress``: show
+    a progress bar (None: only on a terminal).
+    """
+    if segmenter is None and any(s.method != 'ground_truth' for s in config.settings):
+        msg = 'a segmenter is needed for methods other than ground_truth'
+        raise EvaluationError(msg)
+    class_costs = np.asarray(config.class_costs, dtype=np.float32)
+    account = FrameAccount()
+    records: list[PathRecord] = []
+    timings: dict[Setting, list[float]] = {s: [] for s in config.settings}
+    figure: QualitativeFrame | None = None
+    total = check_bag(bag, image_topic=config.image_topic, label_topic=config.label_topic)
+    frames = read_frames(bag, image_topic=config.image_topic, label_topic=config.label_topic)
+    disable = None if progress is None else not progress
+    for frame in tqdm(frames, total=total, desc='frames', unit='frame', disable=disable):
+        account.total += 1
+        if frame.skip_reason is not None or frame.image is None or frame.labels is None:
+            account.skipped.append(
+                SkippedFrame(frame.index, frame.stamp_ns, str(frame.skip_reason))
+            )
+            continue
+        try:
+            gt_cost = gt_cost_map(frame.labels, class_costs, config.unlabelled_cost)
+            pairs = draw_pairs(
+                frame.labels,
+                config.pairs,
+                seed=config.seed,
+                frame_index=frame.index,
+                class_costs=class_costs,
+                non_traversable=config.non_traversable,
+            )
+        except EvaluationError as exc:
+            account.skipped.append(SkippedFrame(frame.index, frame.stamp_ns, str(exc)))
+            continue
+        assert frame.stamp_ns is not None
+        if figure is None:
+            figure = QualitativeFrame(frame.index, frame.image, frame.labels)
+        keep_paths = figure.index == frame.index
+        segmentations: dict[tuple[str, int, int], Segmentation] = {}
+        for setting in config.settings:
+            if setting.method == 'ground_truth':
+                class_cost = gt_cost
+                cost = risk_aware_cost(
+                    gt_cost,
+                    np.zeros_like(gt_cost),
+                    0.0,
+                    labels=frame.labels,
+                    non_traversable=config.non_traversable,
+                )
+                timings[setting].append(0.0)
+            else:
+                assert segmenter is not None
+                key = setting.segmentation_key
+                if key not in segmentations:
+                    height, width = frame.labels.shape
+                    segmentations[key] = segmenter.segment(
+                        frame.image,
+                        method=setting.method,
+                        num_samples=max(setting.num_samples, 1),
+                        num_bootstraps=max(setting.num_bootstraps, 1),
+                        class_costs=class_costs,
+                        output_size=(height, width),
+                    )
+                    if keep_paths:
+                        figure.segmentations.setdefault(setting.method, segmentations[key])
+                seg = segmentations[key]
+                timings[setting].append(float(seg.inference_ms))
+                class_cost = seg.class_cost
+                cost = risk_aware_cost(
+                    seg.class_cost,
+                    seg.uncertainty,
+                    setting.risk_weight,
+                    labels=seg.labels,
+                    non_traversable=config.non_traversable,
+                )
+            results = evaluate_paths(pairs, _planner(cost), class_cost, gt_cost)
+            if keep_paths and results[0].path is not None:
+                figure.paths[setting] = results[0].path
+            records.extend(
+                PathRecord(setting, frame.index, frame.stamp_ns, r._replace(path=None))
+                for r in results
+            )
+        account.evaluated += 1
+    by_setting: dict[Setting, list[PathRecord]] = {s: [] for s in config.settings}
+    for record in records:
+        by_setting[record.setting].append(record)
+    baseline_setting = Setting('deterministic', 0.0, 0, 0)
+    baseline = by_setting.get(baseline_setting)
+    summaries = [
+        summarize(
+            s,
+            by_setting[s],
+            timings[s],
+            baseline if s != baseline_setting else None,
+            seed=config.seed,
+        )
+        for s in config.settings
+    ]
+    return Evaluation(bag, config, account, summaries, records, figure, machine())
+
+
+def _planner(cost: NDArray[np.floating]) -> Callable[[Cell, Cell], NDArray[np.integer]]:
+    def plan_fn(start: Cell, goal: Cell) -> NDArray[np.integer]:
+        return plan(cost, start, goal).path
+
+    return plan_fn
+
+
+def machine() -> dict[str, str]:
+    """Describe the machine the evaluation runs on (for the report)."""
+    import torch
+
+    device = torch.cuda.get_device_name(0) if torch.cuda.is_available() else 'CPU only'
+    return {
+        'platform': platform.platform(),
+        'processor': platform.processor() or platform.machine(),
+        'python': platform.python_version(),
+        'torch': torch.__version__,
+        'torch_threads': str(torch.get_num_threads()),
+        'accelerator': device,
+    }
+
+
+# The evaluate command
+
+
+def configure_parser(parser: argparse.ArgumentParser) -> None:
+    """Add the ``evaluate`` options."""
+    parser.add_argument('bag', type=Path, help='rosbag2 bag (folder, .db3 or .mcap)')
+    parser.add_argument('--out', type=Path, required=True, help='output folder for the report')
+    parser.add_argument(
+        '--methods',
+        nargs='+',
+        default=['ground_truth', 'deterministic', 'dropout', 'bootstrap'],
+        choices=METHODS,
+        metavar='METHOD',
+        help=f'from {", ".join(METHODS)}',
+    )
+    parser.add_argument('--risk-weights', nargs='+', type=float, default=[8.0], metavar='λ')
+    parser.add_argument(
+        '--samples', nargs='+', type=int, default=[5], metavar='T', help='dropout passes'
+    )
+    parser.add_argument(
+        '--bootstraps', nargs='+', type=int, default=[5], metavar='K', help='bootstrap members'
+    )
+    parser.add_argument('--pairs', type=int, default=10, help='start/goal pairs per frame')
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument(
+        '--unlabelled-cost',
+        type=float,
+        help=f"cost of unlabelled (255) ground-truth pixels (default: {AEROSCAPES_CLASSES[0]}'s)",
+    )
+    parser.add_argument(
+        '--non-traversable',
+        nargs='*',
+        default=[],
+        metavar='CLASS',
+        help='class names or indices planned as impassable',
+    )
+    parser.add_argument('--image-topic', default=IMAGE_TOPIC)
+    parser.add_argument('--label-topic', default=LABEL_TOPIC)
+    parser.add_argument(
+        '--checkpoints',
+        nargs='+',
+        type=Path,
+        metavar='CKPT',
+        help='Bayesian SegNet, then bootstrap members (default: the shipped weights)',
+    )
+    parser.add_argument('--device', default='auto', help='auto, cpu or cuda[:n]')
+
+
+def run(args: argparse.Namespace) -> int:
+    """Evaluate the bag, write the report and print the summary table."""
+    from riskaware_nav.report import summary_table, write_report
+
+    config = EvaluationConfig(
+        settings=tuple(settings(args.methods, args.risk_weights, args.samples, args.bootstraps)),
+        pairs=args.pairs,
+        seed=args.seed,
+        unlabelled_cost=args.unlabelled_cost,
+        non_traversable=tuple(_class_index(name) for name in args.non_traversable),
+        image_topic=args.image_topic,
+        label_topic=args.label_topic,
+    )
+    check_bag(args.bag, image_topic=args.image_topic, label_topic=args.label_topic)
+    segmenter = None
+    if any(s.method != 'ground_truth' for s in config.settings):
+        segmenter = load_segmenter(args.checkpoints, args.device)
+    evaluation = evaluate_bag(args.bag, segmenter, config)
+    written = write_report(evaluation, args.out)
+    print(summary_table(evaluation))
+    print(f'report: {", ".join(str(p) for p in written)}')
+    return 0
+
+
+def load_segmenter(checkpoints: Sequence[Path] | None, device: str) -> Segmenter:
+    """Return the segmenter of ``checkpoints``: the Bayesian SegNet, then bootstrap members.
+
+    Without checkpoints: the shipped weights, with every bootstrap member shipped.
+    """
+    from riskaware_nav.checkpoint import bootstrap_checkpoint, default_weights_dir
+    from riskaware_nav.sampler import Segmenter
+
+    if checkpoints:
+        return Segmenter.from_checkpoints(checkpoints[0], checkpoints[1:], device=device)
+    folder = default_weights_dir()
+    members = itertools.count()
+    shipped = next(k for k in members if not (folder / bootstrap_checkpoint(k)).is_file())
+    return Segmenter.default(num_bootstraps=shipped, device=device)
+
+
+def _class_index(name: str) -> int:
+    if name.isdigit() and int(name) < len(AEROSCAPES_CLASSES):
+        return int(name)
+    lowered = [c.lower() for c in AEROSCAPES_CLASSES]
+    if name.lower() in lowered:
+        return lowered.index(name.lower())
+    msg = f'unknown class {name!r} (choose from {", ".join(AEROSCAPES_CLASSES)} or 0..11)'
+    raise EvaluationError(msg)

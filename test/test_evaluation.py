@@ -1,0 +1,374 @@
+"""The surprise-factor evaluation: pairs, cost maps, known answers, a bag, the report, the CLI."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from riskaware_nav.bags import IMAGE_TOPIC, LABEL_TOPIC, LabelledImage, write_bag
+from riskaware_nav.checkpoint import ModelMeta, save_checkpoint
+from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
+from riskaware_nav.evaluation import (
+    EvaluationConfig,
+    EvaluationError,
+    PathRecord,
+    Setting,
+    draw_pairs,
+    evaluate_bag,
+    evaluate_paths,
+    gt_cost_map,
+    load_segmenter,
+    settings,
+    summarize,
+)
+from riskaware_nav.planner import NoPathError, plan
+from riskaware_nav.report import write_report
+from test_bags import FIXTURES, raw_image, write_raw
+
+REPO = Path(__file__).resolve().parents[1]
+ROAD, VEGETATION, CAR, BACKGROUND = (
+    AEROSCAPES_CLASSES.index(n) for n in ('Road', 'Vegetation', 'Car', 'Background')
+)
+GT_ONLY = (Setting('ground_truth', 0.0, 0, 0),)
+
+
+def cli(*args: str | Path) -> subprocess.CompletedProcess[str]:
+    code = 'import sys; from riskaware_nav.cli import main; sys.exit(main())'
+    return subprocess.run(
+        [sys.executable, '-c', code, *map(str, args)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def scene(seed: int, height: int = 24, width: int = 32) -> LabelledImage:
+    """A small labelled scene: vegetation, a road, a car, some unlabelled pixels."""
+    rng = np.random.default_rng(seed)
+    labels = np.full((height, width), VEGETATION, np.uint8)
+    labels[:, width // 3 : width // 3 + 4] = ROAD
+    labels[height // 2 : height // 2 + 3, 5:12] = CAR
+    labels[:2, :3] = 255
+    image = rng.integers(0, 256, (height, width, 3), dtype=np.uint8)
+    return LabelledImage(image, labels)
+
+
+# Building blocks
+
+
+def test_gt_cost_map_costs_unlabelled_pixels_as_background_by_default() -> None:
+    labels = np.array([[ROAD, 255], [CAR, VEGETATION]], np.uint8)
+    np.testing.assert_array_equal(gt_cost_map(labels, DEFAULT_CLASS_COSTS), [[1, 20], [90, 5]])
+    np.testing.assert_array_equal(
+        gt_cost_map(labels, DEFAULT_CLASS_COSTS, 33.0), [[1, 33], [90, 5]]
+    )
+    assert gt_cost_map(labels, DEFAULT_CLASS_COSTS).dtype == np.float32
+
+
+def test_gt_cost_map_rejects_labels_outside_the_classes() -> None:
+    with pytest.raises(EvaluationError, match=r'values \[12, 200\] outside 0..11 and 255'):
+        gt_cost_map(np.array([[12, 200, 255]]), DEFAULT_CLASS_COSTS)
+    with pytest.raises(EvaluationError, match='H×W integer array'):
+        gt_cost_map(np.zeros((2, 2, 3), np.uint8), DEFAULT_CLASS_COSTS)
+    with pytest.raises(EvaluationError, match='unlabelled cost must be finite and positive'):
+        gt_cost_map(np.zeros((2, 2), np.uint8), DEFAULT_CLASS_COSTS, 0.0)
+
+
+def test_pairs_are_seeded_per_frame_and_lie_on_traversable_labelled_cells() -> None:
+    labels = scene(0).labels
+    kwargs = {'seed': 3, 'class_costs': DEFAULT_CLASS_COSTS, 'non_traversable': (CAR,)}
+    pairs = draw_pairs(labels, 50, frame_index=4, **kwargs)
+    assert pairs.shape == (50, 2, 2) and pairs.dtype == np.int64
+    np.testing.assert_array_equal(pairs, draw_pairs(labels, 50, frame_index=4, **kwargs))
+    assert not np.array_equal(pairs, draw_pairs(labels, 50, frame_index=5, **kwargs))
+    cells = labels[pairs[..., 0], pairs[..., 1]]
+    assert not np.isin(cells, [CAR, 255]).any()
+    assert (pairs[:, 0] != pairs[:, 1]).any(axis=1).all()
+
+
+def test_a_frame_without_two_traversable_cells_cannot_be_paired() -> None:
+    labels = np.full((3, 3), 255, np.uint8)
+    labels[1, 1] = ROAD
+    with pytest.raises(EvaluationError, match='1 traversable labelled cells, 2 are needed'):
+        draw_pairs(labels, 1, seed=0, frame_index=0, class_costs=DEFAULT_CLASS_COSTS)
+
+
+def test_surprise_of_a_hand_made_frame_has_the_known_answer() -> None:
+    # Ground truth: a car in the middle of a road. The prediction misses it (all road) but
+    # is uncertain there, so the risk-aware planner goes round through the vegetation below.
+    gt = np.array(
+        [
+            [VEGETATION] * 5,
+            [ROAD, ROAD, CAR, ROAD, ROAD],
+            [VEGETATION] * 5,
+        ],
+        np.uint8,
+    )
+    gt_cost = gt_cost_map(gt, DEFAULT_CLASS_COSTS)
+    class_cost = np.array([[5] * 5, [1] * 5, [5] * 5], np.float32)  # predicted: road in row 1
+    uncertainty = np.zeros((3, 5), np.float32)
+    uncertainty[1, 2] = 2.0
+    uncertainty[0, 1:4] = 3.0
+    pairs = np.array([[[1, 0], [1, 4]]])
+
+    def planner(cost: np.ndarray):
+        return lambda start, goal: plan(cost, start, goal).path
+
+    (neutral,) = evaluate_paths(pairs, planner(class_cost), class_cost, gt_cost)
+    assert neutral.cells == 5  # straight through the car
+    assert neutral.expected_cost == 5.0 and neutral.actual_cost == 94.0
+    assert neutral.surprise == pytest.approx(89 / 94)
+    risky = class_cost + 8.0 * uncertainty  # C = L + λ·V̂, λ = 8
+    (aware,) = evaluate_paths(pairs, planner(risky), class_cost, gt_cost)
+    np.testing.assert_array_equal(aware.path, [[1, 0], [1, 1], [2, 2], [1, 3], [1, 4]])
+    assert aware.expected_cost == 9.0 and aware.actual_cost == 9.0  # L: 1+1+5+1+1
+    assert aware.surprise == 0.0
+
+
+def test_a_pair_without_a_path_is_recorded_as_failed() -> None:
+    gt_cost = np.ones((2, 2), np.float32)
+
+    def blocked(start: tuple[int, int], goal: tuple[int, int]) -> np.ndarray:
+        raise NoPathError(f'no path from {start} to {goal}')
+
+    (result,) = evaluate_paths(np.array([[[0, 0], [1, 1]]]), blocked, gt_cost, gt_cost)
+    assert result.error == 'no path from (0, 0) to (1, 1)'
+    assert math.isnan(result.surprise) and result.path is None
+
+
+def test_summary_is_a_mean_of_ratios_paired_with_the_baseline() -> None:
+    def record(setting: Setting, frame: int, pair: int, expected: float, actual: float):
+        from riskaware_nav.evaluation import PathResult
+
+        surprise = abs(expected - actual) / actual
+        result = PathResult(pair, (0, 0), (1, 1), expected, actual, surprise, 2, None, None)
+        return PathRecord(setting, frame, 0, result)
+
+    base = Setting('deterministic', 0.0, 0, 0)
+    ours = Setting('dropout', 8.0, 5, 0)
+    baseline = [record(base, 0, 0, 1.0, 2.0), record(base, 0, 1, 10.0, 100.0)]
+    records = [record(ours, 0, 0, 2.0, 2.0), record(ours, 0, 1, 50.0, 100.0)]
+    summary = summarize(ours, records, [12.0, 14.0], baseline)
+    assert summary.mean_surprise == pytest.approx((0.0 + 0.5) / 2)  # not |52 − 102| / 102
+    assert summary.mean_expected_cost == 26.0 and summary.mean_actual_cost == 51.0
+    assert summary.inference_ms == 13.0 and summary.samples == 5
+    assert summary.vs_deterministic is not None
+    assert summary.vs_deterministic.mean == pytest.approx(((0 - 0.5) + (0.5 - 0.9)) / 2)
+    low, high = summary.ci95
+    assert low <= summary.mean_surprise <= high
+
+
+def test_settings_expand_the_sweep_once_per_combination() -> None:
+    got = settings(['ground_truth', 'deterministic', 'dropout', 'bootstrap'], [0, 8], [5], [3, 5])
+    assert got == [
+        Setting('ground_truth', 0.0, 0, 0),
+        Setting('deterministic', 0.0, 0, 0),
+        Setting('dropout', 0.0, 5, 0),
+        Setting('dropout', 8.0, 5, 0),
+        Setting('bootstrap', 0.0, 0, 3),
+        Setting('bootstrap', 0.0, 0, 5),
+        Setting('bootstrap', 8.0, 0, 3),
+        Setting('bootstrap', 8.0, 0, 5),
+    ]
+    with pytest.raises(EvaluationError, match="unknown method 'magic'"):
+        settings(['magic'], [8], [5], [5])
+    with pytest.raises(EvaluationError, match='T values must be finite and ≥ 1'):
+        settings(['dropout'], [8], [0], [5])
+
+
+# A whole bag
+
+
+def test_ground_truth_method_has_exactly_zero_surprise_and_every_frame_is_listed(
+    tmp_path: Path,
+) -> None:
+    frames = [scene(k) for k in range(3)]
+    image, labels = frames[0]
+    img = 'sensor_msgs/msg/Image'
+    bag = write_raw(
+        tmp_path / 'bag',
+        [
+            *(
+                message
+                for k, (image, labels) in enumerate(frames)
+                for message in (
+                    (IMAGE_TOPIC, img, 10 + k, raw_image(10 + k, image, 'rgb8')),
+                    (LABEL_TOPIC, img, 10 + k, raw_image(10 + k, labels, 'mono8')),
+                )
+            ),
+            (IMAGE_TOPIC, img, 20, raw_image(20, image, 'rgb8')),  # no label
+            (IMAGE_TOPIC, img, 21, raw_image(21, image, 'rgb8')),  # label of the wrong size
+            (LABEL_TOPIC, img, 21, raw_image(21, labels[:-1], 'mono8')),
+        ],
+    )
+    config = EvaluationConfig(settings=GT_ONLY, pairs=4, seed=1)
+    evaluation = evaluate_bag(bag, None, config, progress=False)
+    (summary,) = evaluation.summaries
+    assert summary.mean_surprise == 0.0 and summary.paths == 12 and summary.failed_paths == 0
+    assert all(r.result.surprise == 0.0 for r in evaluation.records)
+    assert evaluation.frames.total == 5 and evaluation.frames.evaluated == 3
+    assert [(s.index, s.stamp_ns) for s in evaluation.frames.skipped] == [(3, 20), (4, 21)]
+    written = write_report(evaluation, tmp_path / 'report')
+    report = json.loads((tmp_path / 'report' / 'report.json').read_text())
+    assert report['frames'] == {
+        'total': 5,
+        'evaluated': 3,
+        'skipped': [
+            {'index': 3, 'stamp': 20, 'reason': f'no label on {LABEL_TOPIC} with this stamp'},
+            {'index': 4, 'stamp': 21, 'reason': 'label is 23×32, image is 24×32'},
+        ],
+    }
+    (result,) = report['results']
+    assert result['method'] == 'ground_truth' and result['mean_surprise'] == 0.0
+    assert set(result) >= {
+        'method',
+        'risk_weight',
+        'samples',
+        'mean_expected_cost',
+        'mean_actual_cost',
+        'mean_surprise',
+        'ci95',
+        'paths',
+        'failed_paths',
+        'inference_ms',
+    }
+    assert report['settings']['unlabelled_cost'] == 20.0
+    with (tmp_path / 'report' / 'paths.csv').open() as stream:
+        rows = list(csv.DictReader(stream))
+    assert len(rows) == 12 and {r['surprise'] for r in rows} == {'0.0'}
+    markdown = (tmp_path / 'report' / 'report.md').read_text()
+    assert 'Unlabelled ground-truth pixels (255) count at cost 20' in markdown
+    assert 'label is 23×32, image is 24×32' in markdown
+    assert tmp_path / 'report' / 'qualitative.png' in written
+
+
+def test_evaluate_cli_writes_the_report(tmp_path: Path) -> None:
+    bag = tmp_path / 'bag'
+    write_bag(bag, [scene(k) for k in range(2)], storage='mcap')
+    out = tmp_path / 'out'
+    result = cli('evaluate', bag, '--methods', 'ground_truth', '--pairs', '3', '--out', out)
+    assert result.returncode == 0, result.stderr
+    assert 'Surprise factor | 0.000' in result.stdout
+    assert {p.name for p in out.iterdir()} >= {'report.json', 'report.md', 'paths.csv'}
+
+
+@pytest.mark.parametrize('fixture', FIXTURES, ids=lambda p: p.name)
+def test_evaluate_cli_on_a_bag_without_images_is_one_line_and_exit_status_2(
+    tmp_path: Path, fixture: Path
+) -> None:
+    result = cli('evaluate', fixture, '--out', tmp_path / 'out')
+    assert result.returncode == 2
+    assert 'Traceback' not in result.stderr
+    assert result.stderr.count('\n') == 1
+    assert f'lacks {IMAGE_TOPIC} and {LABEL_TOPIC}; its topics: ' in result.stderr
+    assert not (tmp_path / 'out').exists()
+
+
+def test_evaluate_cli_on_a_missing_or_truncated_bag_is_one_line_and_exit_status_2(
+    tmp_path: Path,
+) -> None:
+    bag = tmp_path / 'bag'
+    write_bag(bag, [scene(0)])
+    db = bag / 'bag.db3'
+    db.write_bytes(db.read_bytes()[:1000])
+    for path, message in ((tmp_path / 'none', 'does not exist'), (bag, 'corrupt or truncated')):
+        result = cli('evaluate', path, '--methods', 'ground_truth', '--out', tmp_path / 'out')
+        assert result.returncode == 2
+        assert result.stderr.count('\n') == 1 and 'Traceback' not in result.stderr
+        assert message in result.stderr
+
+
+# With a (tiny, random) model
+
+
+@pytest.fixture(scope='module')
+def checkpoints(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
+    """A tiny Bayesian SegNet and two bootstrap SegNets, randomly initialised."""
+    torch.manual_seed(0)
+    folder = tmp_path_factory.mktemp('models')
+    paths = []
+    for name, arch in (('dropout', 'bayesian_segnet'), ('b0', 'segnet'), ('b1', 'segnet')):
+        meta = ModelMeta(arch=arch, width=1 / 16, input_size=(32, 32))
+        path = folder / f'{name}.pt'
+        save_checkpoint(path, meta.build(), meta)
+        paths.append(path)
+    return paths
+
+
+def test_every_method_is_evaluated_on_the_same_pairs_with_one_segmentation_per_lambda_sweep(
+    tmp_path: Path, checkpoints: list[Path]
+) -> None:
+    torch.set_num_threads(1)
+    bag = tmp_path / 'bag'
+    write_bag(bag, [scene(k) for k in range(2)])
+    segmenter = load_segmenter(checkpoints, 'cpu')
+    sweep = settings(
+        ['ground_truth', 'deterministic', 'dropout', 'bootstrap', 'combined'], [0, 8], [2], [2]
+    )
+    config = EvaluationConfig(settings=tuple(sweep), pairs=3, seed=5)
+    evaluation = evaluate_bag(bag, segmenter, config, progress=False)
+    assert evaluation.frames.evaluated == 2
+    by_setting = {s.setting: s for s in evaluation.summaries}
+    assert len(by_setting) == 8
+    assert all(s.paths == 6 for s in evaluation.summaries)
+    for method in ('dropout', 'bootstrap', 'combined'):
+        zero = next(s for s in evaluation.summaries if s.method == method and s.risk_weight == 0)
+        eight = next(s for s in evaluation.summaries if s.method == method and s.risk_weight == 8)
+        assert zero.inference_ms == eight.inference_ms > 0  # the same segmentation, reused
+        assert eight.vs_deterministic is not None
+    assert by_setting[Setting('ground_truth', 0.0, 0, 0)].mean_surprise == 0.0
+    starts = {
+        (r.setting, r.frame_index, r.result.pair): r.result.start for r in evaluation.records
+    }
+    for (_, frame, pair), start in starts.items():
+        assert start == starts[(Setting('ground_truth', 0.0, 0, 0), frame, pair)]
+    again = evaluate_bag(bag, segmenter, config, progress=False)
+    assert [s.mean_surprise for s in again.summaries] == [
+        s.mean_surprise for s in evaluation.summaries
+    ]
+    written = {p.name for p in write_report(evaluation, tmp_path / 'report')}
+    assert {'surprise_vs_risk_weight.png', 'qualitative.png', 'report.md'} <= written
+
+
+def test_evaluate_cli_with_checkpoints_prints_table_one(
+    tmp_path: Path, checkpoints: list[Path]
+) -> None:
+    bag = tmp_path / 'bag'
+    write_bag(bag, [scene(0)])
+    result = cli(
+        'evaluate',
+        bag,
+        '--out',
+        tmp_path / 'out',
+        '--pairs',
+        '2',
+        '--samples',
+        '2',
+        '--bootstraps',
+        '2',
+        '--device',
+        'cpu',
+        '--checkpoints',
+        *checkpoints,
+    )
+    assert result.returncode == 0, result.stderr
+    assert (
+        '| Measure | Ground Truth | Deterministic | Dropout (λ=8 T=2) | Bootstraps (λ=8 K=2) |'
+        in result.stdout
+    )
+    report = json.loads((tmp_path / 'out' / 'report.json').read_text())
+    assert [r['method'] for r in report['results']] == [
+        'ground_truth',
+        'deterministic',
+        'dropout',
+        'bootstrap',
+    ]
