@@ -55,8 +55,8 @@ __all__ = [
     'BagError',
     'Frame',
     'LabelledImage',
+    'check_bag',
     'configure_parser',
-    'count_frames',
     'read_frames',
     'run',
     'write_bag',
@@ -207,13 +207,16 @@ def _camera_info(header: Header, height: int, width: int, focal_px: float) -> Ca
 # Reading
 
 
-def count_frames(path: Path, *, image_topic: str = IMAGE_TOPIC) -> int:
-    """Return the number of messages on ``image_topic`` that the bag's metadata lists."""
+def check_bag(
+    path: Path, *, image_topic: str = IMAGE_TOPIC, label_topic: str = LABEL_TOPIC
+) -> int:
+    """Check that :func:`read_frames` can read the bag; return its number of image messages."""
     reader = _open(path)
     try:
-        return sum(c.msgcount for c in reader.connections if c.topic == image_topic)
+        images, _ = _connections(reader, image_topic, label_topic)
     finally:
         reader.close()
+    return sum(c.msgcount for c in images)
 
 
 def read_frames(

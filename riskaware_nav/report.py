@@ -166,27 +166,27 @@ def _difference(summary: MethodSummary) -> str:
 def _sweep_table(
     summaries: Sequence[MethodSummary], method: str, key: Callable[[MethodSummary], int], name: str
 ) -> list[str]:
-    """Rows 'name | values' and 'surprise' for each λ where ``method`` has ≥ 2 values of key."""
-    groups: dict[float, list[MethodSummary]] = defaultdict(list)
-    for s in summaries:
-        if s.method == method:
-            groups[s.risk_weight].append(s)
-    lines: list[str] = []
-    for weight, group in sorted(groups.items()):
-        if len({key(s) for s in group}) < 2:
-            continue
-        group = sorted(group, key=key)
-        lines += [
-            f'{TITLES[method]}, λ = {weight:g}:',
-            '',
-            f'| {name} | ' + ' | '.join(str(key(s)) for s in group) + ' |',
-            '|' + '---|' * (len(group) + 1),
-            '| Surprise | ' + ' | '.join(_fmt(s.mean_surprise) for s in group) + ' |',
-            '| 95% CI | ' + ' | '.join(_ci(*s.ci95) for s in group) + ' |',
-            '| Inference ms | ' + ' | '.join(_fmt(s.inference_ms, 1) for s in group) + ' |',
-            '',
-        ]
-    return lines
+    """Surprise and runtime vs ``key`` for ``method`` at the λ nearest the paper's λ = 8.
+
+    Empty when ``method`` has fewer than two values of ``key`` at that λ.
+    """
+    own = [s for s in summaries if s.method == method]
+    if not own:
+        return []
+    weight = min((s.risk_weight for s in own), key=lambda w: abs(w - REFERENCE.risk_weight))
+    group = sorted((s for s in own if s.risk_weight == weight), key=key)
+    if len({key(s) for s in group}) < 2:
+        return []
+    return [
+        f'{TITLES[method]}, λ = {weight:g}:',
+        '',
+        f'| {name} | ' + ' | '.join(str(key(s)) for s in group) + ' |',
+        '|' + '---|' * (len(group) + 1),
+        '| Surprise | ' + ' | '.join(_fmt(s.mean_surprise) for s in group) + ' |',
+        '| 95% CI | ' + ' | '.join(_ci(*s.ci95) for s in group) + ' |',
+        '| Inference ms | ' + ' | '.join(_fmt(s.inference_ms, 1) for s in group) + ' |',
+        '',
+    ]
 
 
 def report_markdown(evaluation: Evaluation, plots: Sequence[Path] = ()) -> str:
@@ -319,10 +319,9 @@ def _line_plot(
     axes = figure.add_subplot()
     for name, points in series.items():
         x, y, low, high = (np.array(v, dtype=np.float64) for v in zip(*points, strict=True))
-        colour = COLOURS.get(name.split(' ')[0])
-        axes.plot(x, y, marker='o', label=name, color=colour)
+        (line,) = axes.plot(x, y, marker='o', label=name)
         if not np.isnan(low).all():
-            axes.fill_between(x, low, high, alpha=0.2, color=colour)
+            axes.fill_between(x, low, high, alpha=0.15, color=line.get_color())
     axes.set_title(title)
     axes.set_xlabel(xlabel)
     axes.set_ylabel(ylabel)

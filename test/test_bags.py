@@ -24,7 +24,7 @@ from riskaware_nav.bags import (
     TYPESTORE,
     BagError,
     LabelledImage,
-    count_frames,
+    check_bag,
     read_frames,
     write_bag,
 )
@@ -122,7 +122,7 @@ def test_written_bag_reads_back_every_frame_exactly(
         np.testing.assert_array_equal(frame.labels, original.labels)
     stamps = [f.stamp_ns for f in read]
     assert stamps == sorted(set(stamps))
-    assert count_frames(bag) == 5
+    assert check_bag(bag) == 5
     reader = Reader(bag)
     reader.open()
     topics = reader.topics
