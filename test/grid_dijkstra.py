@@ -18,24 +18,27 @@ from scipy.sparse.csgraph import dijkstra
 def grid_graph(cost: NDArray[np.floating], connectivity: int, diagonal: str) -> csr_matrix:
     """The directed graph of the cost model; impassable (+inf) cells have no edges."""
     rows, cols = cost.shape
-    index = np.arange(cost.size).reshape(rows, cols)
     steps = [(-1, 0), (0, -1), (0, 1), (1, 0)]
     if connectivity == 8:
         steps += [(-1, -1), (-1, 1), (1, -1), (1, 1)]
-    sources, targets, weights = [], [], []
-    for dr, dc in steps:
-        r0, r1 = max(0, -dr), rows - max(0, dr)
-        c0, c1 = max(0, -dc), cols - max(0, dc)
-        entered = cost[r0 + dr : r1 + dr, c0 + dc : c1 + dc].astype(np.float64)
-        passable = np.isfinite(entered) & np.isfinite(cost[r0:r1, c0:c1])
-        factor = math.sqrt(2) if diagonal == 'sqrt2' and dr and dc else 1.0
-        sources.append(index[r0:r1, c0:c1][passable])
-        targets.append(index[r0 + dr : r1 + dr, c0 + dc : c1 + dc][passable])
-        weights.append(entered[passable] * factor)
-    return csr_matrix(
-        (np.concatenate(weights), (np.concatenate(sources), np.concatenate(targets))),
-        shape=(cost.size, cost.size),
+    padded = np.pad(cost.astype(np.float64), 1, constant_values=math.inf)  # off-map: no edge
+    sqrt2 = diagonal == 'sqrt2'
+    weight = np.stack(
+        [
+            padded[1 + dr : 1 + dr + rows, 1 + dc : 1 + dc + cols]
+            * (math.sqrt(2) if sqrt2 and dr and dc else 1.0)
+            for dr, dc in steps
+        ],
+        axis=-1,
     )
+    weight[~np.isfinite(cost)] = math.inf  # nor out of an impassable cell
+    target = np.arange(cost.size, dtype=np.int32).reshape(rows, cols, 1) + np.array(
+        [dr * cols + dc for dr, dc in steps], dtype=np.int32
+    )
+    edge = np.isfinite(weight)
+    # row-major sources with their edges in order: the CSR layout, built without sorting
+    indptr = np.concatenate([[0], np.cumsum(edge.reshape(cost.size, -1).sum(axis=1))])
+    return csr_matrix((weight[edge], target[edge], indptr), shape=(cost.size, cost.size))
 
 
 def optimal_costs(
