@@ -25,6 +25,7 @@ __all__ = [
     'report_json',
     'report_markdown',
     'summary_table',
+    'title',
     'write_report',
 ]
 
@@ -134,7 +135,7 @@ def _result_json(summary: MethodSummary) -> dict[str, Any]:
 def summary_table(evaluation: Evaluation) -> str:
     """Return the paper's Table I for this evaluation, as a Markdown table."""
     rows = headline(evaluation)
-    header = ['Measure', *(f'{TITLES[s.method]}{_setting_note(s)}' for s in rows)]
+    header = ['Measure', *(title(s) for s in rows)]
     lines = [
         '| ' + ' | '.join(header) + ' |',
         '|' + '---|' * len(header),
@@ -150,10 +151,12 @@ def summary_table(evaluation: Evaluation) -> str:
     return '\n'.join(lines)
 
 
-def _setting_note(summary: MethodSummary) -> str:
+def title(summary: MethodSummary) -> str:
+    """Return the column title of a summary, e.g. ``Dropout (λ=8 T=5)``."""
+    name = TITLES[summary.method]
     if summary.method in ('ground_truth', 'deterministic'):
-        return ''
-    return ' (' + summary.setting.label().split(' ', 1)[1] + ')'
+        return name
+    return f'{name} (' + summary.setting.label().split(' ', 1)[1] + ')'
 
 
 def _difference(summary: MethodSummary) -> str:

@@ -1,0 +1,94 @@
+"""The experiments command: the paper's settings, the per-bag reports and the summary."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from riskaware_nav.bags import write_bag
+from riskaware_nav.evaluation import EvaluationConfig, Setting, load_segmenter
+from riskaware_nav.experiments import (
+    BOOTSTRAPS,
+    RISK_WEIGHTS,
+    SAMPLES,
+    experiment_settings,
+    run_experiments,
+)
+from test_evaluation import checkpoints, cli, scene  # noqa: F401 - checkpoints is a fixture
+
+
+def test_the_settings_cover_every_table_and_figure_of_the_paper() -> None:
+    chosen = set(experiment_settings())
+    table_one = {
+        Setting('ground_truth', 0.0, 0, 0),
+        Setting('deterministic', 0.0, 0, 0),
+        Setting('dropout', 8.0, 5, 0),
+        Setting('bootstrap', 8.0, 0, 5),
+    }
+    assert table_one <= chosen
+    assert {Setting('dropout', w, 5, 0) for w in RISK_WEIGHTS} <= chosen
+    assert {Setting('bootstrap', w, 0, 5) for w in RISK_WEIGHTS} <= chosen
+    assert {Setting('bootstrap', 8.0, 0, k) for k in BOOTSTRAPS} <= chosen
+    assert {Setting('dropout', 8.0, t, 0) for t in SAMPLES} <= chosen
+    assert RISK_WEIGHTS[0] == 0 and RISK_WEIGHTS[-1] == 20
+    assert len(chosen) == len(experiment_settings())
+
+
+def test_the_settings_use_only_the_bootstrap_members_there_are() -> None:
+    few = experiment_settings(max_bootstraps=3)
+    assert max(s.num_bootstraps for s in few) == 3
+    assert not any(s.method in ('bootstrap', 'combined') for s in experiment_settings(0))
+
+
+def test_experiments_write_each_bags_report_and_the_summary(
+    tmp_path: Path,
+    checkpoints: list[Path],  # noqa: F811
+) -> None:
+    torch.set_num_threads(1)
+    bags = []
+    for name, seed in (('in_domain', 0), ('shifted', 10)):
+        bags.append(tmp_path / name)
+        write_bag(bags[-1], [scene(seed + k, 24, 32) for k in range(2)])
+    segmenter = load_segmenter(checkpoints, 'cpu')
+    config = EvaluationConfig(
+        settings=experiment_settings(segmenter.num_bootstrap_models), pairs=2
+    )
+    out = tmp_path / 'out'
+    evaluations = run_experiments(bags, segmenter, out, config, progress=False)
+    assert [e.frames.evaluated for e in evaluations] == [2, 2]
+    for bag in bags:
+        report = json.loads((out / bag.name / 'report.json').read_text())
+        assert len(report['results']) == len(config.settings)
+        assert (out / bag.name / 'surprise_vs_risk_weight.png').is_file()
+        assert (out / bag.name / 'runtime_vs_samples.png').is_file()
+    summary = (out / 'report.md').read_text()
+    for heading in (
+        '## Headline: does taking uncertainty into account lower the surprise?',
+        '## Table I: `in_domain`',
+        '## Table I: `shifted`',
+        '## Table II: surprise vs the number of bootstraps K (λ = 8)',
+        '## Table III: surprise vs the number of dropout passes T (λ = 8)',
+        '| paper, Kentland | 0.776 | 0.704 | 0.761 | 0.771 | 0.790 |',
+        '- platform:',
+    ):
+        assert heading in summary
+
+
+def test_experiments_cli_errors_are_one_line_and_exit_status_2(tmp_path: Path) -> None:
+    result = cli('experiments', '--out', tmp_path / 'out', '--bags', tmp_path / 'none')
+    assert result.returncode == 2
+    assert result.stderr.count('\n') == 1 and 'Traceback' not in result.stderr
+    assert 'does not exist' in result.stderr
+
+
+@pytest.mark.parametrize('bag', ['aeroscapes_synth_val', 'shifted_synth'])
+def test_the_bundled_bags_hold_the_papers_frame_counts(bag: str) -> None:
+    from riskaware_nav.bags import check_bag
+
+    path = Path(__file__).resolve().parents[1] / 'bags' / bag
+    if not path.exists():
+        pytest.skip(f'bags/{bag} is not made yet')
+    assert check_bag(path) == {'aeroscapes_synth_val': 20, 'shifted_synth': 16}[bag]
