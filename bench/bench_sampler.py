@@ -1,0 +1,242 @@
+"""Benchmark the MC-dropout sampler against T sequential full passes of the plain model.
+
+For each width and T it prints, measured in the same run and interleaved so that both see the
+same machine load: (a) ms for T full forward passes of the unmodified Bayesian SegNet (eval,
+NCHW, BatchNorm unfolded, dropout sampled), (b) ms for one ``Segmenter.segment(method='dropout')``
+call (preprocessing, prefix sharing, chunked passes, softmax, statistics, everything), the ratio
+(b)/(a), and the peak RSS (and CUDA memory) so far. Then, for T=10, the cost of the statistics:
+the streaming Welford accumulation (:class:`RunningConfidence`) with and without the softmax, next
+to :func:`confidence_estimate` and a straightforward numpy Algorithm 1, as a share of (b).
+
+Runs without ROS, on CPU or CUDA (``--device auto``)::
+
+    python bench/bench_sampler.py                          # the issue's table (CPU: minutes)
+    python bench/bench_sampler.py --samples 1 2 3 4 5 6 7 8 9 10   # e.g. on a GPU
+    python bench/bench_sampler.py --sweep                   # max_batch × channels_last at T=10
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import resource
+import sys
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from riskaware_nav.checkpoint import LoadedModel, ModelMeta, preprocess
+from riskaware_nav.classes import DEFAULT_CLASS_COSTS
+from riskaware_nav.model import SegNet, bayesian_segnet
+from riskaware_nav.sampler import Segmenter
+from riskaware_nav.uncertainty import RunningConfidence, confidence_estimate
+
+if TYPE_CHECKING:
+    from collections.abc import Callable, Sequence
+
+
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--widths', type=float, nargs='+', default=[1 / 8, 1 / 4])
+    parser.add_argument('--samples', type=int, nargs='+', default=[1, 2, 5, 10])
+    parser.add_argument('--size', type=int, nargs=2, default=[360, 480], metavar=('H', 'W'))
+    parser.add_argument('--repeats', type=int, default=3, help='timed runs per cell (min kept)')
+    parser.add_argument('--device', default='auto')
+    parser.add_argument('--max-batch', type=int, default=None, help='default: per device')
+    parser.add_argument(
+        '--precision', default='float32', choices=['float32', 'float16', 'bfloat16']
+    )
+    parser.add_argument('--channels-last', choices=['auto', 'on', 'off'], default='auto')
+    parser.add_argument('--sweep', action='store_true', help='try max_batch and channels_last')
+    return parser.parse_args(argv)
+
+
+def machine() -> str:
+    """Describe the processor (lscpu's model name) and, if used, the GPU."""
+    name = platform.processor() or platform.machine()
+    cpuinfo = Path('/proc/cpuinfo')
+    if cpuinfo.exists():
+        for line in cpuinfo.read_text().splitlines():
+            if line.startswith('model name'):
+                name = line.split(':', 1)[1].strip()
+                break
+    text = f'{name}, {torch.get_num_threads()} torch threads, torch {torch.__version__}'
+    if torch.cuda.is_available():
+        text += f', GPU {torch.cuda.get_device_name()}'
+    return text
+
+
+def sync(device: torch.device) -> None:
+    if device.type == 'cuda':
+        torch.cuda.synchronize(device)
+
+
+def peak_memory_mib(device: torch.device) -> str:
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    text = f'{rss:.0f}'
+    if device.type == 'cuda':
+        text += f' (CUDA {torch.cuda.max_memory_allocated(device) / 2**20:.0f})'
+    return text
+
+
+def interleaved(
+    runs: dict[str, Callable[[], object]], repeats: int, device: torch.device
+) -> dict[str, float]:
+    """Time each run ``repeats`` times, alternating between them; return the min ms of each."""
+    times: dict[str, list[float]] = {name: [] for name in runs}
+    for run in runs.values():  # warm-up
+        run()
+    for _ in range(repeats):
+        for name, run in runs.items():
+            sync(device)
+            start = time.perf_counter()
+            run()
+            sync(device)
+            times[name].append((time.perf_counter() - start) * 1e3)
+    return {name: min(values) for name, values in times.items()}
+
+
+def full_passes(model: SegNet, x: torch.Tensor, num_samples: int, device: torch.device) -> None:
+    """(a): T sequential forward passes of the unmodified model with sampled dropout."""
+    generator = torch.Generator(device=device).manual_seed(0)
+    with torch.inference_mode():
+        for _ in range(num_samples):
+            model(x, generator=generator)
+
+
+def numpy_algorithm_1(probs: np.ndarray, costs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A straightforward numpy Algorithm 1, for comparison."""
+    labels = probs.mean(axis=0).argmax(axis=0)
+    uncertainty = (costs[:, None, None] * probs).std(axis=0).mean(axis=0)
+    return costs[labels], uncertainty
+
+
+def bench_width(width: float, args: argparse.Namespace, image: np.ndarray) -> None:
+    torch.manual_seed(0)
+    model = bayesian_segnet(width=width).eval()
+    meta = ModelMeta(arch='bayesian_segnet', width=width, input_size=tuple(args.size))
+    channels_last = {'auto': None, 'on': True, 'off': False}[args.channels_last]
+    segmenter = Segmenter(
+        LoadedModel(model, meta),
+        [],
+        device=args.device,
+        max_batch=args.max_batch,
+        precision=args.precision,
+        channels_last=channels_last,
+    )
+    device = segmenter.device
+    model.to(device)
+    x = preprocess(image, meta).to(device)
+    print(
+        f'\nwidth {width:g}: max_batch={segmenter.max_batch} '
+        f'channels_last={segmenter.channels_last} precision={segmenter.precision}'
+    )
+    header = ('T', '(a) passes ms', '(b) sampler ms', '(b)/(a)', 'peak RSS MiB')
+    print('{:>3} {:>14} {:>15} {:>8} {:>14}'.format(*header))
+    sampler_ms = 0.0
+    for num_samples in args.samples:
+        ms = interleaved(
+            {
+                'a': lambda t=num_samples: full_passes(model, x, t, device),
+                'b': lambda t=num_samples: segmenter.segment(
+                    image, method='dropout', num_samples=t
+                ),
+            },
+            args.repeats,
+            device,
+        )
+        sampler_ms = ms['b']
+        print(
+            f'{num_samples:>3} {ms["a"]:>14.1f} {ms["b"]:>15.1f} {ms["b"] / ms["a"]:>8.2f} '
+            f'{peak_memory_mib(device):>14}'
+        )
+    bench_statistics(model, x, segmenter, max(args.samples), sampler_ms, args.repeats)
+
+
+def bench_statistics(
+    model: SegNet,
+    x: torch.Tensor,
+    segmenter: Segmenter,
+    num_samples: int,
+    sampler_ms: float,
+    repeats: int,
+) -> None:
+    """Time Algorithm 1 on T real outputs, as a share of the sampler's time at that T."""
+    device = segmenter.device
+    generator = torch.Generator(device=device).manual_seed(0)
+    with torch.inference_mode():
+        logits = [model(x, generator=generator) for _ in range(num_samples)]
+    probs = [z.softmax(dim=1) for z in logits]
+    stacked = torch.cat(probs)
+    host = stacked.cpu().numpy()
+
+    def streaming(outputs: list[torch.Tensor], softmax: bool) -> None:
+        running = RunningConfidence(DEFAULT_CLASS_COSTS)
+        for output in outputs:
+            running.update(output.softmax(dim=1) if softmax else output)
+        running.result()
+
+    ms = interleaved(
+        {
+            'streaming': lambda: streaming(probs, softmax=False),
+            'softmax + streaming': lambda: streaming(logits, softmax=True),
+            'confidence_estimate': lambda: confidence_estimate(stacked, DEFAULT_CLASS_COSTS),
+            'numpy Algorithm 1': lambda: numpy_algorithm_1(host, DEFAULT_CLASS_COSTS),
+        },
+        repeats,
+        device,
+    )
+    print(f'statistics for T={num_samples} ({tuple(stacked.shape)}):')
+    for name, value in ms.items():
+        print(f'  {name:<22} {value:8.1f} ms = {value / sampler_ms:6.1%} of (b)')
+
+
+def sweep(args: argparse.Namespace, image: np.ndarray) -> None:
+    """Time T=10 for each max_batch and layout, to choose the per-device defaults."""
+    for width in args.widths:
+        torch.manual_seed(0)
+        model = bayesian_segnet(width=width).eval()
+        loaded = LoadedModel(
+            model, ModelMeta(arch='bayesian_segnet', width=width, input_size=tuple(args.size))
+        )
+        runs: dict[str, Callable[[], object]] = {}
+        for channels_last in (False, True):
+            for max_batch in (1, 2, 5, 10):
+                segmenter = Segmenter(
+                    loaded,
+                    [],
+                    device=args.device,
+                    max_batch=max_batch,
+                    precision=args.precision,
+                    channels_last=channels_last,
+                )
+                runs[f'channels_last={channels_last!s:<5} max_batch={max_batch:>2}'] = (
+                    lambda s=segmenter: s.segment(image, method='dropout', num_samples=10)
+                )
+        device = segmenter.device
+        ms = interleaved(runs, args.repeats, device)
+        print(f'\nwidth {width:g}, T=10:')
+        for name, value in sorted(ms.items(), key=lambda item: item[1]):
+            print(f'  {name}: {value:7.1f} ms')
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args(argv)
+    image = np.random.default_rng(0).integers(0, 256, size=(*args.size, 3), dtype=np.uint8)
+    print(f'machine: {machine()}')
+    print(f'input {args.size[0]}×{args.size[1]}, min of {args.repeats} interleaved runs')
+    if args.sweep:
+        sweep(args, image)
+        return 0
+    for width in args.widths:
+        bench_width(width, args, image)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
