@@ -31,13 +31,14 @@ from riskaware_nav.metrics import bootstrap_ci, paired_difference, surprise_fact
 from riskaware_nav.planner import PlanningError, plan
 
 if TYPE_CHECKING:
-    from collections.abc import Callable, Iterable, Sequence
+    from collections.abc import Callable, Iterable, Mapping, Sequence
 
     from numpy.typing import NDArray
 
     from riskaware_nav.sampler import Segmentation, Segmenter
 
 __all__ = [
+    'BASELINE',
     'METHODS',
     'REFERENCE',
     'Evaluation',
@@ -59,6 +60,7 @@ __all__ = [
     'run',
     'settings',
     'summarize',
+    'summarize_all',
 ]
 
 METHODS = ('ground_truth', 'deterministic', 'dropout', 'bootstrap', 'combined')
@@ -359,6 +361,34 @@ def summarize(
     )
 
 
+BASELINE = Setting('deterministic', 0.0, 0, 0)
+"""The risk-neutral baseline every other setting is paired with."""
+
+
+def summarize_all(
+    evaluated: Sequence[Setting],
+    records: Sequence[PathRecord],
+    inference_ms: Mapping[Setting, Sequence[float]],
+    *,
+    seed: int = 0,
+) -> list[MethodSummary]:
+    """Summarise each setting's records, paired with :data:`BASELINE` when it was evaluated."""
+    by_setting: dict[Setting, list[PathRecord]] = {s: [] for s in evaluated}
+    for record in records:
+        by_setting[record.setting].append(record)
+    baseline = by_setting.get(BASELINE)
+    return [
+        summarize(
+            s,
+            by_setting[s],
+            inference_ms.get(s, ()),
+            baseline if s != BASELINE else None,
+            seed=seed,
+        )
+        for s in evaluated
+    ]
+
+
 # The whole bag
 
 
@@ -516,21 +546,7 @@ def evaluate_bag(
                 for r in results
             )
         account.evaluated += 1
-    by_setting: dict[Setting, list[PathRecord]] = {s: [] for s in config.settings}
-    for record in records:
-        by_setting[record.setting].append(record)
-    baseline_setting = Setting('deterministic', 0.0, 0, 0)
-    baseline = by_setting.get(baseline_setting)
-    summaries = [
-        summarize(
-            s,
-            by_setting[s],
-            timings[s],
-            baseline if s != baseline_setting else None,
-            seed=config.seed,
-        )
-        for s in config.settings
-    ]
+    summaries = summarize_all(config.settings, records, timings, seed=config.seed)
     return Evaluation(bag, config, account, summaries, records, figure, machine())
 
 
