@@ -95,6 +95,7 @@ class Frame:
 
     ``index`` counts frames in the order their images appear in the bag (labels without an
     image come last); ``stamp_ns`` is the header stamp, None where the bag lost it.
+    ``image`` is RGB (a mono8 camera's grey replicated), ``labels`` the class indices.
     ``skip_reason`` is None exactly when both ``image`` and ``labels`` are usable.
     """
 
@@ -365,32 +366,28 @@ def _pair(
     if stamp in seen:
         return Frame(index, stamp, None, None, 'image: another image has the same stamp')
     seen.add(stamp)
-    if image.error is not None:
+    if image.error is not None or image.pixels is None:
         return Frame(index, stamp, None, None, f'image: {image.error}')
+    rgb = image.pixels if image.pixels.ndim == 3 else np.dstack([image.pixels] * 3)
     label = labels.get(stamp)
     if label is None:
         reason = f'no label on {label_topic} with this stamp'
         return Frame(
             index,
             stamp,
-            image.pixels,
+            rgb,
             None,
             reason + (f' ({label_failure})' if label_failure else ''),
         )
     if label.pixels is None:
-        return Frame(index, stamp, image.pixels, None, f'label: {label.error}')
-    assert image.pixels is not None
+        return Frame(index, stamp, rgb, None, f'label: {label.error}')
     if label.pixels.ndim != 2:
-        return Frame(
-            index, stamp, image.pixels, None, 'label: colour image, expected mono8 class indices'
-        )
-    if label.pixels.shape != image.pixels.shape[:2]:
+        return Frame(index, stamp, rgb, None, 'label: colour image, expected mono8 class indices')
+    if label.pixels.shape != rgb.shape[:2]:
         size = '×'.join(map(str, label.pixels.shape))
-        expected = '×'.join(map(str, image.pixels.shape[:2]))
-        return Frame(
-            index, stamp, image.pixels, label.pixels, f'label is {size}, image is {expected}'
-        )
-    return Frame(index, stamp, image.pixels, label.pixels, None)
+        expected = '×'.join(map(str, rgb.shape[:2]))
+        return Frame(index, stamp, rgb, label.pixels, f'label is {size}, image is {expected}')
+    return Frame(index, stamp, rgb, label.pixels, None)
 
 
 # The make-bag command

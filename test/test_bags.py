@@ -177,7 +177,7 @@ def test_image_topics_can_be_renamed_and_compressed_images_are_decoded(tmp_path:
 
 
 @pytest.mark.parametrize('encoding', ['rgb8', 'bgr8', 'rgba8', 'bgra8', 'mono8'])
-def test_every_image_encoding_reads_as_rgb_or_mono(tmp_path: Path, encoding: str) -> None:
+def test_every_image_encoding_reads_as_rgb(tmp_path: Path, encoding: str) -> None:
     rgb = np.random.default_rng(1).integers(0, 256, (6, 9, 3), dtype=np.uint8)
     pixels = {
         'rgb8': rgb,
@@ -196,7 +196,7 @@ def test_every_image_encoding_reads_as_rgb_or_mono(tmp_path: Path, encoding: str
     )
     (frame,) = read_frames(bag)
     assert frame.skip_reason is None
-    np.testing.assert_array_equal(frame.image, rgb[..., 0] if encoding == 'mono8' else rgb)
+    np.testing.assert_array_equal(frame.image, rgb[..., [0, 0, 0]] if encoding == 'mono8' else rgb)
 
 
 def test_every_frame_is_accounted_for_with_the_reason_it_is_skipped(tmp_path: Path) -> None:
