@@ -1,12 +1,337 @@
-"""segmentation_node (not implemented yet)."""
+"""segmentation_node: aerial images → risk-aware cost map (OccupancyGrid + RiskCostMap)."""
 
 from __future__ import annotations
 
-import sys
+import threading
+from typing import Any, NamedTuple
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import OccupancyGrid
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image
+from std_msgs.msg import Header
+
+from riskaware_nav.checkpoint import bootstrap_checkpoint, default_weights_dir
+from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS, colorize
+from riskaware_nav.costmap import risk_aware_cost
+from riskaware_nav.grid import MapGeometry, cost_to_occupancy
+from riskaware_nav.images import ImageError, decode_compressed, decode_image
+from riskaware_nav.msg import RiskCostMap
+from riskaware_nav.nodes._main import run_node
+from riskaware_nav.nodes.messages import (
+    MAP_QOS,
+    image_msg,
+    image_qos,
+    occupancy_grid_msg,
+    risk_costmap_msg,
+)
+from riskaware_nav.sampler import METHODS, Segmenter
+from riskaware_nav.uncertainty import MEASURES
+
+STARTUP_ONLY = (
+    'device',
+    'precision',
+    'dropout_checkpoint',
+    'bootstrap_checkpoints',
+    'image_reliability',
+)
+
+#: Parameters and their defaults; config/riskaware_nav.yaml documents each one.
+PARAMETERS: dict[str, Any] = {
+    'method': 'dropout',
+    'num_samples': 5,
+    'num_bootstraps': 5,
+    'risk_weight': 8.0,
+    'uncertainty_measure': 'cost_std',
+    'class_costs': [float(c) for c in DEFAULT_CLASS_COSTS],
+    'dropout_checkpoint': '',
+    'device': 'auto',
+    'precision': 'float32',
+    'max_batch': 0,
+    'seed': 0,
+    'frame_id': 'map',
+    'resolution': 0.1,
+    'origin': [0.0, 0.0],
+    'map_size': [0, 0],
+    'altitude': 0.0,
+    'occupancy_max_cost': 250.0,
+    'image_reliability': 'best_effort',
+}
+
+
+class Frame(NamedTuple):
+    """A decoded camera frame waiting for inference."""
+
+    header: Header
+    image: npt.NDArray[np.uint8]
+
+
+class SegmentationNode(Node):
+    """Segments /uav/camera/image_raw(/compressed) and publishes /risk_costmap(/full)."""
+
+    def __init__(self) -> None:
+        super().__init__('segmentation_node')
+        for name, default in PARAMETERS.items():
+            self.declare_parameter(name, default)
+        for name in ('non_traversable', 'bootstrap_checkpoints'):  # string lists, empty by default
+            self.declare_parameter(name, [], ParameterDescriptor(dynamic_typing=True))
+        for name in (*PARAMETERS, 'non_traversable'):
+            reason = self._invalid(name, self._value(name))
+            if reason:
+                raise ValueError(f'invalid parameter: {reason}')
+        self._segmenter = self._load_segmenter()
+        self._frame: Frame | None = None
+        self._wake = threading.Condition()
+        self._stopping = False
+        self._counts = {'received': 0, 'processed': 0, 'dropped': 0, 'bad_input': 0}
+        self._last_inference_ms = 0.0
+        self._focal_px: tuple[float, int] | None = None  # (fx, image width) from CameraInfo
+
+        self._grid_pub = self.create_publisher(OccupancyGrid, 'risk_costmap', MAP_QOS)
+        self._full_pub = self.create_publisher(RiskCostMap, 'risk_costmap/full', MAP_QOS)
+        self._debug = {
+            name: self.create_publisher(Image, f'segmentation/{name}', 1)
+            for name in ('labels', 'colour', 'uncertainty', 'uncertainty/heat_map', 'overlay')
+        }
+        self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        # DDS keeps a few frames so every one reaches the callback: the node's own depth-1
+        # slot does the dropping, and counts it.
+        qos = image_qos(self.get_parameter('image_reliability').value, depth=5)
+        self.create_subscription(Image, 'uav/camera/image_raw', self._on_image, qos)
+        self.create_subscription(
+            CompressedImage, 'uav/camera/image_raw/compressed', self._on_compressed, qos
+        )
+        self.create_subscription(CameraInfo, 'uav/camera/camera_info', self._on_camera_info, 1)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self._worker = threading.Thread(target=self._work, name='inference', daemon=True)
+        self._worker.start()
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self.get_logger().info(
+            f'ready: {self._value("method")}, {self._num_bootstraps_loaded} bootstrap members, '
+            f'device {self._segmenter.device}'
+        )
+
+    # -- set-up -----------------------------------------------------------------------------
+
+    def _load_segmenter(self) -> Segmenter:
+        weights = default_weights_dir()
+        dropout = self._value('dropout_checkpoint') or str(weights / 'bayesian_segnet.pt')
+        bootstraps = self._value('bootstrap_checkpoints') or [
+            str(weights / bootstrap_checkpoint(k)) for k in range(5)
+        ]
+        self._num_bootstraps_loaded = len(bootstraps)
+        max_batch = self._value('max_batch')
+        return Segmenter.from_checkpoints(
+            dropout,
+            bootstraps,
+            device=self._value('device'),
+            precision=self._value('precision'),
+            max_batch=max_batch if max_batch > 0 else None,
+            seed=self._value('seed'),
+        )
+
+    def _value(self, name: str) -> Any:
+        """A parameter's value (an empty list is a list, whatever its declared type)."""
+        value = self.get_parameter(name).value
+        return list(value) if name in ('non_traversable', 'bootstrap_checkpoints') else value
+
+    def _check_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        for p in params:
+            reason = self._invalid(p.name, p.value)
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    def _invalid(self, name: str, value: Any) -> str | None:
+        """Why a parameter value is rejected, or None."""
+        if name == 'method' and value not in METHODS:
+            return f'method must be one of {METHODS}, got {value!r}'
+        if name in ('num_samples', 'num_bootstraps') and value < 1:
+            return f'{name} must be at least 1, got {value}'
+        loaded = getattr(self, '_num_bootstraps_loaded', None)
+        if name == 'num_bootstraps' and loaded is not None and value > loaded:
+            return f'num_bootstraps {value} exceeds the {loaded} bootstrap members loaded'
+        if name == 'risk_weight' and not value >= 0:
+            return f'risk_weight must be non-negative, got {value}'
+        if name == 'uncertainty_measure' and value not in MEASURES:
+            return f'uncertainty_measure must be one of {MEASURES}, got {value!r}'
+        if name == 'class_costs' and (len(value) != len(AEROSCAPES_CLASSES) or min(value) < 0):
+            return f'class_costs needs {len(AEROSCAPES_CLASSES)} non-negative values'
+        if name == 'non_traversable' and set(value) - {'', *AEROSCAPES_CLASSES}:
+            return (
+                f'non_traversable: unknown classes {sorted(set(value) - set(AEROSCAPES_CLASSES))}'
+            )
+        if name == 'occupancy_max_cost' and not value > 0:
+            return 'occupancy_max_cost must be positive'
+        if name in STARTUP_ONLY and hasattr(self, '_segmenter'):
+            return f'{name} is read at start-up only'
+        return None
+
+    # -- input ------------------------------------------------------------------------------
+
+    def _on_image(self, msg: Image) -> None:
+        self._accept(
+            msg.header,
+            lambda: decode_image(msg.encoding, msg.height, msg.width, msg.step, msg.data),
+        )
+
+    def _on_compressed(self, msg: CompressedImage) -> None:
+        self._accept(msg.header, lambda: decode_compressed(msg.format, msg.data))
+
+    def _accept(self, header: Header, decode: Any) -> None:
+        """Decode a frame into the depth-1 input slot (a newer frame replaces a waiting one)."""
+        self._counts['received'] += 1
+        try:
+            image = decode()
+        except ImageError as exc:
+            self._bad_input(
+                f'skipping frame at {header.stamp.sec}.{header.stamp.nanosec:09d}: {exc}'
+            )
+            return
+        if image.ndim == 2:
+            image = np.repeat(image[:, :, None], 3, axis=2)
+        with self._wake:
+            if self._frame is not None:
+                self._counts['dropped'] += 1
+            self._frame = Frame(header, image)
+            self._wake.notify()
+
+    def _on_camera_info(self, msg: CameraInfo) -> None:
+        fx = float(msg.k[0])
+        if not (fx > 0 and msg.width > 0):
+            self._bad_input(f'ignoring CameraInfo with fx={fx} and width={msg.width}')
+            return
+        self._focal_px = (fx, int(msg.width))
+
+    def _bad_input(self, text: str) -> None:
+        self._counts['bad_input'] += 1
+        self.get_logger().warning(text, throttle_duration_sec=2.0)
+
+    # -- inference --------------------------------------------------------------------------
+
+    def _work(self) -> None:
+        while True:
+            with self._wake:
+                while self._frame is None and not self._stopping:
+                    self._wake.wait()
+                if self._stopping:
+                    return
+                frame, self._frame = self._frame, None
+            try:
+                self._process(frame)
+            except Exception as exc:  # a frame's failure must not kill the node
+                self._bad_input(f'inference failed on frame {frame.header.stamp.sec}: {exc}')
+
+    def _process(self, frame: Frame) -> None:
+        p = {name: self._value(name) for name in (*PARAMETERS, 'non_traversable')}
+        height, width = frame.image.shape[:2]
+        map_h, map_w = p['map_size'] if min(p['map_size']) > 0 else (height, width)
+        class_costs = np.asarray(p['class_costs'], dtype=np.float32)
+        seg = self._segmenter.segment(
+            frame.image,
+            method=p['method'],
+            num_samples=p['num_samples'],
+            num_bootstraps=p['num_bootstraps'],
+            measure=p['uncertainty_measure'],
+            class_costs=class_costs,
+            output_size=(map_h, map_w),
+        )
+        non_traversable = [AEROSCAPES_CLASSES.index(n) for n in p['non_traversable'] if n]
+        cost = risk_aware_cost(
+            seg.class_cost,
+            seg.uncertainty,
+            p['risk_weight'],
+            labels=seg.labels,
+            non_traversable=non_traversable,
+        )
+        header = Header(stamp=frame.header.stamp, frame_id=p['frame_id'])
+        geometry = MapGeometry(map_h, map_w, self._resolution(p, width, map_w), *p['origin'])
+        self._full_pub.publish(
+            risk_costmap_msg(
+                header,
+                geometry,
+                method=seg.method,
+                measure=p['uncertainty_measure'],
+                num_samples=seg.num_samples,
+                risk_weight=p['risk_weight'],
+                class_cost=seg.class_cost,
+                uncertainty=seg.uncertainty,
+                cost=cost,
+                labels=seg.labels,
+                class_names=AEROSCAPES_CLASSES,
+                class_costs=np.where(
+                    np.isin(np.arange(len(class_costs)), non_traversable), np.inf, class_costs
+                ),
+                inference_ms=seg.inference_ms,
+            )
+        )
+        values = cost_to_occupancy(cost, p['occupancy_max_cost'])
+        self._grid_pub.publish(occupancy_grid_msg(header, geometry, values))
+        self._publish_debug(header, frame.image, seg.labels, seg.uncertainty)
+        self._counts['processed'] += 1
+        self._last_inference_ms = seg.inference_ms
+
+    def _resolution(self, p: dict[str, Any], image_width: int, map_width: int) -> float:
+        """Metres per map cell: from altitude / fx when both are known, else the parameter."""
+        scale = image_width / map_width
+        if p['altitude'] > 0 and self._focal_px is not None:
+            fx, info_width = self._focal_px
+            return float(p['altitude'] / (fx * image_width / info_width) * scale)
+        return float(p['resolution'] * scale)
+
+    def _publish_debug(
+        self,
+        header: Header,
+        image: npt.NDArray[np.uint8],
+        labels: npt.NDArray[np.uint8],
+        uncertainty: npt.NDArray[np.float32],
+    ) -> None:
+        """Publish the debug images that somebody subscribes to."""
+        wanted = {n for n, pub in self._debug.items() if pub.get_subscription_count() > 0}
+        if not wanted:
+            return
+        colour = colorize(labels)
+        if 'labels' in wanted:
+            self._debug['labels'].publish(image_msg(header, labels, 'mono8'))
+        if 'colour' in wanted:
+            self._debug['colour'].publish(image_msg(header, colour, 'rgb8'))
+        if 'uncertainty' in wanted:
+            self._debug['uncertainty'].publish(
+                image_msg(header, uncertainty.astype(np.float32), '32FC1')
+            )
+        if 'uncertainty/heat_map' in wanted:
+            scaled = np.uint8(255 * uncertainty / max(float(uncertainty.max()), 1e-6))
+            heat = cv2.cvtColor(cv2.applyColorMap(scaled, cv2.COLORMAP_INFERNO), cv2.COLOR_BGR2RGB)
+            self._debug['uncertainty/heat_map'].publish(image_msg(header, heat, 'rgb8'))
+        if 'overlay' in wanted:
+            resized = cv2.resize(image, (labels.shape[1], labels.shape[0]))
+            overlay = cv2.addWeighted(resized, 0.5, colour, 0.5, 0.0)
+            self._debug['overlay'].publish(image_msg(header, overlay, 'rgb8'))
+
+    def _publish_diagnostics(self) -> None:
+        status = DiagnosticStatus(name=f'riskaware_nav: {self.get_name()}', hardware_id='camera')
+        status.level = DiagnosticStatus.WARN if self._counts['bad_input'] else DiagnosticStatus.OK
+        status.message = f'{self._counts["processed"]} frames, {self._counts["dropped"]} dropped'
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in self._counts.items()]
+        status.values.append(KeyValue(key='inference_ms', value=f'{self._last_inference_ms:.1f}'))
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics.publish(array)
+
+    def destroy_node(self) -> None:
+        """Stop the inference thread, then the node."""
+        with self._wake:
+            self._stopping = True
+            self._wake.notify()
+        self._worker.join(timeout=5.0)
+        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> int:
-    """Print that the node is not implemented yet."""
-    del args
-    print('segmentation_node: not implemented yet', file=sys.stderr)
-    return 0
+    """Run the segmentation node."""
+    return run_node(SegmentationNode, args)
