@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from tqdm import tqdm
 
-from riskaware_nav.bags import IMAGE_TOPIC, LABEL_TOPIC, check_bag, read_frames
+from riskaware_nav.bags import IMAGE_TOPIC, LABEL_TOPIC, Frame, check_bag, read_frames
 from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS, IGNORE_LABEL
 from riskaware_nav.costmap import risk_aware_cost
 from riskaware_nav.metrics import bootstrap_ci, paired_difference, surprise_factor
@@ -48,6 +48,7 @@ __all__ = [
     'MethodSummary',
     'PathRecord',
     'PathResult',
+    'PreparedFrame',
     'QualitativeFrame',
     'Setting',
     'SkippedFrame',
@@ -57,6 +58,9 @@ __all__ = [
     'evaluate_paths',
     'gt_cost_map',
     'load_segmenter',
+    'machine',
+    'prepare_frame',
+    'prepare_frames',
     'run',
     'settings',
     'summarize',
@@ -365,30 +369,6 @@ BASELINE = Setting('deterministic', 0.0, 0, 0)
 """The risk-neutral baseline every other setting is paired with."""
 
 
-def summarize_all(
-    evaluated: Sequence[Setting],
-    records: Sequence[PathRecord],
-    inference_ms: Mapping[Setting, Sequence[float]],
-    *,
-    seed: int = 0,
-) -> list[MethodSummary]:
-    """Summarise each setting's records, paired with :data:`BASELINE` when it was evaluated."""
-    by_setting: dict[Setting, list[PathRecord]] = {s: [] for s in evaluated}
-    for record in records:
-        by_setting[record.setting].append(record)
-    baseline = by_setting.get(BASELINE)
-    return [
-        summarize(
-            s,
-            by_setting[s],
-            inference_ms.get(s, ()),
-            baseline if s != BASELINE else None,
-            seed=seed,
-        )
-        for s in evaluated
-    ]
-
-
 # The whole bag
 
 
@@ -453,6 +433,57 @@ class Evaluation:
     machine: dict[str, str]
 
 
+@dataclass(frozen=True)
+class PreparedFrame:
+    """A usable frame with its ground-truth cost map and start/goal pairs (the same for all)."""
+
+    index: int
+    stamp_ns: int
+    image: NDArray[np.uint8]
+    labels: NDArray[np.uint8]
+    gt_cost: NDArray[np.float32]
+    pairs: NDArray[np.int64]
+
+
+def prepare_frame(frame: Frame, config: EvaluationConfig) -> PreparedFrame | SkippedFrame:
+    """Return a bag frame ready to evaluate, or why it cannot be evaluated."""
+    if frame.skip_reason is not None or frame.image is None or frame.labels is None:
+        return SkippedFrame(frame.index, frame.stamp_ns, str(frame.skip_reason))
+    assert frame.stamp_ns is not None
+    class_costs = np.asarray(config.class_costs, dtype=np.float32)
+    try:
+        gt_cost = gt_cost_map(frame.labels, class_costs, config.unlabelled_cost)
+        pairs = draw_pairs(
+            frame.labels,
+            config.pairs,
+            seed=config.seed,
+            frame_index=frame.index,
+            class_costs=class_costs,
+            non_traversable=config.non_traversable,
+        )
+    except EvaluationError as exc:
+        return SkippedFrame(frame.index, frame.stamp_ns, str(exc))
+    return PreparedFrame(frame.index, frame.stamp_ns, frame.image, frame.labels, gt_cost, pairs)
+
+
+def prepare_frames(
+    bag: Path, config: EvaluationConfig
+) -> tuple[FrameAccount, list[PreparedFrame]]:
+    """Read and prepare every frame of ``bag``: the account of all, the usable ones."""
+    account = FrameAccount()
+    prepared = []
+    frames = read_frames(bag, image_topic=config.image_topic, label_topic=config.label_topic)
+    for raw in frames:
+        account.total += 1
+        frame = prepare_frame(raw, config)
+        if isinstance(frame, SkippedFrame):
+            account.skipped.append(frame)
+        else:
+            prepared.append(frame)
+    account.evaluated = len(prepared)
+    return account, prepared
+
+
 def evaluate_bag(
     bag: Path,
     segmenter: Segmenter | None,
@@ -477,37 +508,22 @@ def evaluate_bag(
     total = check_bag(bag, image_topic=config.image_topic, label_topic=config.label_topic)
     frames = read_frames(bag, image_topic=config.image_topic, label_topic=config.label_topic)
     disable = None if progress is None else not progress
-    for frame in tqdm(frames, total=total, desc='frames', unit='frame', disable=disable):
+    for raw in tqdm(frames, total=total, desc='frames', unit='frame', disable=disable):
         account.total += 1
-        if frame.skip_reason is not None or frame.image is None or frame.labels is None:
-            account.skipped.append(
-                SkippedFrame(frame.index, frame.stamp_ns, str(frame.skip_reason))
-            )
+        frame = prepare_frame(raw, config)
+        if isinstance(frame, SkippedFrame):
+            account.skipped.append(frame)
             continue
-        try:
-            gt_cost = gt_cost_map(frame.labels, class_costs, config.unlabelled_cost)
-            pairs = draw_pairs(
-                frame.labels,
-                config.pairs,
-                seed=config.seed,
-                frame_index=frame.index,
-                class_costs=class_costs,
-                non_traversable=config.non_traversable,
-            )
-        except EvaluationError as exc:
-            account.skipped.append(SkippedFrame(frame.index, frame.stamp_ns, str(exc)))
-            continue
-        assert frame.stamp_ns is not None
         if figure is None:
             figure = QualitativeFrame(frame.index, frame.image, frame.labels)
         keep_paths = figure.index == frame.index
         segmentations: dict[tuple[str, int, int], Segmentation] = {}
         for setting in config.settings:
             if setting.method == 'ground_truth':
-                class_cost = gt_cost
+                class_cost = frame.gt_cost
                 cost = risk_aware_cost(
-                    gt_cost,
-                    np.zeros_like(gt_cost),
+                    frame.gt_cost,
+                    np.zeros_like(frame.gt_cost),
                     0.0,
                     labels=frame.labels,
                     non_traversable=config.non_traversable,
@@ -538,7 +554,7 @@ def evaluate_bag(
                     labels=seg.labels,
                     non_traversable=config.non_traversable,
                 )
-            results = evaluate_paths(pairs, _planner(cost), class_cost, gt_cost)
+            results = evaluate_paths(frame.pairs, _planner(cost), class_cost, frame.gt_cost)
             if keep_paths and results[0].path is not None:
                 figure.paths[setting] = results[0].path
             records.extend(
@@ -546,8 +562,30 @@ def evaluate_bag(
                 for r in results
             )
         account.evaluated += 1
-    summaries = summarize_all(config.settings, records, timings, seed=config.seed)
+    summaries = summarize_all(config, records, timings)
     return Evaluation(bag, config, account, summaries, records, figure, machine())
+
+
+def summarize_all(
+    config: EvaluationConfig,
+    records: Sequence[PathRecord],
+    inference_ms: Mapping[Setting, Sequence[float]],
+) -> list[MethodSummary]:
+    """Summarise each setting's records, paired with :data:`BASELINE` when it was evaluated."""
+    by_setting: dict[Setting, list[PathRecord]] = {s: [] for s in config.settings}
+    for record in records:
+        by_setting[record.setting].append(record)
+    baseline = by_setting.get(BASELINE)
+    return [
+        summarize(
+            s,
+            by_setting[s],
+            inference_ms.get(s, ()),
+            baseline if s != BASELINE else None,
+            seed=config.seed,
+        )
+        for s in config.settings
+    ]
 
 
 def _planner(cost: NDArray[np.floating]) -> Callable[[Cell, Cell], NDArray[np.integer]]:

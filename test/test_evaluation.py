@@ -26,6 +26,7 @@ from riskaware_nav.evaluation import (
     evaluate_paths,
     gt_cost_map,
     load_segmenter,
+    prepare_frames,
     settings,
     summarize,
 )
@@ -217,6 +218,14 @@ def test_ground_truth_method_has_exactly_zero_surprise_and_every_frame_is_listed
     assert all(r.result.surprise == 0.0 for r in evaluation.records)
     assert evaluation.frames.total == 5 and evaluation.frames.evaluated == 3
     assert [(s.index, s.stamp_ns) for s in evaluation.frames.skipped] == [(3, 20), (4, 21)]
+    account, prepared = prepare_frames(bag, config)  # the node's way: the same frames and pairs
+    assert account == evaluation.frames
+    starts = {(r.frame_index, r.result.pair): r.result.start for r in evaluation.records}
+    assert starts == {
+        (f.index, k): (int(pair[0, 0]), int(pair[0, 1]))
+        for f in prepared
+        for k, pair in enumerate(f.pairs)
+    }
     written = write_report(evaluation, tmp_path / 'report')
     report = json.loads((tmp_path / 'report' / 'report.json').read_text())
     assert report['frames'] == {
