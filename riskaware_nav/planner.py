@@ -4,8 +4,9 @@ The path cost is the sum of the costs of all cells on the path, start and goal i
 paper: "the path cost is found by summing up the cost associated with every pixel along the
 path"). With ``diagonal='sqrt2'`` a diagonal step into a cell costs √2 times that cell's cost.
 Cells of cost ``+inf`` are impassable. The search runs in a compiled C core (``_astar.c``,
-loaded with ctypes) that accumulates in float64 with an admissible, consistent heuristic, so
-the returned cost is the optimum of the cost model.
+loaded with ctypes, which releases the GIL meanwhile): A* that accumulates in float64 with an
+admissible, consistent heuristic (the grid distance to the goal × the map's minimum cost),
+so the returned cost is the optimum of the cost model.
 """
 
 from __future__ import annotations
@@ -48,34 +49,33 @@ class PlanResult(NamedTuple):
 
 def _load_core() -> ctypes.CDLL:
     """Load the compiled core from any folder of the (merged) riskaware_nav package."""
-    names = [_CORE_NAME + suffix for suffix in importlib.machinery.EXTENSION_SUFFIXES]
     folders = [Path(folder) for folder in riskaware_nav.__path__]
-    for folder in folders:
-        for name in names:
-            if (folder / name).is_file():
-                core = ctypes.CDLL(str(folder / name))
-                core.ra_astar.restype = ctypes.c_int64
-                core.ra_astar.argtypes = [
-                    ctypes.c_void_p,  # cost
-                    ctypes.c_int32,  # is_float32
-                    ctypes.c_int32,  # rows
-                    ctypes.c_int32,  # cols
-                    ctypes.c_int32,  # start
-                    ctypes.c_int32,  # goal
-                    ctypes.c_void_p,  # targets (or NULL)
-                    ctypes.c_int32,  # connectivity
-                    ctypes.c_int32,  # sqrt2_diagonal
-                    ctypes.c_double,  # h_scale
-                    ctypes.c_void_p,  # path
-                    ctypes.POINTER(ctypes.c_double),  # path_cost
-                ]
-                return core
-    searched = ', '.join(str(folder) for folder in folders)
-    msg = (
-        f'the planner core {_CORE_NAME}.so is not built (searched {searched}): '
-        'run `make setup` (colcon build) or `pip install .`'
-    )
-    raise ImportError(msg)
+    names = [_CORE_NAME + suffix for suffix in importlib.machinery.EXTENSION_SUFFIXES]
+    found = [folder / name for folder in folders for name in names if (folder / name).is_file()]
+    if not found:
+        searched = ', '.join(str(folder) for folder in folders)
+        msg = (
+            f'the planner core {_CORE_NAME}.so is not built (searched {searched}): '
+            'run `make setup` (colcon build) or `pip install .`'
+        )
+        raise ImportError(msg)
+    core = ctypes.CDLL(str(found[0]))
+    core.ra_astar.restype = ctypes.c_int64
+    core.ra_astar.argtypes = [
+        ctypes.c_void_p,  # cost
+        ctypes.c_int32,  # is_float32
+        ctypes.c_int32,  # rows
+        ctypes.c_int32,  # cols
+        ctypes.c_int32,  # start
+        ctypes.c_int32,  # goal
+        ctypes.c_void_p,  # targets (or NULL)
+        ctypes.c_int32,  # connectivity
+        ctypes.c_int32,  # sqrt2_diagonal
+        ctypes.c_double,  # h_scale
+        ctypes.c_void_p,  # path
+        ctypes.POINTER(ctypes.c_double),  # path_cost
+    ]
+    return core
 
 
 _CORE = _load_core()
@@ -146,7 +146,7 @@ def _search(
     sqrt2: bool,
     h_scale: float,
 ) -> PlanResult | None:
-    """Run the compiled search; None when no path exists."""
+    """Run the compiled search (to ``targets`` when given); None when no path exists."""
     path = np.empty(cost.size, dtype=np.int32)
     path_cost = ctypes.c_double()
     length = _CORE.ra_astar(
