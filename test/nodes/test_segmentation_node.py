@@ -308,3 +308,31 @@ def test_a_burst_of_frames_is_dropped_to_the_newest_and_counted(
     assert counts()['dropped'] >= 1, counts()
     stamps = [m.header.stamp.sec for m in graph.maps]
     assert stamps == sorted(stamps) and len(stamps) == counts()['processed']
+
+
+def test_resolution_from_camera_info_and_altitude_and_remapped_topics(
+    probe: Probe, processes: Processes, segmentation_params: Path
+) -> None:
+    node = processes.ros2_run(
+        'segmentation_node',
+        '--ros-args',
+        '--params-file',
+        str(segmentation_params),
+        '-p',
+        'altitude:=20.0',
+        '-p',
+        'map_size:=[24, 32]',
+        '-r',
+        'uav/camera/camera_info:=/drone/info',
+    )
+    graph = Graph(probe, node)
+    info_pub = probe.node.create_publisher(CameraInfo, '/drone/info', 1)
+    probe.wait_for_subscriber(info_pub, node)
+    info = CameraInfo(width=128, height=96)
+    info.k[0] = 200.0  # fx for a 128-px-wide image: 100 px at our 64-px width
+    info_pub.publish(info)
+    probe.spin_for(0.5)
+    m = graph.result(lambda: graph.images.publish(image_msg(scene(), 'rgb8', 1)), 1)
+    assert (m.info.height, m.info.width) == (24, 32)
+    # ground sample distance 20 m / 100 px = 0.2 m per image pixel; a map cell is 2 pixels
+    assert m.info.resolution == pytest.approx(0.4)
