@@ -7,8 +7,9 @@ cost map C = L + λ·V̂; expected = Σ L(p) along the path (cost of the predict
 Ground-truth pixels labelled 255 (unlabelled) count at ``unlabelled_cost``, by default
 Background's. A setting's mean surprise is the mean of the per-path ratios.
 
-The per-frame building blocks (:func:`draw_pairs`, :func:`gt_cost_map`, :func:`evaluate_paths`,
-:func:`summarize`) are shared with ``evaluator_node``, which plans through the graph instead.
+The building blocks (:func:`prepare_frames`: each frame's ground-truth cost map and pairs;
+:func:`evaluate_paths`; :func:`summarize_all`) are shared with ``evaluator_node``, which gets the
+cost maps and paths through the node graph instead.
 """
 
 from __future__ import annotations
@@ -384,6 +385,20 @@ class EvaluationConfig:
     non_traversable: tuple[int, ...] = ()
     image_topic: str = IMAGE_TOPIC
     label_topic: str = LABEL_TOPIC
+
+    def __post_init__(self) -> None:
+        """Reject what no frame could be evaluated with."""
+        if self.pairs < 1:
+            msg = f'pairs per frame must be ≥ 1, got {self.pairs}'
+            raise EvaluationError(msg)
+        if len(self.class_costs) != len(AEROSCAPES_CLASSES) or not all(
+            c > 0 for c in self.class_costs
+        ):
+            msg = f'need {len(AEROSCAPES_CLASSES)} positive class costs, got {self.class_costs}'
+            raise EvaluationError(msg)
+        if not set(self.non_traversable) <= set(range(len(AEROSCAPES_CLASSES))):
+            msg = f'non-traversable classes must be class indices, got {self.non_traversable}'
+            raise EvaluationError(msg)
 
     @property
     def effective_unlabelled_cost(self) -> float:

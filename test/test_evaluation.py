@@ -381,3 +381,17 @@ def test_evaluate_cli_with_checkpoints_prints_table_one(
         'dropout',
         'bootstrap',
     ]
+
+
+def test_bad_evaluation_options_are_one_line_and_exit_status_2(tmp_path: Path) -> None:
+    bag = tmp_path / 'bag'
+    write_bag(bag, [scene(0)])
+    for options, message in (
+        (('--pairs', '0'), 'pairs per frame must be ≥ 1, got 0'),
+        (('--non-traversable', 'Lava'), "unknown class 'Lava'"),
+        (('--samples', '0', '--methods', 'dropout'), 'T values must be finite and ≥ 1'),
+    ):
+        result = cli('evaluate', bag, '--out', tmp_path / 'out', *options)
+        assert result.returncode == 2, result.stderr
+        assert result.stderr.count('\n') == 1 and 'Traceback' not in result.stderr
+        assert message in result.stderr
