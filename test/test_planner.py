@@ -3,6 +3,11 @@
 from __future__ import annotations
 
 import math
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,6 +16,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from numpy.typing import NDArray
 
+import riskaware_nav.planner
 from grid_dijkstra import optimal_costs
 from riskaware_nav.planner import NoPathError, PlanningError, PlanResult, plan
 
@@ -260,3 +266,22 @@ def test_tolerance_keeps_a_reachable_goal() -> None:
     result = plan(cost, (0, 0), (3, 3), tolerance=2.0)
     assert tuple(result.path[-1]) == (3, 3)
     assert result.cost == 53.0
+
+
+def test_a_missing_core_is_a_clear_import_error(tmp_path: Path) -> None:
+    package = tmp_path / 'riskaware_nav'
+    package.mkdir()
+    for module in ('__init__.py', 'planner.py'):
+        shutil.copy(Path(riskaware_nav.planner.__file__).with_name(module), package)
+    env = {**os.environ, 'PYTHONPATH': str(tmp_path)}  # no colcon install, no source tree
+    result = subprocess.run(
+        [sys.executable, '-c', 'import riskaware_nav.planner'],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert result.returncode == 1
+    assert f'planner core _astar.so is not built (searched {package})' in result.stderr
+    assert 'make setup' in result.stderr
