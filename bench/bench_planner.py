@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from skimage.graph import MCP
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
-from grid_dijkstra import optimal_costs
+from grid_dijkstra import optimal_costs, path_cost
 from riskaware_nav.classes import DEFAULT_CLASS_COSTS
 from riskaware_nav.planner import plan
 
@@ -50,14 +50,6 @@ def risk_map(rng: np.random.Generator, rows: int, cols: int) -> NDArray[np.float
     smooth = cv2.GaussianBlur(rng.random((rows, cols), dtype=np.float32), (0, 0), 6)
     uncertainty = 0.5 * smooth + 0.1 * rng.random((rows, cols), dtype=np.float32)
     return (class_cost + 20.0 * uncertainty).astype(np.float32)
-
-
-def model_cost(cost: NDArray[np.float32], path: NDArray[np.integer], diagonal: str) -> float:
-    """A path's cost under the planner's model, in float64."""
-    cells = cost[path[:, 0], path[:, 1]].astype(np.float64)
-    diagonal_steps = np.abs(np.diff(path, axis=0)).sum(axis=1) == 2
-    factor = math.sqrt(2) if diagonal == 'sqrt2' else 1.0
-    return float(cells[0] + (cells[1:] * np.where(diagonal_steps, factor, 1.0)).sum())
 
 
 def heapq_astar(cost: NDArray[np.float32], start: Cell, goal: Cell) -> NDArray[np.int64]:
@@ -163,7 +155,7 @@ def run_size(rows: int, cols: int, pairs: int, slow_pairs: int, seed: int) -> No
                 elapsed[name] = time.perf_counter() - t0
                 times[name].append(elapsed[name])
                 reference = optima[connectivity, diagonal][k]
-                found = model_cost(cost, path, diagonal)
+                found = path_cost(cost, path, diagonal)
                 optimal[name] += abs(found - reference) <= 1e-9 * reference
             for name, (_, connectivity, diagonal) in METHODS.items():
                 if name in elapsed:

@@ -41,6 +41,14 @@ def grid_graph(cost: NDArray[np.floating], connectivity: int, diagonal: str) -> 
     return csr_matrix((weight[edge], target[edge], indptr), shape=(cost.size, cost.size))
 
 
+def path_cost(cost: NDArray[np.floating], path: NDArray[np.integer], diagonal: str) -> float:
+    """The cost model evaluated along a path of (row, col) cells, in float64."""
+    cells = cost[path[:, 0], path[:, 1]].astype(np.float64)
+    diagonal_steps = np.abs(np.diff(path, axis=0)).sum(axis=1) == 2
+    factor = math.sqrt(2) if diagonal == 'sqrt2' else 1.0
+    return float(cells[0] + (cells[1:] * np.where(diagonal_steps, factor, 1.0)).sum())
+
+
 def optimal_costs(
     cost: NDArray[np.floating],
     pairs: Sequence[tuple[tuple[int, int], tuple[int, int]]],

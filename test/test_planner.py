@@ -17,19 +17,11 @@ from hypothesis.extra.numpy import arrays
 from numpy.typing import NDArray
 
 import riskaware_nav.planner
-from grid_dijkstra import optimal_costs
+from grid_dijkstra import optimal_costs, path_cost
 from riskaware_nav.planner import NoPathError, PlanningError, PlanResult, plan
 
 INF = math.inf
 MODELS = [(8, 'uniform'), (8, 'sqrt2'), (4, 'uniform')]
-
-
-def path_cost(cost: NDArray[np.floating], path: NDArray[np.int64], diagonal: str) -> float:
-    """The cost model evaluated along a path, in float64."""
-    cells = cost[path[:, 0], path[:, 1]].astype(np.float64)
-    diagonal_steps = np.abs(np.diff(path, axis=0)).sum(axis=1) == 2
-    factor = math.sqrt(2) if diagonal == 'sqrt2' else 1.0
-    return float(cells[0] + (cells[1:] * np.where(diagonal_steps, factor, 1.0)).sum())
 
 
 def assert_valid_path(
