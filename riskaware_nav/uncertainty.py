@@ -127,8 +127,8 @@ class RunningConfidence:
             else:
                 delta = output - self._mean
                 self._mean.add_(delta, alpha=1 / self.count)
-                if self._m2 is not None:
-                    self._m2.addcmul_(delta, output - self._mean)
+                if self._m2 is not None:  # M2 += delta·(output - new mean) = delta²·(n-1)/n
+                    self._m2.addcmul_(delta, delta, value=(self.count - 1) / self.count)
             if self.measure == 'mutual_information':
                 entropy = _entropy(output, dim=0)
                 if self._mean_entropy is None:

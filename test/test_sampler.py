@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 import torch
@@ -9,6 +11,7 @@ from riskaware_nav.checkpoint import (
     CheckpointError,
     LoadedModel,
     ModelMeta,
+    bootstrap_checkpoint,
     default_weights_dir,
     preprocess,
     save_checkpoint,
@@ -232,13 +235,16 @@ def test_from_checkpoints_loads_the_files(tmp_path, dropout_model, bootstrap_mod
         np.testing.assert_array_equal(a.uncertainty, b.uncertainty)
 
 
-def test_default_weights_load_or_name_the_missing_file():
-    path = default_weights_dir() / DROPOUT_CHECKPOINT
-    if path.exists():
-        assert Segmenter.default(device='cpu').has_dropout_model
-    else:
-        with pytest.raises(CheckpointError, match=r'bayesian_segnet\.pt: file not found'):
+def test_default_weights_load_or_name_the_first_missing_file(image):
+    names = [DROPOUT_CHECKPOINT] + [bootstrap_checkpoint(k) for k in range(5)]
+    missing = [name for name in names if not (default_weights_dir() / name).exists()]
+    if missing:
+        with pytest.raises(CheckpointError, match=f'{re.escape(missing[0])}: file not found'):
             Segmenter.default(device='cpu')
+    else:
+        segmenter = Segmenter.default(device='cpu')
+        assert segmenter.num_bootstrap_models == 5
+        assert segmenter.segment(image, method='combined').labels.shape == INPUT
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason='needs CUDA')
