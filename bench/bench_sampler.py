@@ -51,8 +51,15 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument(
         '--precision', default='float32', choices=['float32', 'float16', 'bfloat16']
     )
-    parser.add_argument('--channels-last', choices=['auto', 'on', 'off'], default='auto')
+    parser.add_argument('--channels-last', choices=['on', 'off'], default='on')
     parser.add_argument('--sweep', action='store_true', help='try max_batch and channels_last')
+    parser.add_argument('--threads', type=int, default=None, help='torch threads (default: all)')
+    parser.add_argument(
+        '--clock',
+        choices=['wall', 'cpu'],
+        default='wall',
+        help='cpu: process CPU time, robust to other load on a shared machine (use --threads 1)',
+    )
     return parser.parse_args(argv)
 
 
@@ -84,20 +91,24 @@ def peak_memory_mib(device: torch.device) -> str:
     return text
 
 
+CLOCKS = {'wall': time.perf_counter, 'cpu': time.process_time}
+
+
 def interleaved(
-    runs: dict[str, Callable[[], object]], repeats: int, device: torch.device
+    runs: dict[str, Callable[[], object]], args: argparse.Namespace, device: torch.device
 ) -> dict[str, float]:
     """Time each run ``repeats`` times, alternating between them; return the min ms of each."""
+    clock = CLOCKS[args.clock]
     times: dict[str, list[float]] = {name: [] for name in runs}
     for run in runs.values():  # warm-up
         run()
-    for _ in range(repeats):
+    for _ in range(args.repeats):
         for name, run in runs.items():
             sync(device)
-            start = time.perf_counter()
+            start = clock()
             run()
             sync(device)
-            times[name].append((time.perf_counter() - start) * 1e3)
+            times[name].append((clock() - start) * 1e3)
     return {name: min(values) for name, values in times.items()}
 
 
@@ -120,7 +131,7 @@ def bench_width(width: float, args: argparse.Namespace, image: np.ndarray) -> No
     torch.manual_seed(0)
     model = bayesian_segnet(width=width).eval()
     meta = ModelMeta(arch='bayesian_segnet', width=width, input_size=tuple(args.size))
-    channels_last = {'auto': None, 'on': True, 'off': False}[args.channels_last]
+    channels_last = args.channels_last == 'on'
     segmenter = Segmenter(
         LoadedModel(model, meta),
         [],
@@ -147,7 +158,7 @@ def bench_width(width: float, args: argparse.Namespace, image: np.ndarray) -> No
                     image, method='dropout', num_samples=t
                 ),
             },
-            args.repeats,
+            args,
             device,
         )
         sampler_ms = ms['b']
@@ -155,7 +166,7 @@ def bench_width(width: float, args: argparse.Namespace, image: np.ndarray) -> No
             f'{num_samples:>3} {ms["a"]:>14.1f} {ms["b"]:>15.1f} {ms["b"] / ms["a"]:>8.2f} '
             f'{peak_memory_mib(device):>14}'
         )
-    bench_statistics(model, x, segmenter, max(args.samples), sampler_ms, args.repeats)
+    bench_statistics(model, x, segmenter, max(args.samples), sampler_ms, args)
 
 
 def bench_statistics(
@@ -164,7 +175,7 @@ def bench_statistics(
     segmenter: Segmenter,
     num_samples: int,
     sampler_ms: float,
-    repeats: int,
+    args: argparse.Namespace,
 ) -> None:
     """Time Algorithm 1 on T real outputs, as a share of the sampler's time at that T."""
     device = segmenter.device
@@ -188,7 +199,7 @@ def bench_statistics(
             'confidence_estimate': lambda: confidence_estimate(stacked, DEFAULT_CLASS_COSTS),
             'numpy Algorithm 1': lambda: numpy_algorithm_1(host, DEFAULT_CLASS_COSTS),
         },
-        repeats,
+        args,
         device,
     )
     print(f'statistics for T={num_samples} ({tuple(stacked.shape)}):')
@@ -219,7 +230,7 @@ def sweep(args: argparse.Namespace, image: np.ndarray) -> None:
                     lambda s=segmenter: s.segment(image, method='dropout', num_samples=10)
                 )
         device = segmenter.device
-        ms = interleaved(runs, args.repeats, device)
+        ms = interleaved(runs, args, device)
         print(f'\nwidth {width:g}, T=10:')
         for name, value in sorted(ms.items(), key=lambda item: item[1]):
             print(f'  {name}: {value:7.1f} ms')
@@ -227,9 +238,14 @@ def sweep(args: argparse.Namespace, image: np.ndarray) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
     image = np.random.default_rng(0).integers(0, 256, size=(*args.size, 3), dtype=np.uint8)
     print(f'machine: {machine()}')
-    print(f'input {args.size[0]}×{args.size[1]}, min of {args.repeats} interleaved runs')
+    print(
+        f'input {args.size[0]}×{args.size[1]}, min of {args.repeats} interleaved runs, '
+        f'{args.clock} clock'
+    )
     if args.sweep:
         sweep(args, image)
         return 0

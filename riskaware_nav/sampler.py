@@ -14,8 +14,8 @@
   outputs (:func:`riskaware_nav.uncertainty.combine_conservative`).
 
 Statistics accumulate pass by pass on the device (:class:`RunningConfidence`). For inference the
-models get their BatchNorm folded into the convolutions, and on CUDA channels_last memory layout
-and optional float16/bfloat16 autocast.
+models get their BatchNorm folded into the convolutions and run in channels_last memory layout,
+optionally (on CUDA) under float16/bfloat16 autocast.
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import cv2
 import numpy as np
 import torch
+import torch.nn.functional as F  # noqa: N812
 
 from riskaware_nav.checkpoint import (
     DROPOUT_CHECKPOINT,
@@ -91,7 +92,7 @@ class Segmenter:
         seed: seed of the dropout masks; every call with the same seed gives the same result
             (on the same device with the same ``max_batch``).
         precision: a key of :data:`PRECISIONS`; 16-bit autocast is meant for CUDA.
-        channels_last: run in channels_last memory layout; default: on CUDA only.
+        channels_last: run in channels_last memory layout (faster on CPUs and GPUs).
 
     All models must share the class names and the preprocessing (input size, mean, std).
 
@@ -106,7 +107,7 @@ class Segmenter:
         max_batch: int | None = None,
         seed: int = 0,
         precision: str = 'float32',
-        channels_last: bool | None = None,
+        channels_last: bool = True,
     ) -> None:
         loaded = ([dropout_model] if dropout_model is not None else []) + list(bootstrap_models)
         if not loaded:
@@ -127,7 +128,7 @@ class Segmenter:
         self.max_batch = max_batch or DEFAULT_MAX_BATCH.get(self.device.type, 1)
         self.seed = seed
         self.precision = precision
-        self.channels_last = self.device.type == 'cuda' if channels_last is None else channels_last
+        self.channels_last = channels_last
         self._dropout_model = None if dropout_model is None else self._prepare(dropout_model.model)
         self._bootstrap_models = [self._prepare(m.model) for m in bootstrap_models]
 
@@ -325,8 +326,25 @@ class Segmenter:
 
 
 def _softmax(logits: torch.Tensor) -> torch.Tensor:
-    """Class probabilities in float32 (also under 16-bit autocast)."""
-    return logits.float().softmax(dim=1)
+    """Class probabilities in float32 (also under 16-bit autocast), in the logits' layout.
+
+    On CPUs torch's softmax over the channels of a channels_last tensor first converts it to
+    NCHW, which costs more than the softmax. Softmax is shift-invariant, so there the logits are
+    shifted by each pixel's mean instead of its max and both channel reductions are 1×1
+    convolutions (about 1.5× faster). Should exp overflow (a logit ~88 above its pixel's mean),
+    it falls back to torch's softmax.
+    """
+    z = logits.float()
+    if z.device.type != 'cpu' or not z.is_contiguous(memory_format=torch.channels_last):
+        return z.softmax(dim=1)
+    num_classes = z.shape[1]
+    with torch.autocast('cpu', enabled=False):
+        shift = F.conv2d(z, z.new_full((1, num_classes, 1, 1), 1 / num_classes))
+        e = (z - shift).exp_()
+        total = F.conv2d(e, z.new_ones((1, num_classes, 1, 1)))
+    if not torch.isfinite(total).all():
+        return z.softmax(dim=1)
+    return e.div_(total)
 
 
 def _resize(array: np.ndarray, size: tuple[int, int], interpolation: int) -> np.ndarray:

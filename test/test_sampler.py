@@ -18,7 +18,7 @@ from riskaware_nav.checkpoint import (
 )
 from riskaware_nav.classes import DEFAULT_CLASS_COSTS
 from riskaware_nav.model import bayesian_segnet, segnet
-from riskaware_nav.sampler import METHODS, SamplerError, Segmentation, Segmenter
+from riskaware_nav.sampler import METHODS, SamplerError, Segmentation, Segmenter, _softmax
 from riskaware_nav.uncertainty import confidence_estimate
 
 TINY = 1 / 16
@@ -102,7 +102,10 @@ def test_deterministic_is_the_weight_averaged_model_with_zero_uncertainty(
 def test_dropout_with_shared_prefix_equals_unshared_passes_with_the_same_masks(
     dropout_model, bootstrap_models, image
 ):
-    segmenter = Segmenter(dropout_model, bootstrap_models, device='cpu', max_batch=8, seed=3)
+    # Masks are drawn in memory order, so the same masks need the same (NCHW) layout.
+    segmenter = Segmenter(
+        dropout_model, bootstrap_models, device='cpu', max_batch=8, seed=3, channels_last=False
+    )
     result = segmenter.segment(image, method='dropout', num_samples=8)
     x = preprocess(image, dropout_model.meta)
     expected = confidence_estimate(
@@ -259,3 +262,10 @@ def test_cuda_matches_cpu(dropout_model, bootstrap_models, image, precision):
     again = gpu.segment(image, method='dropout', num_samples=20)
     first = gpu.segment(image, method='dropout', num_samples=20)
     np.testing.assert_array_equal(again.uncertainty, first.uncertainty)
+
+
+@pytest.mark.parametrize('scale', [1.0, 300.0])
+def test_channels_last_softmax_equals_torch_softmax_even_for_extreme_logits(scale):
+    logits = torch.randn(2, 12, 5, 7) * scale
+    fast = _softmax(logits.contiguous(memory_format=torch.channels_last))
+    torch.testing.assert_close(fast, logits.softmax(dim=1))
