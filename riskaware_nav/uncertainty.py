@@ -140,8 +140,6 @@ class RunningConfidence:
         """Return the estimate over all outputs added so far."""
         if self._mean is None:
             raise UncertaintyError('no softmax outputs were added')
-        if not torch.isfinite(self._mean).all():
-            raise UncertaintyError('probs contained NaN or infinite values')
         mean_probs = self._mean
         labels = _argmax_classes(mean_probs)
         class_cost = self._costs[labels.long()]
@@ -157,6 +155,8 @@ class RunningConfidence:
                 uncertainty = (self._costs[:, None, None] * variance.sqrt_()).mean(dim=0)
             else:
                 uncertainty = (self._costs.square()[:, None, None] * variance).mean(dim=0)
+        if not (torch.isfinite(uncertainty).all() and torch.isfinite(mean_probs.sum(dim=0)).all()):
+            raise UncertaintyError('probs contained NaN or infinite values')
         return _to_numpy(labels, class_cost, uncertainty, mean_probs)
 
 
@@ -182,8 +182,11 @@ def combine_conservative(
 def _argmax_classes(probs: torch.Tensor) -> torch.Tensor:
     """Return the uint8 index of the largest value along dim 0 (the first one on ties).
 
-    Same result as ``probs.argmax(dim=0)``, which is about ten times slower on CPUs for C×H×W.
+    On CPUs torch's reduction over dim 0 is fast only when that dim is the innermost in memory
+    (channels_last); otherwise a loop over the classes is several times faster.
     """
+    if probs.device.type != 'cpu' or probs.stride(0) == 1:
+        return probs.max(dim=0).indices.to(torch.uint8)
     best = probs[0].clone()
     labels = torch.zeros(probs.shape[1:], dtype=torch.uint8, device=probs.device)
     for c in range(1, probs.shape[0]):

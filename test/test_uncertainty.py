@@ -187,3 +187,16 @@ def test_conservative_combination_takes_the_per_pixel_maximum():
     np.testing.assert_array_equal(combined.class_cost, DEFAULT_CLASS_COSTS[combined.labels])
     with pytest.raises(UncertaintyError, match='nothing'):
         combine_conservative([], DEFAULT_CLASS_COSTS)
+
+
+@pytest.mark.parametrize('channels_last', [False, True])
+def test_ties_go_to_the_first_class_in_either_memory_layout(channels_last):
+    probs = torch.full((2, 12, 3, 4), 1 / 12)
+    probs[:, 5, 0, 0] = probs[:, 7, 0, 0] = 0.3
+    if channels_last:
+        probs = probs.contiguous(memory_format=torch.channels_last)
+    running = RunningConfidence(DEFAULT_CLASS_COSTS)
+    running.update(probs)
+    labels = running.result().labels
+    assert labels[0, 0] == 5
+    assert np.all(labels.ravel()[1:] == 0)
