@@ -166,7 +166,24 @@ def bench_width(width: float, args: argparse.Namespace, image: np.ndarray) -> No
             f'{num_samples:>3} {ms["a"]:>14.1f} {ms["b"]:>15.1f} {ms["b"] / ms["a"]:>8.2f} '
             f'{peak_memory_mib(device):>14}'
         )
+    if args.precision != 'float32':
+        compare_precision(segmenter, LoadedModel(model, meta), image, max(args.samples))
     bench_statistics(model, x, segmenter, max(args.samples), sampler_ms, args)
+
+
+def compare_precision(
+    segmenter: Segmenter, loaded: LoadedModel, image: np.ndarray, num_samples: int
+) -> None:
+    """Print how far the 16-bit sampler's result is from the float32 one (same seed)."""
+    reference = Segmenter(loaded, [], device=segmenter.device, max_batch=segmenter.max_batch)
+    low = segmenter.segment(image, method='dropout', num_samples=num_samples)
+    full = reference.segment(image, method='dropout', num_samples=num_samples)
+    agreement = (low.labels == full.labels).mean()
+    error = np.abs(low.uncertainty - full.uncertainty).mean() / full.uncertainty.mean()
+    print(
+        f'{segmenter.precision} vs float32 at T={num_samples}: labels agree on {agreement:.1%}'
+        f' of pixels, mean |ΔV̂| = {error:.1%} of mean V̂ (untrained weights)'
+    )
 
 
 def bench_statistics(
