@@ -53,6 +53,7 @@ __all__ = [
     'median_frequency_weights',
     'resolve_device',
     'run',
+    'scores',
     'train',
 ]
 
@@ -183,7 +184,12 @@ def evaluate(model: SegNet, loader: DataLoader[Any], device: torch.device) -> Ev
         predicted = model(images.to(device)).argmax(dim=1)
         keep = labels != IGNORE_LABEL
         confusion += torch.bincount(labels[keep] * n + predicted[keep], minlength=n * n)
-    matrix = confusion.view(n, n).cpu().numpy()
+    return scores(confusion.view(n, n).cpu().numpy())
+
+
+def scores(matrix: NDArray[np.int64]) -> Evaluation:
+    """Pixel accuracy and IoUs of a confusion matrix (rows: true class, columns: predicted)."""
+    n = matrix.shape[0]
     correct = np.diag(matrix)
     union = matrix.sum(axis=0) + matrix.sum(axis=1) - correct
     present = matrix.sum(axis=1) > 0
