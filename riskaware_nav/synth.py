@@ -223,10 +223,14 @@ def write_dataset(
     domain: str = 'aeroscapes',
     size: tuple[int, int] = (360, 480),
     val_fraction: float = 0.2,
+    first: int = 0,
 ) -> SynthSummary:
-    """Write ``count`` scenes to ``out`` in the Aeroscapes layout; the last ones are ``val``."""
-    if count < 1:
-        raise SynthError(f'count must be at least 1, got {count}')
+    """Write scenes ``first`` … ``first + count - 1`` to ``out`` in the Aeroscapes layout.
+
+    The ids are the scene indices (``000042``); the last ``val_fraction`` of them go to ``val``.
+    """
+    if count < 1 or first < 0:
+        raise SynthError(f'count must be at least 1 and first at least 0, got {count}, {first}')
     if not 0.0 <= val_fraction < 1.0:
         raise SynthError(f'val fraction must be in [0, 1), got {val_fraction}')
     images, labels, sets = out / 'JPEGImages', out / 'SegmentationClass', out / 'ImageSets'
@@ -235,7 +239,7 @@ def write_dataset(
     style = _style(domain)
     histogram = np.zeros(256, np.int64)
     ids = []
-    for index in range(count):
+    for index in range(first, first + count):
         scene = render_scene(seed, index, domain, size)
         quality = int(np.random.default_rng([seed, index, 99]).integers(*style.jpeg))
         name = f'{index:06d}'
@@ -278,6 +282,9 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
         '--size', type=_size, default=(360, 480), help='image size HxW (default 360x480)'
     )
     parser.add_argument(
+        '--first', type=int, default=0, help='index of the first scene (default 0)'
+    )
+    parser.add_argument(
         '--val-fraction', type=float, default=0.2, help='share of ids in val.txt (default 0.2)'
     )
 
@@ -285,7 +292,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Write the dataset and print its split sizes and class frequencies."""
     summary = write_dataset(
-        args.out, args.count, args.seed, args.domain, args.size, args.val_fraction
+        args.out, args.count, args.seed, args.domain, args.size, args.val_fraction, args.first
     )
     print(
         f'wrote {len(summary.train_ids)} trn + {len(summary.val_ids)} val images to {summary.root}'

@@ -73,12 +73,14 @@ def test_write_dataset_writes_the_aeroscapes_layout(tmp_path):
     assert sum(summary.class_frequency) == pytest.approx(1.0)
 
 
-def test_the_first_images_do_not_depend_on_the_count(tmp_path):
+def test_an_image_does_not_depend_on_the_count_or_the_first_index(tmp_path):
     write_dataset(tmp_path / 'a', 2, seed=4, size=SMALL)
     write_dataset(tmp_path / 'b', 4, seed=4, size=SMALL)
-    for name in ('000000', '000001'):
-        a = (tmp_path / 'a' / 'JPEGImages' / f'{name}.jpg').read_bytes()
-        assert a == (tmp_path / 'b' / 'JPEGImages' / f'{name}.jpg').read_bytes()
+    summary = write_dataset(tmp_path / 'c', 2, seed=4, size=SMALL, val_fraction=0, first=1)
+    assert summary.train_ids == ('000001', '000002')
+    image = (tmp_path / 'b' / 'JPEGImages' / '000001.jpg').read_bytes()
+    assert (tmp_path / 'a' / 'JPEGImages' / '000001.jpg').read_bytes() == image
+    assert (tmp_path / 'c' / 'JPEGImages' / '000001.jpg').read_bytes() == image
 
 
 @pytest.mark.parametrize(
@@ -87,6 +89,7 @@ def test_the_first_images_do_not_depend_on_the_count(tmp_path):
         ({'domain': 'kentland'}, 'unknown domain'),
         ({'size': (16, 120)}, 'too small'),
         ({'count': 0}, 'count must be at least 1'),
+        ({'first': -1}, 'first at least 0'),
         ({'val_fraction': 1.0}, 'val fraction'),
     ],
 )
