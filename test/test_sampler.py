@@ -203,9 +203,15 @@ def test_bad_requests_raise(segmenter, image, kwargs, match):
         segmenter.segment(image, **kwargs)
 
 
-def test_bad_images_raise(segmenter):
+@pytest.mark.parametrize('shape', [(64, 96), (64,), (64, 96, 4)])
+def test_bad_images_raise(segmenter, shape):
     with pytest.raises(ValueError, match='uint8 RGB'):
-        segmenter.segment(np.zeros((64, 96), dtype=np.uint8), method='deterministic')
+        segmenter.segment(np.zeros(shape, dtype=np.uint8), method='deterministic')
+
+
+def test_bad_output_size_raises(segmenter, image):
+    with pytest.raises(SamplerError, match='output_size'):
+        segmenter.segment(image, method='deterministic', output_size=(0, 5))
 
 
 def test_methods_need_their_models(bootstrap_models, dropout_model, image):
