@@ -4,9 +4,10 @@ For each width and T it prints, measured in the same run and interleaved so that
 same machine load: (a) ms for T full forward passes of the unmodified Bayesian SegNet (eval,
 NCHW, BatchNorm unfolded, dropout sampled), (b) ms for one ``Segmenter.segment(method='dropout')``
 call (preprocessing, prefix sharing, chunked passes, softmax, statistics, everything), the ratio
-(b)/(a), and the peak RSS (and CUDA memory) so far. Then, for T=10, the cost of the statistics:
-the streaming Welford accumulation (:class:`RunningConfidence`) with and without the softmax, next
-to :func:`confidence_estimate` and a straightforward numpy Algorithm 1, as a share of (b).
+(b)/(a), and the process's peak RSS (and CUDA memory) so far. Then, for the largest T, the cost
+of the statistics: the streaming Welford accumulation (:class:`RunningConfidence`) with and
+without the softmax, next to :func:`confidence_estimate` and a straightforward numpy
+Algorithm 1, as a share of (b).
 
 Runs without ROS, on CPU or CUDA (``--device auto``)::
 
@@ -127,7 +128,8 @@ def numpy_algorithm_1(probs: np.ndarray, costs: np.ndarray) -> tuple[np.ndarray,
     return costs[labels], uncertainty
 
 
-def bench_width(width: float, args: argparse.Namespace, image: np.ndarray) -> None:
+def bench_width(width: float, args: argparse.Namespace, image: np.ndarray) -> Callable[[], None]:
+    """Print the (a)/(b) table of one width; return its statistics benchmark, to run later."""
     torch.manual_seed(0)
     model = bayesian_segnet(width=width).eval()
     meta = ModelMeta(arch='bayesian_segnet', width=width, input_size=tuple(args.size))
@@ -168,7 +170,7 @@ def bench_width(width: float, args: argparse.Namespace, image: np.ndarray) -> No
         )
     if args.precision != 'float32':
         compare_precision(segmenter, LoadedModel(model, meta), image, max(args.samples))
-    bench_statistics(model, x, segmenter, max(args.samples), sampler_ms, args)
+    return lambda: bench_statistics(model, x, segmenter, max(args.samples), sampler_ms, args)
 
 
 def compare_precision(
@@ -219,7 +221,7 @@ def bench_statistics(
         args,
         device,
     )
-    print(f'statistics for T={num_samples} ({tuple(stacked.shape)}):')
+    print(f'\nwidth {model.width:g}: statistics for T={num_samples} ({tuple(stacked.shape)}):')
     for name, value in ms.items():
         print(f'  {name:<22} {value:8.1f} ms = {value / sampler_ms:6.1%} of (b)')
 
@@ -266,8 +268,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.sweep:
         sweep(args, image)
         return 0
-    for width in args.widths:
-        bench_width(width, args, image)
+    # The statistics run last, so that the peak RSS in the tables is that of the sampling.
+    statistics = [bench_width(width, args, image) for width in args.widths]
+    for run in statistics:
+        run()
     return 0
 
 
