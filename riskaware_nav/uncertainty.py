@@ -149,12 +149,14 @@ class RunningConfidence:
             assert self._mean_entropy is not None
             uncertainty = (_entropy(mean_probs, dim=0) - self._mean_entropy).clamp_(min=0)
         else:
-            assert self._m2 is not None
-            variance = self._m2.clamp(min=0) / self.count
-            if self.measure == 'cost_std':
-                uncertainty = (self._costs[:, None, None] * variance.sqrt_()).mean(dim=0)
-            else:
-                uncertainty = (self._costs.square()[:, None, None] * variance).mean(dim=0)
+            assert self._m2 is not None  # M2 ≥ 0: Welford only adds non-negative terms
+            num_classes = len(self._costs)
+            if self.measure == 'cost_std':  # mean over c of cost(c)·sqrt(M2(c) / T)
+                weights = self._costs / (num_classes * self.count**0.5)
+                uncertainty = torch.einsum('c,chw->hw', weights, self._m2.sqrt())
+            else:  # mean over c of cost(c)²·M2(c) / T
+                weights = self._costs.square() / (num_classes * self.count)
+                uncertainty = torch.einsum('c,chw->hw', weights, self._m2)
         if not (torch.isfinite(uncertainty).all() and torch.isfinite(mean_probs.sum(dim=0)).all()):
             raise UncertaintyError('probs contained NaN or infinite values')
         return _to_numpy(labels, class_cost, uncertainty, mean_probs)
