@@ -16,7 +16,7 @@ class Command(NamedTuple):
 
 
 COMMANDS: dict[str, Command] = {
-    'synth': Command('riskaware_nav.synth', 'write synthetic aerial scenes in the Aeroscapes layout'),
+    'synth': Command('riskaware_nav.synth', 'synthetic aerial scenes in the Aeroscapes layout'),
     'train': Command('riskaware_nav.training', 'train a Bayesian SegNet or bootstrap SegNets'),
     'make-bag': Command('riskaware_nav.bags', 'write a rosbag2 bag of images and labels'),
     'evaluate': Command('riskaware_nav.evaluation', 'surprise factor of a bag, in one process'),
