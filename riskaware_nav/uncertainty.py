@@ -118,6 +118,10 @@ class RunningConfidence:
     def update(self, probs: npt.NDArray[np.floating] | torch.Tensor) -> None:
         """Add a batch of B softmax outputs, B×C×H×W (finiteness is checked in :meth:`result`)."""
         batch = _checked_outputs(probs, len(self._costs), check_finite=False)
+        if self._mean is not None and batch.shape[1:] != self._mean.shape:
+            raise UncertaintyError(
+                f'outputs of shape {tuple(batch.shape[1:])} after {tuple(self._mean.shape)}'
+            )
         for output in batch.float():
             self.count += 1
             if self._mean is None:

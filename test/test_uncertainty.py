@@ -170,6 +170,8 @@ def test_running_confidence_rejects_bad_use():
     with pytest.raises(UncertaintyError, match='11 classes'):
         running.update(torch.zeros(1, 11, 2, 2))
     running.update(torch.full((1, 12, 2, 2), float('nan')))
+    with pytest.raises(UncertaintyError, match=r'shape \(12, 3, 2\) after \(12, 2, 2\)'):
+        running.update(torch.zeros(1, 12, 3, 2))
     with pytest.raises(UncertaintyError, match='NaN'):
         running.result()
 
