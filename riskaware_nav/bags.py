@@ -17,7 +17,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
 
-import cv2
 import numpy as np
 from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
@@ -40,6 +39,7 @@ from rosbags.typesys.stores.ros2_jazzy import (
     std_msgs__msg__Header as Header,
 )
 
+from riskaware_nav.data import check_layout, load_sample, read_ids
 from riskaware_nav.images import ImageError, decode_compressed, decode_image, encode_image
 
 if TYPE_CHECKING:
@@ -395,20 +395,10 @@ def _pair(
 
 def _aeroscapes(data: Path, split: str, limit: int | None) -> Iterator[LabelledImage]:
     """Yield the labelled images of an Aeroscapes-layout folder at their stored size."""
-    ids_file = data / 'ImageSets' / f'{split}.txt'
-    try:
-        ids = ids_file.read_text().split()
-    except OSError as exc:
-        msg = f'cannot read the split file {ids_file}: {exc.strerror}'
-        raise BagError(msg) from None
-    for name in ids[:limit]:
-        bgr = cv2.imread(str(data / 'JPEGImages' / f'{name}.jpg'), cv2.IMREAD_COLOR)
-        labels = cv2.imread(str(data / 'SegmentationClass' / f'{name}.png'), cv2.IMREAD_UNCHANGED)
-        if bgr is None or labels is None or labels.ndim != 2:
-            msg = f'{data}: frame {name!r} lacks a readable JPEG image or single-channel PNG label'
-            raise BagError(msg)
-        rgb = np.asarray(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), dtype=np.uint8)
-        yield LabelledImage(rgb, np.asarray(labels, dtype=np.uint8))
+    check_layout(data)
+    for name in read_ids(data, split)[:limit]:
+        sample = load_sample(data, name)
+        yield LabelledImage(sample.image, sample.label)
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:

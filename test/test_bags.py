@@ -298,5 +298,5 @@ def test_make_bag_errors_are_one_line_and_exit_status_2(tmp_path: Path) -> None:
     assert result.returncode == 2
     assert 'Traceback' not in result.stderr
     assert result.stderr.count('\n') == 1
-    assert 'cannot read the split file' in result.stderr
+    assert 'not an Aeroscapes-layout data set' in result.stderr
     assert not (tmp_path / 'bag').exists()
