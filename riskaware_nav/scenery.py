@@ -240,6 +240,14 @@ class Canvas:
                 return np.array([x, y])
         return None
 
+    def on_road(self) -> tuple[NDArray[np.float64], float, NDArray[np.float64], float]:
+        """A random point on a random road: position, heading, unit normal and road width."""
+        path, width = self.roads[self.rng.integers(len(self.roads))]
+        i = int(self.rng.integers(1, len(path) - 1))
+        tangent = path[i + 1] - path[i - 1]
+        normal = np.array([-tangent[1], tangent[0]]) / (np.linalg.norm(tangent) + 1e-9)
+        return path[i], math.atan2(tangent[1], tangent[0]), normal, width
+
     # -- layers ----------------------------------------------------------------------------
     def ground(self) -> None:
         """Bare ground: soil, pavement, sand, in blended patches."""
@@ -514,15 +522,10 @@ class Canvas:
         for _ in range(count):
             if not self.roads:
                 return
-            path, width = self.roads[self.rng.integers(len(self.roads))]
-            i = int(self.rng.integers(1, len(path) - 1))
-            tangent = path[i + 1] - path[i - 1]
-            angle = math.atan2(tangent[1], tangent[0]) + (
-                math.pi if self.rng.random() < 0.5 else 0.0
-            )
-            normal = np.array([-tangent[1], tangent[0]]) / (np.linalg.norm(tangent) + 1e-9)
+            point, heading, normal, width = self.on_road()
+            heading += math.pi if self.rng.random() < 0.5 else 0.0
             lane = self.rng.choice([-0.25, 0.25]) * width
-            self.vehicle(path[i] + lane * normal, angle, self.rng.uniform(16, 24) * self.scale)
+            self.vehicle(point + lane * normal, heading, self.rng.uniform(16, 24) * self.scale)
 
     def parking(self) -> None:
         """A row of parked cars next to a building or on a plaza."""
@@ -635,19 +638,13 @@ class Canvas:
         grey = np.array([0.35, 0.35, 0.36], np.float32)
         for _ in range(count):
             if self.roads and self.rng.random() < 0.6:
-                path, width = self.roads[self.rng.integers(len(self.roads))]
-                i = int(self.rng.integers(1, len(path) - 1))
-                tangent = path[i + 1] - path[i - 1]
-                normal = np.array([-tangent[1], tangent[0]]) / (np.linalg.norm(tangent) + 1e-9)
-                spot = (
-                    path[i] + self.rng.choice([-1, 1]) * (0.5 * width + 2.5 * self.scale) * normal
-                )
-                angle = math.atan2(tangent[1], tangent[0])
+                point, angle, normal, width = self.on_road()
+                spot = point + self.rng.choice([-1, 1]) * (0.5 * width + 2.5 * self.scale) * normal
             else:
-                point = self.random_point(BACKGROUND)
-                if point is None:
+                free = self.random_point(BACKGROUND)
+                if free is None:
                     continue
-                spot, angle = point, self.rng.uniform(0, math.pi)
+                spot, angle = free, self.rng.uniform(0, math.pi)
             kind = self.rng.choice(['pole', 'barrier', 'bollards'])
             if kind == 'pole':
                 r = self.rng.uniform(0.9, 1.6) * self.scale
@@ -758,16 +755,14 @@ def compose(canvas: Canvas, kind: str) -> None:
                 canvas.person(point + rng.normal(0, 4 * s, 2))
     for _ in range(rng.integers(0, 5 if kind in ('town', 'park') else 2)):
         if canvas.roads:
-            path, width = canvas.roads[rng.integers(len(canvas.roads))]
-            i = int(rng.integers(1, len(path) - 1))
-            tangent = path[i + 1] - path[i - 1]
-            normal = np.array([-tangent[1], tangent[0]]) / (np.linalg.norm(tangent) + 1e-9)
-            canvas.bike(path[i] + 0.38 * width * normal, math.atan2(tangent[1], tangent[0]))
+            point, heading, normal, width = canvas.on_road()
+            canvas.bike(point + 0.38 * width * normal, heading)
     if kind in ('farm', 'park') and rng.random() < 0.6:
         herd = canvas.random_point(VEGETATION)
-        animal = rng.choice(['cow', 'sheep']) if kind == 'farm' else 'dog'
-        for _ in range(rng.integers(1, 12) if herd is not None else 0):
-            canvas.animal(herd + rng.normal(0, 18 * s, 2), animal)  # type: ignore[operator]
+        animal = str(rng.choice(['cow', 'sheep'])) if kind == 'farm' else 'dog'
+        if herd is not None:
+            for _ in range(rng.integers(1, 12)):
+                canvas.animal(herd + rng.normal(0, 18 * s, 2), animal)
     canvas.obstacles(int(rng.integers(0, 10 if kind == 'town' else 4)))
     if rng.random() < 0.04:
         canvas.drone()
