@@ -393,12 +393,26 @@ def _pair(
 # The make-bag command
 
 
-def _aeroscapes(data: Path, split: str, limit: int | None) -> Iterator[LabelledImage]:
-    """Yield the labelled images of an Aeroscapes-layout folder at their stored size."""
+def _aeroscapes(
+    data: Path, split: str, limit: int | None, size: tuple[int, int] | None
+) -> Iterator[LabelledImage]:
+    """Yield the labelled images of an Aeroscapes-layout folder, resized to ``size`` if given."""
     check_layout(data)
     for name in read_ids(data, split)[:limit]:
-        sample = load_sample(data, name)
+        sample = load_sample(data, name, size)
         yield LabelledImage(sample.image, sample.label)
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        height, width = (int(v) for v in text.lower().split('x'))
+    except ValueError:
+        msg = f'expected HxW, e.g. 180x240, got {text!r}'
+        raise argparse.ArgumentTypeError(msg) from None
+    if height < 1 or width < 1:
+        msg = f'size must be positive, got {text!r}'
+        raise argparse.ArgumentTypeError(msg)
+    return height, width
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
@@ -409,6 +423,11 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--storage', choices=sorted(STORAGES), default='sqlite3')
     parser.add_argument('--version', type=int, choices=(8, 9), default=9, help='rosbag2 format')
     parser.add_argument('--limit', type=int, help='at most this many frames')
+    parser.add_argument(
+        '--size',
+        type=_size,
+        help='resize to HxW (bilinear images, nearest labels); default: as stored',
+    )
     parser.add_argument('--image-topic', default=IMAGE_TOPIC)
     parser.add_argument('--label-topic', default=LABEL_TOPIC)
     parser.add_argument('--frame-id', default='camera', help='header frame_id')
@@ -425,7 +444,7 @@ def run(args: argparse.Namespace) -> int:
         raise BagError(msg)
     count = write_bag(
         args.out,
-        _aeroscapes(args.data, args.split, args.limit),
+        _aeroscapes(args.data, args.split, args.limit, args.size),
         storage=args.storage,
         version=args.version,
         image_topic=args.image_topic,

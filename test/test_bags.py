@@ -287,6 +287,10 @@ def test_make_bag_writes_an_aeroscapes_folder_as_a_bag(tmp_path: Path) -> None:
     assert result.returncode == 0, result.stderr
     read = list(read_frames(bag))
     assert len(read) == 2
+    small = tmp_path / 'small'
+    result = cli('make-bag', '--data', data, '--out', small, '--size', '5x7')
+    assert result.returncode == 0, result.stderr
+    assert [f.labels.shape for f in read_frames(small)] == [(5, 7)] * 3
     for k, (original, frame) in enumerate(zip(frames, read, strict=False)):
         np.testing.assert_array_equal(frame.labels, original.labels)
         jpeg = cv2.imread(str(data / 'JPEGImages' / f'{k:06d}.jpg'))
