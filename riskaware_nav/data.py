@@ -201,6 +201,10 @@ class AeroscapesDataset(Dataset[tuple[torch.Tensor, torch.Tensor]]):
         self.crop_meta = dataclasses.replace(meta, input_size=crop) if crop else meta
         self.rng = np.random.default_rng(seed)
 
+    def reseed(self, *seed: int) -> None:
+        """Restart the augmentation's random stream (e.g. at each epoch, for resumable runs)."""
+        self.rng = np.random.default_rng(list(seed))
+
     def __len__(self) -> int:
         """Number of samples (repeated ids count each time)."""
         return len(self.samples)

@@ -293,7 +293,7 @@ def train(
         start, best, history = state['epoch'], state['best'], list(state['history'])
     started = time.monotonic()
     for epoch in range(start, config.epochs):
-        train_set.rng = np.random.default_rng([seed, epoch])
+        train_set.reseed(seed, epoch)
         loader = DataLoader(
             train_set,
             batch_size=config.batch_size,
@@ -445,7 +445,12 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         '--device', default='auto', help='auto (CUDA when present), cpu, cuda, cuda:1, ...'
     )
-    parser.add_argument('--threads', type=int, default=None, help='CPU threads for torch')
+    parser.add_argument(
+        '--threads',
+        type=int,
+        default=None,
+        help='CPU threads for torch (1 is fastest on a busy CPU)',
+    )
     parser.add_argument(
         '--resume', action='store_true', help='continue interrupted runs from their last epoch'
     )
