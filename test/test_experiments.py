@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from riskaware_nav.bags import write_bag
+from riskaware_nav.bags import check_bag, read_frames, write_bag
 from riskaware_nav.evaluation import EvaluationConfig, Setting, load_segmenter
 from riskaware_nav.experiments import (
     BOOTSTRAPS,
@@ -85,10 +85,9 @@ def test_experiments_cli_errors_are_one_line_and_exit_status_2(tmp_path: Path) -
 
 
 @pytest.mark.parametrize('bag', ['aeroscapes_synth_val', 'shifted_synth'])
-def test_the_bundled_bags_hold_the_papers_frame_counts(bag: str) -> None:
-    from riskaware_nav.bags import check_bag
-
+def test_the_bundled_bags_hold_the_papers_frame_counts_all_usable(bag: str) -> None:
     path = Path(__file__).resolve().parents[1] / 'bags' / bag
-    if not path.exists():
-        pytest.skip(f'bags/{bag} is not made yet')
     assert check_bag(path) == {'aeroscapes_synth_val': 20, 'shifted_synth': 16}[bag]
+    frames = list(read_frames(path))
+    assert [f.skip_reason for f in frames] == [None] * len(frames)
+    assert {f.image.shape for f in frames} == {(180, 240, 3)}
