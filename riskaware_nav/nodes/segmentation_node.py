@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import math
 import threading
+import time
 from typing import Any, NamedTuple
 
 import cv2
@@ -88,6 +90,7 @@ class SegmentationNode(Node):
         self._frame: Frame | None = None
         self._wake = threading.Condition()
         self._stopping = False
+        self._last_logged: dict[str, float] = {}
         self._counts = {'received': 0, 'processed': 0, 'dropped': 0, 'bad_input': 0}
         self._last_inference_ms = 0.0
         self._focal_px: tuple[float, int] | None = None  # (fx, image width) from CameraInfo
@@ -190,7 +193,7 @@ class SegmentationNode(Node):
             image = decode()
         except ImageError as exc:
             self._bad_input(
-                f'skipping frame at {header.stamp.sec}.{header.stamp.nanosec:09d}: {exc}'
+                'image', f'skipping frame at {header.stamp.sec}.{header.stamp.nanosec:09d}: {exc}'
             )
             return
         if image.ndim == 2:
@@ -204,13 +207,19 @@ class SegmentationNode(Node):
     def _on_camera_info(self, msg: CameraInfo) -> None:
         fx = float(msg.k[0])
         if not (fx > 0 and msg.width > 0):
-            self._bad_input(f'ignoring CameraInfo with fx={fx} and width={msg.width}')
+            self._bad_input(
+                'camera_info', f'ignoring CameraInfo with fx={fx} and width={msg.width}'
+            )
             return
         self._focal_px = (fx, int(msg.width))
 
-    def _bad_input(self, text: str) -> None:
+    def _bad_input(self, kind: str, text: str) -> None:
+        """Count a bad input; log it unless the same kind was logged in the last 2 s."""
         self._counts['bad_input'] += 1
-        self.get_logger().warning(text, throttle_duration_sec=2.0)
+        now = time.monotonic()
+        if now - self._last_logged.get(kind, -math.inf) >= 2.0:
+            self._last_logged[kind] = now
+            self.get_logger().warning(text)
 
     # -- inference --------------------------------------------------------------------------
 
@@ -225,7 +234,9 @@ class SegmentationNode(Node):
             try:
                 self._process(frame)
             except Exception as exc:  # a frame's failure must not kill the node
-                self._bad_input(f'inference failed on frame {frame.header.stamp.sec}: {exc}')
+                self._bad_input(
+                    'inference', f'inference failed on frame {frame.header.stamp.sec}: {exc}'
+                )
 
     def _process(self, frame: Frame) -> None:
         p = {name: self._value(name) for name in (*PARAMETERS, 'non_traversable')}
