@@ -98,9 +98,9 @@ class MCDropout(nn.Dropout):
         if generator is None:
             return super().forward(x)
         keep = 1.0 - self.p
-        # Bernoulli(keep) masks as uniform < keep: several times faster than bernoulli_ on CPUs.
-        mask = torch.empty_like(x).uniform_(generator=generator) < keep
-        return (x * mask).div_(keep)
+        # Bernoulli(keep) masks as uniform < keep, several times faster than bernoulli_ on CPUs.
+        mask = torch.empty_like(x).uniform_(generator=generator).lt_(keep)
+        return mask.mul_(x).div_(keep)
 
 
 def _conv_bn_relu(in_channels: int, out_channels: int) -> nn.Sequential:
