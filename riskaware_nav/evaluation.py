@@ -54,6 +54,7 @@ __all__ = [
     'Setting',
     'SkippedFrame',
     'configure_parser',
+    'describe_models',
     'draw_pairs',
     'evaluate_bag',
     'evaluate_paths',
@@ -446,6 +447,7 @@ class Evaluation:
     records: list[PathRecord]
     figure: QualitativeFrame | None
     machine: dict[str, str]
+    models: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -578,7 +580,8 @@ def evaluate_bag(
             )
         account.evaluated += 1
     summaries = summarize_all(config, records, timings)
-    return Evaluation(bag, config, account, summaries, records, figure, machine())
+    models = {} if segmenter is None else describe_models(segmenter)
+    return Evaluation(bag, config, account, summaries, records, figure, machine(), models)
 
 
 def summarize_all(
@@ -608,6 +611,26 @@ def _planner(cost: NDArray[np.floating]) -> Callable[[Cell, Cell], NDArray[np.in
         return plan(cost, start, goal).path
 
     return plan_fn
+
+
+def describe_models(segmenter: Segmenter) -> dict[str, str]:
+    """Describe the segmenter's models (for the report): which weights gave the numbers."""
+    meta = segmenter.meta
+    height, width = meta.input_size
+    return {
+        'reference model': f'{meta.arch}, width {meta.width:g}, input {height}×{width}',
+        'dropout model': 'yes' if segmenter.has_dropout_model else 'no',
+        'bootstrap members': str(segmenter.num_bootstrap_models),
+        'device': str(segmenter.device),
+        'training': ', '.join(
+            f'{key} {meta.training[key]}'
+            for key in ('data', 'epochs', 'best_epoch', 'seed')
+            if key in meta.training
+        ),
+        'validation': ', '.join(
+            f'{key} {value}' for key, value in meta.metrics.items() if not isinstance(value, dict)
+        ),
+    }
 
 
 def machine() -> dict[str, str]:

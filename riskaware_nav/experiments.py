@@ -179,8 +179,9 @@ def summary_markdown(evaluations: Sequence[Evaluation]) -> str:
         ]
         lines += _lambda_rows(evaluation)
     if evaluations:
-        lines += ['## Machine', '']
+        lines += ['## Machine and models', '']
         lines += [f'- {key}: {value}' for key, value in evaluations[0].machine.items()]
+        lines += [f'- {key}: {value}' for key, value in evaluations[0].models.items()]
     return '\n'.join(lines) + '\n'
 
 

@@ -92,6 +92,7 @@ def report_json(evaluation: Evaluation) -> dict[str, Any]:
             'label_topic': config.label_topic,
         },
         'machine': evaluation.machine,
+        'models': evaluation.models,
         'frames': {
             'total': evaluation.frames.total,
             'evaluated': evaluation.frames.evaluated,
@@ -252,8 +253,9 @@ def report_markdown(evaluation: Evaluation, plots: Sequence[Path] = ()) -> str:
     if plots:
         lines += ['', '## Plots', '']
         lines += [f'![{p.stem}]({p.name})' for p in plots]
-    lines += ['', '## Machine', '']
+    lines += ['', '## Machine and models', '']
     lines += [f'- {key}: {value}' for key, value in evaluation.machine.items()]
+    lines += [f'- {key}: {value}' for key, value in evaluation.models.items()]
     return '\n'.join(lines) + '\n'
 
 

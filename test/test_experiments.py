@@ -73,6 +73,7 @@ def test_experiments_write_each_bags_report_and_the_summary(
         '## Table III: surprise vs the number of dropout passes T (λ = 8)',
         '| paper, Kentland | 0.776 | 0.704 | 0.761 | 0.771 | 0.790 |',
         '- platform:',
+        '- bootstrap members: 2',
     ):
         assert heading in summary
 
