@@ -329,20 +329,17 @@ def _softmax(logits: torch.Tensor) -> torch.Tensor:
     """Class probabilities in float32 (also under 16-bit autocast), in the logits' layout.
 
     On CPUs torch's softmax over the channels of a channels_last tensor first converts it to
-    NCHW, which costs more than the softmax. Softmax is shift-invariant, so there the logits are
-    shifted by each pixel's mean instead of its max and both channel reductions are 1×1
-    convolutions (about 1.5× faster). Should exp overflow (a logit ~88 above its pixel's mean),
-    it falls back to torch's softmax.
+    NCHW, which costs more than the softmax. There it is computed as exp(z) / Σ exp(z) with the
+    channel sum as a 1×1 convolution (about 2× faster): exact in float32 unless exp overflows or
+    the sum underflows (logits beyond about ±87), for which it falls back to torch's softmax.
     """
     z = logits.float()
     if z.device.type != 'cpu' or not z.is_contiguous(memory_format=torch.channels_last):
         return z.softmax(dim=1)
-    num_classes = z.shape[1]
     with torch.autocast('cpu', enabled=False):
-        shift = F.conv2d(z, z.new_full((1, num_classes, 1, 1), 1 / num_classes))
-        e = (z - shift).exp_()
-        total = F.conv2d(e, z.new_ones((1, num_classes, 1, 1)))
-    if not torch.isfinite(total).all():
+        e = z.exp()
+        total = F.conv2d(e, z.new_ones((1, z.shape[1], 1, 1)))
+    if not (torch.isfinite(total).all() and total.min() > 1e-30):
         return z.softmax(dim=1)
     return e.div_(total)
 

@@ -270,8 +270,8 @@ def test_cuda_matches_cpu(dropout_model, bootstrap_models, image, precision):
     np.testing.assert_array_equal(again.uncertainty, first.uncertainty)
 
 
-@pytest.mark.parametrize('scale', [1.0, 300.0])
-def test_channels_last_softmax_equals_torch_softmax_even_for_extreme_logits(scale):
-    logits = torch.randn(2, 12, 5, 7) * scale
+@pytest.mark.parametrize(('scale', 'offset'), [(1.0, 0.0), (300.0, 0.0), (1.0, -200.0)])
+def test_channels_last_softmax_equals_torch_softmax_even_for_extreme_logits(scale, offset):
+    logits = torch.randn(2, 12, 5, 7) * scale + offset
     fast = _softmax(logits.contiguous(memory_format=torch.channels_last))
     torch.testing.assert_close(fast, logits.softmax(dim=1))
