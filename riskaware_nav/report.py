@@ -18,6 +18,8 @@ if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
     from pathlib import Path
 
+    from numpy.typing import NDArray
+
     from riskaware_nav.evaluation import Evaluation, MethodSummary
 
 __all__ = [
@@ -397,50 +399,52 @@ def _sweep_plots(evaluation: Evaluation) -> dict[str, Figure]:
 
 
 def _qualitative(evaluation: Evaluation) -> Figure | None:
-    """The Figure-1-like panel: image, ground truth, segmentation, uncertainty, paths."""
+    """The Figure-1-like panel: image, ground truth, each method's segmentation and V̂, paths."""
     frame = evaluation.figure
     if frame is None:
         return None
-    shown = next(
-        (
-            m
-            for m in ('dropout', 'bootstrap', 'combined', 'deterministic')
-            if m in frame.segmentations
-        ),
-        None,
-    )
-    figure = Figure(figsize=(12, 7), layout='constrained')
-    panels = figure.subplots(2, 3)
-    for axes in panels.flat:
+    images: list[tuple[str, NDArray[Any], str | None]] = [
+        (f'image (frame {frame.index})', frame.image, None),
+        ('ground truth', colorize(frame.gt_labels), None),
+    ]
+    for method in ('deterministic', 'dropout', 'bootstrap', 'combined'):
+        seg = frame.segmentations.get(method)
+        if seg is not None:
+            images.append((f'segmentation: {TITLES[method]}', colorize(seg.labels), None))
+            if method != 'deterministic':
+                images.append((f'uncertainty V̂: {TITLES[method]}', seg.uncertainty, 'inferno'))
+    count = len(images) + 2
+    rows = -(-count // 3)
+    figure = Figure(figsize=(12, 3.4 * rows), layout='constrained')
+    panels = list(figure.subplots(rows, 3, squeeze=False).flat)
+    for axes in panels:
         axes.set_axis_off()
-    panels[0, 0].imshow(frame.image)
-    panels[0, 0].set_title(f'image (frame {frame.index})')
-    panels[0, 1].imshow(colorize(frame.gt_labels))
-    panels[0, 1].set_title('ground truth')
-    if shown is not None:
-        seg = frame.segmentations[shown]
-        panels[0, 2].imshow(colorize(seg.labels))
-        panels[0, 2].set_title(f'segmentation ({shown})')
-        heat = panels[1, 0].imshow(seg.uncertainty, cmap='inferno')
-        panels[1, 0].set_title(f'uncertainty V̂ ({shown})')
-        figure.colorbar(heat, ax=panels[1, 0], shrink=0.8)
+    for axes, (caption, picture, colour_map) in zip(panels, images, strict=False):
+        shown = axes.imshow(picture, cmap=colour_map)
+        axes.set_title(caption)
+        if colour_map is not None:
+            figure.colorbar(shown, ax=axes, shrink=0.8)
     chosen = {s.method: s.setting for s in headline(evaluation)}
-    for axes, background, title in (
-        (panels[1, 1], frame.image, 'paths (pair 0) over the image'),
-        (panels[1, 2], colorize(frame.gt_labels), 'paths over the ground truth'),
+    path_panels = panels[len(images) : len(images) + 2]
+    for axes, background, caption in zip(
+        path_panels,
+        (frame.image, colorize(frame.gt_labels)),
+        ('paths of pair 0 over the image', 'paths over the ground truth'),
+        strict=True,
     ):
         axes.imshow(background)
-        axes.set_title(title)
+        axes.set_title(caption)
         for method, setting in chosen.items():
             path = frame.paths.get(setting)
             if path is not None:
                 label = setting.label()
                 axes.plot(path[:, 1], path[:, 0], color=COLOURS[method], lw=1.5, label=label)
         if frame.paths:
-            start = next(iter(frame.paths.values()))
-            axes.plot(*start[0, ::-1], 'wo', ms=6, mec='k')
-            axes.plot(*start[-1, ::-1], 'w*', ms=10, mec='k')
-    panels[1, 1].legend(loc='lower left', fontsize=7)
+            path = next(iter(frame.paths.values()))
+            axes.plot(*path[0, ::-1], 'wo', ms=6, mec='k')
+            axes.plot(*path[-1, ::-1], 'w*', ms=10, mec='k')
+    handles, labels = path_panels[0].get_legend_handles_labels()
+    figure.legend(handles, labels, loc='outside lower center', ncols=len(labels) or 1)
     return figure
 
 
