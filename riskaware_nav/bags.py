@@ -20,24 +20,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
-from rosbags.typesys.stores.ros2_jazzy import (
-    builtin_interfaces__msg__Time as Time,
-)
-from rosbags.typesys.stores.ros2_jazzy import (
-    sensor_msgs__msg__CameraInfo as CameraInfo,
-)
-from rosbags.typesys.stores.ros2_jazzy import (
-    sensor_msgs__msg__CompressedImage as CompressedImage,
-)
-from rosbags.typesys.stores.ros2_jazzy import (
-    sensor_msgs__msg__Image as Image,
-)
-from rosbags.typesys.stores.ros2_jazzy import (
-    sensor_msgs__msg__RegionOfInterest as RegionOfInterest,
-)
-from rosbags.typesys.stores.ros2_jazzy import (
-    std_msgs__msg__Header as Header,
-)
+from rosbags.typesys.stores import ros2_jazzy
 
 from riskaware_nav.data import check_layout, load_sample, read_ids
 from riskaware_nav.images import ImageError, decode_compressed, decode_image, encode_image
@@ -76,6 +59,12 @@ DEFAULT_START_NS = 1_700_000_000 * 10**9
 STORAGES = {'sqlite3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+Time = ros2_jazzy.builtin_interfaces__msg__Time
+Header = ros2_jazzy.std_msgs__msg__Header
+Image = ros2_jazzy.sensor_msgs__msg__Image
+CompressedImage = ros2_jazzy.sensor_msgs__msg__CompressedImage
+CameraInfo = ros2_jazzy.sensor_msgs__msg__CameraInfo
+RegionOfInterest = ros2_jazzy.sensor_msgs__msg__RegionOfInterest
 
 
 class BagError(ValueError):
