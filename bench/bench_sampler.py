@@ -34,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from riskaware_nav.checkpoint import LoadedModel, ModelMeta, preprocess
 from riskaware_nav.classes import DEFAULT_CLASS_COSTS
 from riskaware_nav.model import SegNet, bayesian_segnet
-from riskaware_nav.sampler import Segmenter
+from riskaware_nav.sampler import Segmenter, probabilities
 from riskaware_nav.uncertainty import RunningConfidence, confidence_estimate
 
 if TYPE_CHECKING:
@@ -199,16 +199,20 @@ def bench_statistics(
     """Time Algorithm 1 on T real outputs, as a share of the sampler's time at that T."""
     device = segmenter.device
     generator = torch.Generator(device=device).manual_seed(0)
+    layout = torch.channels_last if segmenter.channels_last else torch.contiguous_format
     with torch.inference_mode():
-        logits = [model(x, generator=generator) for _ in range(num_samples)]
-    probs = [z.softmax(dim=1) for z in logits]
+        logits = [
+            model(x, generator=generator).contiguous(memory_format=layout)
+            for _ in range(num_samples)
+        ]
+    probs = [probabilities(z) for z in logits]
     stacked = torch.cat(probs)
     host = stacked.cpu().numpy()
 
     def streaming(outputs: list[torch.Tensor], softmax: bool) -> None:
         running = RunningConfidence(DEFAULT_CLASS_COSTS)
         for output in outputs:
-            running.update(output.softmax(dim=1) if softmax else output)
+            running.update(probabilities(output) if softmax else output)
         running.result()
 
     ms = interleaved(

@@ -51,7 +51,7 @@ if TYPE_CHECKING:
 
     import numpy.typing as npt
 
-__all__ = ['METHODS', 'PRECISIONS', 'SamplerError', 'Segmentation', 'Segmenter']
+__all__ = ['METHODS', 'PRECISIONS', 'SamplerError', 'Segmentation', 'Segmenter', 'probabilities']
 
 METHODS = ('deterministic', 'dropout', 'bootstrap', 'combined')
 PRECISIONS = {'float32': torch.float32, 'float16': torch.float16, 'bfloat16': torch.bfloat16}
@@ -260,7 +260,7 @@ class Segmenter:
             if method == 'deterministic':
                 model = self._dropout_model or self._bootstrap_models[0]
                 running = RunningConfidence(costs, measure=measure)
-                running.update(_softmax(model(x)))
+                running.update(probabilities(model(x)))
                 return running.result(), 1
             if method == 'dropout':
                 return self._mc_dropout(x, num_samples, measure, costs, seed), num_samples
@@ -286,7 +286,7 @@ class Segmenter:
         state = model.prefix(x)
         for start in range(0, num_samples, self.max_batch):
             chunk = min(self.max_batch, num_samples - start)
-            running.update(_softmax(model.suffix(state.expand(chunk), generator=generator)))
+            running.update(probabilities(model.suffix(state.expand(chunk), generator=generator)))
         return running.result()
 
     def _ensemble(
@@ -295,7 +295,7 @@ class Segmenter:
         """Algorithm 2: one pass of each of the first K ensemble members."""
         running = RunningConfidence(costs, measure=measure)
         for model in self._bootstrap_models[:num_bootstraps]:
-            running.update(_softmax(model(x)))
+            running.update(probabilities(model(x)))
         return running.result()
 
     def _with_oom_retry(
@@ -325,8 +325,8 @@ class Segmenter:
         return folded
 
 
-def _softmax(logits: torch.Tensor) -> torch.Tensor:
-    """Class probabilities in float32 (also under 16-bit autocast), in the logits' layout.
+def probabilities(logits: torch.Tensor) -> torch.Tensor:
+    """Return the softmax over classes (dim 1) of N×C×H×W logits, in float32 and their layout.
 
     On CPUs torch's softmax over the channels of a channels_last tensor first converts it to
     NCHW, which costs more than the softmax. There it is computed as exp(z) / Σ exp(z) with the
