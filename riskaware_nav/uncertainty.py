@@ -157,10 +157,12 @@ class RunningConfidence:
             num_classes = len(self._costs)
             if self.measure == 'cost_std':  # mean over c of cost(c)·sqrt(M2(c) / T)
                 weights = self._costs / (num_classes * self.count**0.5)
-                uncertainty = torch.einsum('c,chw->hw', weights, self._m2.sqrt())
+                spread = self._m2.sqrt()
             else:  # mean over c of cost(c)²·M2(c) / T
                 weights = self._costs.square() / (num_classes * self.count)
-                uncertainty = torch.einsum('c,chw->hw', weights, self._m2)
+                spread = self._m2
+            with torch.autocast(spread.device.type, enabled=False):  # keep float32
+                uncertainty = torch.einsum('c,chw->hw', weights, spread)
         if not (torch.isfinite(uncertainty).all() and torch.isfinite(mean_probs.sum(dim=0)).all()):
             raise UncertaintyError('probs contained NaN or infinite values')
         return _to_numpy(labels, class_cost, uncertainty, mean_probs)

@@ -262,6 +262,16 @@ def test_default_weights_load_or_name_the_first_missing_file(image):
         assert segmenter.segment(image, method='combined').labels.shape == INPUT
 
 
+def test_bfloat16_autocast_on_cpu_stays_close_to_float32(dropout_model, image):
+    low = Segmenter(dropout_model, [], device='cpu', precision='bfloat16')
+    full = Segmenter(dropout_model, [], device='cpu')
+    a = low.segment(image, method='dropout', num_samples=4)
+    b = full.segment(image, method='dropout', num_samples=4)
+    assert a.uncertainty.dtype == np.float32
+    assert (a.labels == b.labels).mean() > 0.5
+    assert a.uncertainty.mean() == pytest.approx(b.uncertainty.mean(), rel=0.2)
+
+
 @pytest.mark.skipif(not torch.cuda.is_available(), reason='needs CUDA')
 @pytest.mark.parametrize('precision', ['float32', 'float16', 'bfloat16'])
 def test_cuda_matches_cpu(dropout_model, bootstrap_models, image, precision):
