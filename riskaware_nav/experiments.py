@@ -9,6 +9,7 @@ summary ``report.md`` that sets the figures beside the paper's.
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -97,12 +98,14 @@ def run_experiments(
     progress: bool | None = None,
 ) -> list[Evaluation]:
     """Evaluate ``config`` on every bag, write each report and the summary; return them."""
+    started = time.perf_counter()
     evaluations = []
     for bag in bags:
         evaluation = evaluate_bag(bag, segmenter, config, progress=progress)
         write_report(evaluation, out_dir / bag.name)
         evaluations.append(evaluation)
-    (out_dir / 'report.md').write_text(summary_markdown(evaluations))
+    elapsed = time.perf_counter() - started
+    (out_dir / 'report.md').write_text(summary_markdown(evaluations, elapsed))
     return evaluations
 
 
@@ -117,8 +120,11 @@ def _surprise(summary: MethodSummary | None) -> str:
     return f'{summary.mean_surprise:.3f} [{low:.3f}, {high:.3f}]'
 
 
-def summary_markdown(evaluations: Sequence[Evaluation]) -> str:
-    """Return the summary report: each table beside the paper's, the headline, the machine."""
+def summary_markdown(evaluations: Sequence[Evaluation], elapsed_s: float | None = None) -> str:
+    """Return the summary report: each table beside the paper's, the headline, the machine.
+
+    ``elapsed_s``: the wall time of the whole run, stated with the machine.
+    """
     lines = [
         "# The paper's Results section on the bundled bags",
         '',
@@ -180,6 +186,8 @@ def summary_markdown(evaluations: Sequence[Evaluation]) -> str:
         lines += _lambda_rows(evaluation)
     if evaluations:
         lines += ['## Machine and models', '']
+        if elapsed_s is not None:
+            lines.append(f'- wall time of the whole run: {elapsed_s / 60:.1f} min')
         lines += [f'- {key}: {value}' for key, value in evaluations[0].machine.items()]
         lines += [f'- {key}: {value}' for key, value in evaluations[0].models.items()]
     return '\n'.join(lines) + '\n'

@@ -72,6 +72,7 @@ def test_experiments_write_each_bags_report_and_the_summary(
         '## Table II: surprise vs the number of bootstraps K (λ = 8)',
         '## Table III: surprise vs the number of dropout passes T (λ = 8)',
         '| paper, Kentland | 0.776 | 0.704 | 0.761 | 0.771 | 0.790 |',
+        '- wall time of the whole run: ',
         '- platform:',
         '- bootstrap members: 2',
     ):
