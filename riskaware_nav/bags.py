@@ -22,7 +22,6 @@ from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterEr
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.stores import ros2_jazzy
 
-from riskaware_nav.data import check_layout, load_sample, read_ids
 from riskaware_nav.images import ImageError, decode_compressed, decode_image, encode_image
 
 if TYPE_CHECKING:
@@ -386,6 +385,9 @@ def _aeroscapes(
     data: Path, split: str, limit: int | None, size: tuple[int, int] | None
 ) -> Iterator[LabelledImage]:
     """Yield the labelled images of an Aeroscapes-layout folder, resized to ``size`` if given."""
+    # Imported here, not at the top: the data module brings torch, which reading bags never needs.
+    from riskaware_nav.data import check_layout, load_sample, read_ids
+
     check_layout(data)
     for name in read_ids(data, split)[:limit]:
         sample = load_sample(data, name, size)
