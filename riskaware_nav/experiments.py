@@ -26,7 +26,7 @@ from riskaware_nav.evaluation import (
 from riskaware_nav.report import TITLES, headline, summary_table, title, write_report
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
+    from collections.abc import Mapping, Sequence
 
     from riskaware_nav.sampler import Segmenter
 
@@ -100,12 +100,13 @@ def run_experiments(
     """Evaluate ``config`` on every bag, write each report and the summary; return them."""
     started = time.perf_counter()
     evaluations = []
+    written = {}
     for bag in bags:
         evaluation = evaluate_bag(bag, segmenter, config, progress=progress)
-        write_report(evaluation, out_dir / bag.name)
+        written[bag.name] = write_report(evaluation, out_dir / bag.name)
         evaluations.append(evaluation)
     elapsed = time.perf_counter() - started
-    (out_dir / 'report.md').write_text(summary_markdown(evaluations, elapsed))
+    (out_dir / 'report.md').write_text(summary_markdown(evaluations, written, elapsed))
     return evaluations
 
 
@@ -120,9 +121,14 @@ def _surprise(summary: MethodSummary | None) -> str:
     return f'{summary.mean_surprise:.3f} [{low:.3f}, {high:.3f}]'
 
 
-def summary_markdown(evaluations: Sequence[Evaluation], elapsed_s: float | None = None) -> str:
+def summary_markdown(
+    evaluations: Sequence[Evaluation],
+    plots: Mapping[str, Sequence[Path]],
+    elapsed_s: float | None = None,
+) -> str:
     """Return the summary report: each table beside the paper's, the headline, the machine.
 
+    ``plots``: the files of each bag's report, by bag name (the plots are linked).
     ``elapsed_s``: the wall time of the whole run, stated with the machine.
     """
     lines = [
@@ -174,15 +180,10 @@ def summary_markdown(evaluations: Sequence[Evaluation], elapsed_s: float | None 
     lines += ['## Surprise vs λ (T = K = 5) and runtime', '']
     for evaluation in evaluations:
         name = evaluation.bag.name
-        lines += [
-            f'`{name}`:',
-            '',
-            f'![surprise vs λ]({name}/surprise_vs_risk_weight.png)',
-            f'![runtime vs T]({name}/runtime_vs_samples.png)',
-            f'![runtime vs K]({name}/runtime_vs_bootstraps.png)',
-            f'![qualitative]({name}/qualitative.png)',
-            '',
-        ]
+        shown = plots.get(name, ())
+        lines += [f'`{name}`:', '']
+        lines += [f'![{p.stem}]({name}/{p.name})' for p in shown if p.suffix == '.png']
+        lines.append('')
         lines += _lambda_rows(evaluation)
     if evaluations:
         lines += ['## Machine and models', '']

@@ -74,6 +74,7 @@ def test_experiments_write_each_bags_report_and_the_summary(
         '| paper, Kentland | 0.776 | 0.704 | 0.761 | 0.771 | 0.790 |',
         '- wall time of the whole run: ',
         '- platform:',
+        '![qualitative](in_domain/qualitative.png)',
         '- bootstrap members: 2',
     ):
         assert heading in summary
