@@ -219,8 +219,7 @@ class AeroscapesDataset(Dataset[tuple[torch.Tensor, torch.Tensor]]):
         )
 
     def class_pixels(self) -> NDArray[np.int64]:
-        """Pixel count of each class over all samples (unlabelled pixels not counted)."""
-        counts = np.zeros(NUM_CLASSES, np.int64)
-        for sample in self.samples:
-            counts += np.bincount(sample.label.ravel(), minlength=256)[:NUM_CLASSES]
-        return counts
+        """Samples × classes pixel counts (unlabelled pixels not counted)."""
+        return np.stack(
+            [np.bincount(s.label.ravel(), minlength=256)[:NUM_CLASSES] for s in self.samples]
+        )

@@ -31,7 +31,7 @@ from riskaware_nav.checkpoint import (
     load_checkpoint,
     save_checkpoint,
 )
-from riskaware_nav.classes import AEROSCAPES_CLASSES, IGNORE_LABEL, NUM_CLASSES
+from riskaware_nav.classes import AEROSCAPES_CLASSES, IGNORE_LABEL
 from riskaware_nav.data import SPLITS, AeroscapesDataset, dataset_split
 from riskaware_nav.model import ARCHITECTURES
 
@@ -203,12 +203,6 @@ def scores(matrix: NDArray[np.int64]) -> Evaluation:
     )
 
 
-def _image_counts(dataset: AeroscapesDataset) -> NDArray[np.int64]:
-    return np.stack(
-        [np.bincount(s.label.ravel(), minlength=256)[:NUM_CLASSES] for s in dataset.samples]
-    )
-
-
 def _state_path(out: Path) -> Path:
     return out.with_name(f'{out.name}.resume')
 
@@ -271,7 +265,7 @@ def train(
     val_loader = DataLoader(
         AeroscapesDataset(config.data, val_ids, meta), batch_size=config.batch_size
     )
-    counts = _image_counts(train_set)
+    counts = train_set.class_pixels()
     weights = median_frequency_weights(counts, config.balance_power, config.max_class_weight)
     model = meta.build().to(device)
     optimizer = torch.optim.AdamW(

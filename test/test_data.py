@@ -123,7 +123,8 @@ def test_the_dataset_yields_normalised_tensors_at_the_model_input_size(root):
     assert image.shape == (3, 32, 48) and image.dtype == torch.float32
     assert label.shape == (32, 48) and label.dtype == torch.int64
     assert abs(float(image.mean())) < 1.0  # mean/std normalised, not 0-255
-    assert dataset.class_pixels()[10] == 3 * 24 * (32 - 4)
+    assert dataset.class_pixels().shape == (3, 12)
+    assert dataset.class_pixels()[:, 10].tolist() == [24 * (32 - 4)] * 3
 
 
 def test_augmented_samples_are_random_crops_that_keep_the_label_values(root):
