@@ -487,7 +487,7 @@ class Canvas:
         )
 
     def vehicle(self, centre: NDArray[np.float64], angle: float, length: float) -> None:
-        """A car (or, in the shifted domain sometimes, a pick-up or tractor) seen from above."""
+        """A car (or, in the shifted domain sometimes, a pick-up) seen from above."""
         width = 0.46 * length
         body = _box(centre, length, width, angle)
         if not self.free(body, ROAD, BACKGROUND, VEGETATION):

@@ -4,7 +4,7 @@
 farmland and waterfronts with all 12 classes, dominated by background, vegetation and road.
 ``shifted`` plays the role of the paper's Kentland test set: low-flying farm imagery under other
 light, with another palette, coarser textures, blur, noise and lookalike objects (gravel tracks
-instead of marked asphalt, crop rows, corrugated metal barns and silos, pick-ups and tractors).
+instead of marked asphalt, crop rows, corrugated metal barns and silos, pick-ups).
 Like Kentland it is labelled with road, vegetation, construction and car only; every other pixel
 is ``IGNORE_LABEL`` (255).
 
