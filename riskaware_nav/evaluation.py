@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import math
+import os
 import platform
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -641,6 +642,7 @@ def machine() -> dict[str, str]:
     return {
         'platform': platform.platform(),
         'processor': platform.processor() or platform.machine(),
+        'cpus': str(os.cpu_count()),
         'python': platform.python_version(),
         'torch': torch.__version__,
         'torch_threads': str(torch.get_num_threads()),

@@ -131,12 +131,20 @@ def summary_markdown(
     ``plots``: the files of each bag's report, by bag name (the plots are linked).
     ``elapsed_s``: the wall time of the whole run, stated with the machine.
     """
+    unlabelled = sorted({e.config.effective_unlabelled_cost for e in evaluations})
     lines = [
         "# The paper's Results section on the bundled bags",
         '',
         'Each bag has its full report (every setting, per-path CSV, plots) in its own folder. '
         'Surprise = mean over paths of |expected − actual| / actual, with a 95% bootstrap CI; '
-        'Δ = paired difference to the deterministic baseline on the same start/goal pairs.',
+        'Δ = paired difference to the deterministic baseline on the same start/goal pairs. '
+        "Over- and underestimates of the path cost count alike (the paper's definition), so "
+        'a risk-aware path can be cheaper in reality (lower actual cost) and still more '
+        'surprising when the model overestimates its cost.',
+        '',
+        'Unlabelled (255) ground-truth pixels cost '
+        + ', '.join(f'{c:g}' for c in unlabelled)
+        + " (a documented choice: Background's cost by default).",
         '',
         '## Headline: does taking uncertainty into account lower the surprise?',
         '',
@@ -196,7 +204,11 @@ def summary_markdown(
 
 def _headline_line(summary: MethodSummary, deterministic: MethodSummary) -> str:
     base, mean = deterministic.mean_surprise, summary.mean_surprise
-    text = f'  - {title(summary)}: {base:.3f} → {mean:.3f} ({(mean - base) / base:+.0%})'
+    text = (
+        f'  - {title(summary)}: {base:.3f} → {mean:.3f} ({(mean - base) / base:+.0%}); '
+        f'mean actual path cost {deterministic.mean_actual_cost:.0f} → '
+        f'{summary.mean_actual_cost:.0f}'
+    )
     d = summary.vs_deterministic
     if d is not None:
         verdict = (
