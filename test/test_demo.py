@@ -18,8 +18,8 @@ def test_demo_replays_the_bundled_bag_through_the_graph_and_prints_table_one(
         ['scripts/demo.sh'], cwd=REPO, env=env, capture_output=True, text=True, timeout=900
     )
     assert result.returncode == 0, result.stdout + result.stderr
-    for method in ('ground_truth', 'deterministic', 'dropout', 'bootstrap'):
-        assert method in result.stdout
+    for column in ('Ground Truth', 'Deterministic', 'Dropout', 'Bootstraps', 'Surprise factor'):
+        assert column in result.stdout
     report = json.loads((tmp_path / 'report.json').read_text())
     frames = report['frames']
     assert frames['total'] == frames['evaluated'] + len(frames['skipped']) == 20
