@@ -13,8 +13,15 @@ params=config/riskaware_nav.yaml
 lib="$(python -c 'from ament_index_python.packages import get_package_prefix as p; print(p("riskaware_nav"))')/lib/riskaware_nav"
 
 pids=()
-cleanup() {
-  for pid in "${pids[@]}"; do kill -INT "$pid" 2>/dev/null || true; done
+cleanup() {  # SIGTERM: background jobs of a script ignore SIGINT
+  for pid in "${pids[@]}"; do kill -TERM "$pid" 2>/dev/null || true; done
+  for _ in $(seq 50); do
+    alive=0
+    for pid in "${pids[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
+    [ "$alive" = 0 ] && break
+    sleep 0.2
+  done
+  for pid in "${pids[@]}"; do kill -KILL "$pid" 2>/dev/null || true; done
   wait "${pids[@]}" 2>/dev/null || true
 }
 trap cleanup EXIT
