@@ -1,8 +1,9 @@
 """End-to-end latency of the graph over DDS, nodes in separate processes, shipped weights.
 
 image published → /risk_costmap received → /plan received, for deterministic, dropout T=5 and
-bootstrap K=5 at 360×480. Prints the median latency of each stage and the share of it that is
-inference (the rest is message conversion, DDS and planning overhead).
+bootstrap K=5 at 360×480, a goal across the map. Prints the median latency of each stage, the
+inference time (reported by the node), the A* time on the same map (measured here), and the rest:
+decoding, message conversion and DDS transport.
 
 Run: scripts/with_env.sh python bench/bench_graph.py [--frames 10]
 """
@@ -27,15 +28,28 @@ from std_msgs.msg import Header
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
 from riskaware_nav.msg import RiskCostMap
 
-from riskaware_nav.nodes.messages import MAP_QOS, image_msg, image_qos
+from riskaware_nav.grid import point_to_pixel
+from riskaware_nav.nodes.messages import MAP_QOS, image_msg, image_qos, risk_costmap_to_arrays
+from riskaware_nav.planner import plan
 from riskaware_nav.synth import render_scene
 from ros_harness import NodeProcess, Probe
 
+START = (1.0, 1.0)
 SETTINGS = {
     'deterministic': {'method': 'deterministic'},
     'dropout T=5': {'method': 'dropout', 'num_samples': 5},
     'bootstrap K=5': {'method': 'bootstrap', 'num_bootstraps': 5},
 }
+
+
+def planning_ms(msg: RiskCostMap, goal: PoseStamped) -> float:
+    """Time of the planner's A* on this map between the bench's start and goal, run here."""
+    geometry, cost, _, _ = risk_costmap_to_arrays(msg)
+    start = point_to_pixel(geometry, *START)
+    end = point_to_pixel(geometry, goal.pose.position.x, goal.pose.position.y)
+    began = time.perf_counter()
+    plan(cost, start, end)
+    return 1000 * (time.perf_counter() - began)
 
 
 def main() -> None:
@@ -47,12 +61,12 @@ def main() -> None:
     seg = NodeProcess.ros2_run(
         'segmentation_node', '--ros-args', '-p', 'image_reliability:=reliable'
     )
-    planner = NodeProcess.ros2_run('planner_node', '--ros-args', '-p', 'start:=[1.0, 1.0]')
+    planner = NodeProcess.ros2_run('planner_node', '--ros-args', '-p', f'start:={list(START)}')
     try:
         images = probe.node.create_publisher(Image, '/uav/camera/image_raw', image_qos('reliable'))
         goal = probe.node.create_publisher(PoseStamped, '/goal_pose', 10)
         arrivals: dict[str, dict[int, float]] = {'grid': {}, 'plan': {}}
-        inference: dict[int, float] = {}
+        maps: dict[int, RiskCostMap] = {}
 
         def stamp(msg: object) -> int:
             return int(msg.header.stamp.sec)  # type: ignore[attr-defined]
@@ -66,7 +80,7 @@ def main() -> None:
         probe.node.create_subscription(
             RiskCostMap,
             '/risk_costmap/full',
-            lambda m: inference.setdefault(stamp(m), m.inference_ms),
+            lambda m: maps.setdefault(stamp(m), m),
             MAP_QOS,
         )
         probe.node.create_subscription(
@@ -85,7 +99,8 @@ def main() -> None:
         client = probe.node.create_client(SetParameters, '/segmentation_node/set_parameters')
         scenes = [render_scene(0, k).image for k in range(3)]
         print(
-            f'{"setting":<16}{"→ map ms":>10}{"→ plan ms":>11}{"inference ms":>14}{"overhead":>10}'
+            f'{"setting":<16}{"→ map":>8}{"→ plan":>8}{"inference":>11}{"A*":>7}'
+            f'{"rest":>7}{"inference share":>17}{"rest share":>12}   (medians, ms)'
         )
         sec = 0
         for name, values in SETTINGS.items():
@@ -93,7 +108,7 @@ def main() -> None:
                 parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
             )
             probe.call(client, request, seg)
-            to_map, to_plan, infer = [], [], []
+            to_map, to_plan, infer, astar = [], [], [], []
             for k in range(args.frames + 1):  # the first frame warms up
                 sec += 1
                 msg = image_msg(Header(), scenes[k % 3], 'rgb8')
@@ -101,16 +116,22 @@ def main() -> None:
                 sent = time.perf_counter()
                 images.publish(msg)
                 probe.spin_until(
-                    lambda s=sec: s in arrivals['plan'], 120, f'plan {sec}', seg, planner
+                    lambda s=sec: s in arrivals['plan'] and s in arrivals['grid'],
+                    120,
+                    f'map and plan of frame {sec}',
+                    seg,
+                    planner,
                 )
                 if k:
                     to_map.append(1000 * (arrivals['grid'][sec] - sent))
                     to_plan.append(1000 * (arrivals['plan'][sec] - sent))
-                    infer.append(inference[sec])
-            total, ms = statistics.median(to_plan), statistics.median(infer)
+                    infer.append(maps[sec].inference_ms)
+                    astar.append(planning_ms(maps[sec], target))
+            total, ms, a = (statistics.median(v) for v in (to_plan, infer, astar))
+            rest = total - ms - a
             print(
-                f'{name:<16}{statistics.median(to_map):>10.1f}{total:>11.1f}{ms:>14.1f}'
-                f'{1 - ms / total:>10.0%}'
+                f'{name:<16}{statistics.median(to_map):>8.1f}{total:>8.1f}{ms:>11.1f}{a:>7.1f}'
+                f'{rest:>7.1f}{ms / total:>17.0%}{rest / total:>12.0%}'
             )
     finally:
         seg.stop()

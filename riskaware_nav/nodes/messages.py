@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+from array import array
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -116,14 +118,24 @@ def risk_costmap_msg(
     msg.uncertainty_measure = measure
     msg.num_samples = int(num_samples)
     msg.risk_weight = float(risk_weight)
-    msg.class_cost = image_to_grid(class_cost.astype(np.float32))
-    msg.uncertainty = image_to_grid(uncertainty.astype(np.float32))
-    msg.cost = image_to_grid(cost.astype(np.float32))
-    msg.labels = image_to_grid(labels.astype(np.uint8)).tobytes()
+    msg.class_cost = _cells('f', class_cost)
+    msg.uncertainty = _cells('f', uncertainty)
+    msg.cost = _cells('f', cost)
+    msg.labels = _cells('B', labels)
     msg.class_names = list(class_names)
-    msg.class_costs = np.asarray(class_costs, dtype=np.float32)
+    msg.class_costs = array('f', np.asarray(class_costs, dtype=np.float32).tobytes())
     msg.inference_ms = float(inference_ms)
     return msg
+
+
+def _cells(typecode: str, image: npt.NDArray[np.generic]) -> array[Any]:
+    """An image-shaped array as a message's array field in grid order.
+
+    Assigning an ``array.array`` of the field's type skips rosidl's per-element checks, which
+    cost tens of milliseconds for a camera-sized map.
+    """
+    cells = image_to_grid(image.astype(np.dtype(typecode), copy=False))
+    return array(typecode, cells.tobytes())
 
 
 def occupancy_grid_msg(
@@ -133,7 +145,7 @@ def occupancy_grid_msg(
     msg = OccupancyGrid()
     msg.header = header
     msg.info = map_info(geometry, header.stamp)
-    msg.data = image_to_grid(values.astype(np.int8))
+    msg.data = _cells('b', values)
     return msg
 
 
