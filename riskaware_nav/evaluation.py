@@ -643,6 +643,7 @@ def machine() -> dict[str, str]:
         'platform': platform.platform(),
         'processor': platform.processor() or platform.machine(),
         'cpus': str(os.cpu_count()),
+        'load average (1, 5, 15 min)': ', '.join(f'{v:.2f}' for v in os.getloadavg()),
         'python': platform.python_version(),
         'torch': torch.__version__,
         'torch_threads': str(torch.get_num_threads()),
