@@ -25,6 +25,15 @@ COMMANDS: dict[str, Command] = {
 }
 
 
+def image_size(text: str) -> tuple[int, int]:
+    """Parse an ``HxW`` command-line value such as ``360x480`` (an argparse ``type``)."""
+    try:
+        h, w = (int(v) for v in text.lower().split('x'))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected HxW, e.g. 360x480, got {text!r}') from None
+    return h, w
+
+
 class CliError(Exception):
     """An error the CLI reports as one line and exit status 2."""
 

@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from riskaware_nav.classes import AEROSCAPES_CLASSES, IGNORE_LABEL, KENTLAND_CLASSES
+from riskaware_nav.cli import image_size
 from riskaware_nav.scenery import SCENE_KINDS, SKY, Canvas, Floats, Style, compose, noise
 
 __all__ = [
@@ -259,14 +260,6 @@ def write_dataset(
     return SynthSummary(out, tuple(train), tuple(val), frequency)
 
 
-def _size(text: str) -> tuple[int, int]:
-    try:
-        h, w = (int(v) for v in text.lower().split('x'))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected HxW, e.g. 360x480, got {text!r}') from None
-    return h, w
-
-
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``riskaware-nav synth``."""
     parser.add_argument('--out', type=Path, required=True, help='dataset folder to write')
@@ -279,7 +272,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
         help='aeroscapes (all 12 classes) or shifted (Kentland-like, 4 classes)',
     )
     parser.add_argument(
-        '--size', type=_size, default=(360, 480), help='image size HxW (default 360x480)'
+        '--size', type=image_size, default=(360, 480), help='image size HxW (default 360x480)'
     )
     parser.add_argument(
         '--first', type=int, default=0, help='index of the first scene (default 0)'

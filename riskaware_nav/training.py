@@ -32,6 +32,7 @@ from riskaware_nav.checkpoint import (
     save_checkpoint,
 )
 from riskaware_nav.classes import AEROSCAPES_CLASSES, IGNORE_LABEL
+from riskaware_nav.cli import image_size
 from riskaware_nav.data import SPLITS, AeroscapesDataset, dataset_split
 from riskaware_nav.model import ARCHITECTURES
 
@@ -369,14 +370,6 @@ def _with_results(meta: ModelMeta, training: dict[str, Any], result: Evaluation)
     return dataclasses.replace(meta, training=training, metrics=metrics)
 
 
-def _size(text: str) -> tuple[int, int]:
-    try:
-        h, w = (int(v) for v in text.lower().split('x'))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected HxW, e.g. 360x480, got {text!r}') from None
-    return h, w
-
-
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``riskaware-nav train``."""
     parser.add_argument(
@@ -396,11 +389,14 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
         '--dropout', type=float, default=None, help='dropout of a bayesian_segnet (default 0.5)'
     )
     parser.add_argument(
-        '--input-size', type=_size, default=(360, 480), help='model input HxW (default 360x480)'
+        '--input-size',
+        type=image_size,
+        default=(360, 480),
+        help='model input HxW (default 360x480)',
     )
     parser.add_argument(
         '--crop',
-        type=_size,
+        type=image_size,
         default=None,
         help='train on random crops HxW of the input (default: whole input)',
     )

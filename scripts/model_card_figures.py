@@ -2,7 +2,7 @@
 
 Usage (from the repository root, after generating the held-out sets as the card says)::
 
-    scripts/with_env.sh python riskaware_nav/weights/measure.py \
+    scripts/with_env.sh python scripts/model_card_figures.py \
         --in-domain data/synth_aeroscapes_test --shifted data/synth_shifted \
         --frame ../shared/fixtures/aeroscapes/frame_852x480.jpg
 
