@@ -292,7 +292,8 @@ class MethodSummary(NamedTuple):
     """Aggregate of one setting over all pairs of all evaluated frames.
 
     Means are over the successful paths; ``mean_surprise`` is a mean of per-path ratios, with
-    its 95% bootstrap ``ci95``. ``vs_deterministic``: the mean paired difference
+    its 95% bootstrap ``ci95``. ``inference_ms``: the median over frames of the segmentation
+    time (robust to other load on the machine). ``vs_deterministic``: the mean paired difference
     (this − deterministic) in surprise over the pairs both planned, with its 95% interval.
     """
 
@@ -363,7 +364,7 @@ def summarize(
         mean_actual_cost=float(np.mean([r.actual_cost for r in ok])) if ok else nan,
         mean_surprise=float(surprises.mean()) if ok else nan,
         ci95=ci95,
-        inference_ms=float(np.mean(inference_ms)) if len(inference_ms) else nan,
+        inference_ms=float(np.median(inference_ms)) if len(inference_ms) else nan,
         vs_deterministic=difference,
     )
 

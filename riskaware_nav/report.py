@@ -190,7 +190,7 @@ def _sweep_table(
         '|' + '---|' * (len(group) + 1),
         '| Surprise | ' + ' | '.join(_fmt(s.mean_surprise) for s in group) + ' |',
         '| 95% CI | ' + ' | '.join(_ci(*s.ci95) for s in group) + ' |',
-        '| Inference ms | ' + ' | '.join(_fmt(s.inference_ms, 1) for s in group) + ' |',
+        '| Inference ms (median) | ' + ' | '.join(_fmt(s.inference_ms, 1) for s in group) + ' |',
         '',
     ]
 
@@ -235,7 +235,7 @@ def report_markdown(evaluation: Evaluation, plots: Sequence[Path] = ()) -> str:
         '## Every setting',
         '',
         '| Method | λ | T | K | Paths | Failed | Expected | Actual | Surprise | 95% CI '
-        '| Δ vs deterministic [95% CI] | Inference ms |',
+        '| Δ vs deterministic [95% CI] | Inference ms (median) |',
         '|---|---|---|---|---|---|---|---|---|---|---|---|',
     ]
     for s in evaluation.summaries:
@@ -374,13 +374,13 @@ def _sweep_plots(evaluation: Evaluation) -> dict[str, Figure]:
         'runtime_vs_samples': _line_plot(
             'Inference time vs dropout passes',
             'dropout passes T',
-            'ms per frame',
+            'ms per frame (median)',
             {m: [(x, y, nan, nan) for x, y in v.items()] for m, v in time_t.items()},
         ),
         'runtime_vs_bootstraps': _line_plot(
             'Inference time vs bootstraps',
             'bootstrap members K',
-            'ms per frame',
+            'ms per frame (median)',
             {m: [(x, y, nan, nan) for x, y in v.items()] for m, v in time_k.items()},
         ),
     }

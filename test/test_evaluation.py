@@ -158,10 +158,10 @@ def test_summary_is_a_mean_of_ratios_paired_with_the_baseline() -> None:
     ours = Setting('dropout', 8.0, 5, 0)
     baseline = [record(base, 0, 0, 1.0, 2.0), record(base, 0, 1, 10.0, 100.0)]
     records = [record(ours, 0, 0, 2.0, 2.0), record(ours, 0, 1, 50.0, 100.0)]
-    summary = summarize(ours, records, [12.0, 14.0], baseline)
+    summary = summarize(ours, records, [12.0, 14.0, 40.0], baseline)
     assert summary.mean_surprise == pytest.approx((0.0 + 0.5) / 2)  # not |52 − 102| / 102
     assert summary.mean_expected_cost == 26.0 and summary.mean_actual_cost == 51.0
-    assert summary.inference_ms == 13.0 and summary.samples == 5
+    assert summary.inference_ms == 14.0 and summary.samples == 5  # the median
     assert summary.vs_deterministic is not None
     assert summary.vs_deterministic.mean == pytest.approx(((0 - 0.5) + (0.5 - 0.9)) / 2)
     low, high = summary.ci95
