@@ -162,6 +162,15 @@ def bootstrap_checkpoint(index: int) -> str:
     return f'bootstrap_{index}.pt'
 
 
+def shipped_bootstrap_checkpoints() -> list[Path]:
+    """Return the shipped bootstrap members ``bootstrap_0.pt``, ``bootstrap_1.pt``, … in order."""
+    folder = default_weights_dir()
+    paths: list[Path] = []
+    while (folder / bootstrap_checkpoint(len(paths))).is_file():
+        paths.append(folder / bootstrap_checkpoint(len(paths)))
+    return paths
+
+
 def save_checkpoint(path: str | os.PathLike[str], model: SegNet, meta: ModelMeta) -> None:
     """Write ``model``'s weights and ``meta`` to ``path`` (atomically: via a temporary file)."""
     reference = meta.build()

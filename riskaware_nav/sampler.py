@@ -37,6 +37,7 @@ from riskaware_nav.checkpoint import (
     default_weights_dir,
     load_checkpoint,
     preprocess,
+    shipped_bootstrap_checkpoints,
 )
 from riskaware_nav.model import SegNet, fold_batchnorm
 from riskaware_nav.uncertainty import (
@@ -145,19 +146,22 @@ class Segmenter:
         return cls(dropout, bootstraps, **kwargs)
 
     @classmethod
-    def default(cls, *, num_bootstraps: int = 5, **kwargs: Any) -> Segmenter:
+    def default(cls, *, num_bootstraps: int | None = None, **kwargs: Any) -> Segmenter:
         """Load the shipped weights from :func:`~riskaware_nav.checkpoint.default_weights_dir`.
+
+        ``num_bootstraps``: how many bootstrap members to load (default: every shipped one).
 
         Raises:
             CheckpointError: naming the first checkpoint file that is missing or unusable.
 
         """
         folder = default_weights_dir()
-        return cls.from_checkpoints(
-            folder / DROPOUT_CHECKPOINT,
-            [folder / bootstrap_checkpoint(k) for k in range(num_bootstraps)],
-            **kwargs,
+        members = (
+            shipped_bootstrap_checkpoints()
+            if num_bootstraps is None
+            else [folder / bootstrap_checkpoint(k) for k in range(num_bootstraps)]
         )
+        return cls.from_checkpoints(folder / DROPOUT_CHECKPOINT, members, **kwargs)
 
     @property
     def num_bootstrap_models(self) -> int:

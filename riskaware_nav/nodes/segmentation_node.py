@@ -18,7 +18,11 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from std_msgs.msg import Header
 
-from riskaware_nav.checkpoint import bootstrap_checkpoint, default_weights_dir
+from riskaware_nav.checkpoint import (
+    DROPOUT_CHECKPOINT,
+    default_weights_dir,
+    shipped_bootstrap_checkpoints,
+)
 from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS, colorize
 from riskaware_nav.costmap import risk_aware_cost
 from riskaware_nav.grid import MapGeometry, cost_to_occupancy
@@ -123,9 +127,9 @@ class SegmentationNode(Node):
 
     def _load_segmenter(self) -> Segmenter:
         weights = default_weights_dir()
-        dropout = self._value('dropout_checkpoint') or str(weights / 'bayesian_segnet.pt')
+        dropout = self._value('dropout_checkpoint') or str(weights / DROPOUT_CHECKPOINT)
         bootstraps = self._value('bootstrap_checkpoints') or [
-            str(weights / bootstrap_checkpoint(k)) for k in range(5)
+            str(p) for p in shipped_bootstrap_checkpoints()
         ]
         self._num_bootstraps_loaded = len(bootstraps)
         max_batch = self._value('max_batch')
