@@ -13,6 +13,7 @@ from riskaware_nav.checkpoint import (
     bootstrap_checkpoint,
     default_weights_dir,
     load_checkpoint,
+    shipped_bootstrap_checkpoints,
 )
 from riskaware_nav.classes import AEROSCAPES_CLASSES
 from riskaware_nav.data import AeroscapesDataset
@@ -20,7 +21,8 @@ from riskaware_nav.synth import write_dataset
 from riskaware_nav.training import evaluate
 
 WEIGHTS = default_weights_dir()
-SHIPPED = [DROPOUT_CHECKPOINT, *(bootstrap_checkpoint(k) for k in range(5))]
+MEMBERS = max(5, len(shipped_bootstrap_checkpoints()))  # at least the five the card promises
+SHIPPED = [DROPOUT_CHECKPOINT, *(bootstrap_checkpoint(k) for k in range(MEMBERS))]
 TRAINING_VAL = (0, 960)  # seed and first index of the val images the models were selected on
 CHECK_IMAGES = 16
 
