@@ -40,3 +40,22 @@ def processes() -> Iterator[Processes]:
         if status != 0 or 'Traceback' in node.output:
             failures.append(f'{node.executable} exited with {status}:\n{node.output}')
     assert not failures, '\n'.join(failures)
+
+
+@pytest.fixture
+def one_torch_thread() -> Iterator[None]:
+    """Run a test with one torch thread (the machine has two, shared with the nodes)."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+@pytest.fixture
+def torch_seed() -> None:
+    """Seed torch's global generator (for randomly initialised models)."""
+    import torch
+
+    torch.manual_seed(0)

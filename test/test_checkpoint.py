@@ -22,13 +22,7 @@ from riskaware_nav.model import bayesian_segnet, segnet
 TINY = 1 / 16
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    torch.manual_seed(0)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures('one_torch_thread', 'torch_seed')
 
 
 @pytest.fixture

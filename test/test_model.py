@@ -18,13 +18,7 @@ from riskaware_nav.model import (
 TINY = 1 / 16
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    torch.manual_seed(0)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures('one_torch_thread', 'torch_seed')
 
 
 def _count(model: nn.Module, kind: type[nn.Module]) -> int:

@@ -31,12 +31,7 @@ TINY = 1 / 16
 INPUT = (64, 96)
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures('one_torch_thread')
 
 
 def _trained_like(model: torch.nn.Module, seed: int) -> torch.nn.Module:

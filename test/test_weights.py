@@ -26,18 +26,13 @@ SHIPPED = [DROPOUT_CHECKPOINT, *(bootstrap_checkpoint(k) for k in range(MEMBERS)
 TRAINING_VAL = (0, 960)  # seed and first index of the val images the models were selected on
 CHECK_IMAGES = 16
 
-pytestmark = pytest.mark.skipif(
-    not all((WEIGHTS / name).is_file() for name in SHIPPED),
-    reason='the shipped weights are not trained yet (see riskaware_nav/weights/MODEL_CARD.md)',
-)
-
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = [
+    pytest.mark.usefixtures('one_torch_thread'),
+    pytest.mark.skipif(
+        not all((WEIGHTS / name).is_file() for name in SHIPPED),
+        reason='the shipped weights are not trained yet (see riskaware_nav/weights/MODEL_CARD.md)',
+    ),
+]
 
 
 @pytest.fixture(scope='module')
