@@ -54,6 +54,7 @@ __all__ = [
     'QualitativeFrame',
     'Setting',
     'SkippedFrame',
+    'add_model_arguments',
     'configure_parser',
     'describe_models',
     'draw_pairs',
@@ -655,6 +656,18 @@ def machine() -> dict[str, str]:
 # The evaluate command
 
 
+def add_model_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--checkpoints`` and ``--device`` (read by :func:`load_segmenter`)."""
+    parser.add_argument(
+        '--checkpoints',
+        nargs='+',
+        type=Path,
+        metavar='CKPT',
+        help='Bayesian SegNet, then bootstrap members (default: the shipped weights)',
+    )
+    parser.add_argument('--device', default='auto', help='auto, cpu or cuda[:n]')
+
+
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Add the ``evaluate`` options."""
     parser.add_argument('bag', type=Path, help='rosbag2 bag (folder, .db3 or .mcap)')
@@ -690,14 +703,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument('--image-topic', default=IMAGE_TOPIC)
     parser.add_argument('--label-topic', default=LABEL_TOPIC)
-    parser.add_argument(
-        '--checkpoints',
-        nargs='+',
-        type=Path,
-        metavar='CKPT',
-        help='Bayesian SegNet, then bootstrap members (default: the shipped weights)',
-    )
-    parser.add_argument('--device', default='auto', help='auto, cpu or cuda[:n]')
+    add_model_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -20,6 +20,7 @@ from riskaware_nav.evaluation import (
     EvaluationError,
     MethodSummary,
     Setting,
+    add_model_arguments,
     evaluate_bag,
     load_segmenter,
 )
@@ -291,14 +292,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--bags', nargs='+', type=Path, help='bags (default: the bundled ones)')
     parser.add_argument('--pairs', type=int, default=10, help='start/goal pairs per frame')
     parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument(
-        '--checkpoints',
-        nargs='+',
-        type=Path,
-        metavar='CKPT',
-        help='Bayesian SegNet, then bootstrap members (default: the shipped weights)',
-    )
-    parser.add_argument('--device', default='auto', help='auto, cpu or cuda[:n]')
+    add_model_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
