@@ -15,6 +15,7 @@ from riskaware_nav.checkpoint import (
     default_weights_dir,
     preprocess,
     save_checkpoint,
+    shipped_bootstrap_checkpoints,
 )
 from riskaware_nav.classes import DEFAULT_CLASS_COSTS
 from riskaware_nav.model import bayesian_segnet, segnet
@@ -250,10 +251,11 @@ def test_default_weights_load_or_name_the_first_missing_file(image):
     missing = [name for name in names if not (default_weights_dir() / name).exists()]
     if missing:
         with pytest.raises(CheckpointError, match=f'{re.escape(missing[0])}: file not found'):
-            Segmenter.default(device='cpu')
+            Segmenter.default(device='cpu', num_bootstraps=5)
     else:
-        segmenter = Segmenter.default(device='cpu')
-        assert segmenter.num_bootstrap_models == 5
+        assert Segmenter.default(device='cpu', num_bootstraps=5).num_bootstrap_models == 5
+        segmenter = Segmenter.default(device='cpu')  # every shipped member
+        assert segmenter.num_bootstrap_models == len(shipped_bootstrap_checkpoints()) >= 5
         assert segmenter.segment(image, method='combined').labels.shape == INPUT
 
 
