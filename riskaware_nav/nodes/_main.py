@@ -6,7 +6,7 @@ import sys
 from collections.abc import Callable
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
 
@@ -17,10 +17,14 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
         print(make_node.__doc__ or '')
         return 0
     rclpy.init(args=args)
+    # The executor exists before the node: a signal while rclpy.spin() still built one would
+    # leave a half-made executor whose __del__ prints a traceback (rclpy 7.1).
+    executor = SingleThreadedExecutor()
     node: Node | None = None
     try:
         node = make_node()
-        rclpy.spin(node)
+        executor.add_node(node)
+        executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, OSError) as exc:  # bad parameters or checkpoints at start-up

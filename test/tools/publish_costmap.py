@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from riskaware_nav.msg import RiskCostMap
 
@@ -37,7 +37,9 @@ def known_costmap() -> RiskCostMap:
 def main() -> None:
     """Publish the known map once a second."""
     rclpy.init()
+    executor = SingleThreadedExecutor()  # before publishing: see riskaware_nav/nodes/_main.py
     node = rclpy.create_node('costmap_publisher')
+    executor.add_node(node)
     qos = QoSProfile(
         depth=1,
         reliability=ReliabilityPolicy.RELIABLE,
@@ -47,7 +49,7 @@ def main() -> None:
     node.create_timer(1.0, lambda: publisher.publish(known_costmap()))
     publisher.publish(known_costmap())
     try:
-        rclpy.spin(node)
+        executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
