@@ -29,7 +29,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
 from riskaware_nav.msg import RiskCostMap
 
 from riskaware_nav.grid import point_to_pixel
-from riskaware_nav.nodes.messages import MAP_QOS, image_msg, image_qos, risk_costmap_to_arrays
+from riskaware_nav.nodes.messages import (
+    MAP_QOS,
+    costmap_layer,
+    geometry_of,
+    image_msg,
+    image_qos,
+)
 from riskaware_nav.planner import plan
 from riskaware_nav.synth import render_scene
 from ros_harness import NodeProcess, Probe
@@ -44,7 +50,7 @@ SETTINGS = {
 
 def planning_ms(msg: RiskCostMap, goal: PoseStamped) -> float:
     """Time of the planner's A* on this map between the bench's start and goal, run here."""
-    geometry, cost, _, _ = risk_costmap_to_arrays(msg)
+    geometry, cost = geometry_of(msg.info), costmap_layer(msg, 'cost')
     start = point_to_pixel(geometry, *START)
     end = point_to_pixel(geometry, goal.pose.position.x, goal.pose.position.y)
     began = time.perf_counter()

@@ -42,15 +42,16 @@ from riskaware_nav.evaluation import (
     settings,
     summarize_all,
 )
-from riskaware_nav.grid import MapGeometry, cell_centre, grid_to_image, point_to_pixel
+from riskaware_nav.grid import MapGeometry, cell_centre, point_to_pixel
 from riskaware_nav.msg import EvaluationSummary, MethodResult, RiskCostMap
 from riskaware_nav.nodes._main import run_node
 from riskaware_nav.nodes.messages import (
     MAP_QOS,
+    costmap_layer,
+    geometry_of,
     image_msg,
     image_qos,
     risk_costmap_msg,
-    risk_costmap_to_arrays,
     stamp_ns,
 )
 from riskaware_nav.planner import NoPathError
@@ -270,7 +271,7 @@ class EvaluatorNode(Node):
                         frame.index, SkippedFrame(frame.index, frame.stamp_ns, reason)
                     )
                     continue
-                geometry, _, class_cost, _ = risk_costmap_to_arrays(msg)
+                geometry, class_cost = geometry_of(msg.info), costmap_layer(msg, 'class_cost')
                 plan_fn = self._plan_fn(geometry, msg.header.frame_id, frame.stamp_ns)
                 results = evaluate_paths(frame.pairs, plan_fn, class_cost, frame.gt_cost)
                 records.extend(
@@ -311,10 +312,13 @@ def _made_by(msg: RiskCostMap, setting: Setting) -> bool:
 
 def _segmentation(msg: RiskCostMap) -> Segmentation:
     """The Segmentation a RiskCostMap carries (for the qualitative figure)."""
-    _, _, class_cost, labels = risk_costmap_to_arrays(msg)
-    uncertainty = grid_to_image(np.asarray(msg.uncertainty, np.float32), *labels.shape)
     return Segmentation(
-        labels, class_cost, uncertainty, msg.method, msg.num_samples, msg.inference_ms
+        costmap_layer(msg, 'labels', np.uint8),
+        costmap_layer(msg, 'class_cost'),
+        costmap_layer(msg, 'uncertainty'),
+        msg.method,
+        msg.num_samples,
+        msg.inference_ms,
     )
 
 

@@ -82,16 +82,16 @@ def map_info(geometry: MapGeometry, stamp: Time) -> MapMetaData:
     return info
 
 
-def risk_costmap_to_arrays(
-    msg: RiskCostMap,
-) -> tuple[MapGeometry, npt.NDArray[np.float64], npt.NDArray[np.float32], npt.NDArray[np.uint8]]:
-    """Geometry, C, L and labels (image-shaped) of a RiskCostMap; ValueError if malformed."""
+def costmap_layer(
+    msg: RiskCostMap, field: str, dtype: npt.DTypeLike = np.float32
+) -> npt.NDArray[Any]:
+    """One per-cell field of a RiskCostMap, image-shaped; ValueError if malformed.
+
+    ``field``: 'cost', 'class_cost', 'uncertainty' (float32) or 'labels' (uint8).
+    """
     geometry = geometry_of(msg.info)
-    h, w = geometry.height, geometry.width
-    cost = grid_to_image(np.asarray(msg.cost, dtype=np.float64), h, w)
-    class_cost = grid_to_image(np.asarray(msg.class_cost, dtype=np.float32), h, w)
-    labels = grid_to_image(np.frombuffer(bytes(msg.labels), dtype=np.uint8), h, w)
-    return geometry, cost, class_cost, labels
+    cells = np.asarray(getattr(msg, field), dtype=dtype)
+    return grid_to_image(cells, geometry.height, geometry.width)
 
 
 def risk_costmap_msg(

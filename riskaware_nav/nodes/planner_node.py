@@ -20,9 +20,10 @@ from riskaware_nav.msg import RiskCostMap
 from riskaware_nav.nodes._main import run_node
 from riskaware_nav.nodes.messages import (
     MAP_QOS,
+    costmap_layer,
+    geometry_of,
     occupancy_grid_values,
     path_msg,
-    risk_costmap_to_arrays,
 )
 from riskaware_nav.planner import NoPathError, plan
 
@@ -34,7 +35,7 @@ class CostMap(NamedTuple):
 
     header: Header
     geometry: MapGeometry
-    cost: npt.NDArray[np.float64]
+    cost: npt.NDArray[np.floating]
     source: str
 
 
@@ -77,7 +78,7 @@ class PlannerNode(Node):
         if self.get_parameter('map_source').value == 'grid':
             return
         try:
-            geometry, cost, _, _ = risk_costmap_to_arrays(msg)
+            geometry, cost = geometry_of(msg.info), costmap_layer(msg, 'cost')
         except ValueError as exc:
             self.get_logger().error(f'ignoring malformed RiskCostMap: {exc}')
             return
