@@ -34,8 +34,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from riskaware_nav.checkpoint import LoadedModel, ModelMeta, preprocess
 from riskaware_nav.classes import DEFAULT_CLASS_COSTS
 from riskaware_nav.model import SegNet, bayesian_segnet
-from riskaware_nav.sampler import Segmenter, probabilities
-from riskaware_nav.uncertainty import RunningConfidence, confidence_estimate
+from riskaware_nav.sampler import Segmenter
+from riskaware_nav.uncertainty import RunningConfidence, confidence_estimate, probabilities
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -212,7 +212,10 @@ def bench_statistics(
     def streaming(outputs: list[torch.Tensor], softmax: bool) -> None:
         running = RunningConfidence(DEFAULT_CLASS_COSTS)
         for output in outputs:
-            running.update(probabilities(output) if softmax else output)
+            if softmax:  # as the sampler does
+                running.update_logits(output)
+            else:
+                running.update(output)
         running.result()
 
     ms = interleaved(

@@ -17,7 +17,9 @@ decdrop3   after ``conv3_1_D``                 after decoder block 3 (before unp
 
 So dropout sits *after* decoder blocks 5, 4, 3 (as in the prototxt), not before them. Everything up
 to ``encdrop3`` is deterministic: :meth:`SegNet.prefix` computes it once and :meth:`SegNet.suffix`
-runs the rest, so Monte Carlo passes can share the prefix.
+runs the rest, so Monte Carlo passes can share the prefix. The suffix is itself
+:meth:`SegNet.middle` (every dropout layer, at 1/4 to 1/32 of the input resolution) and
+:meth:`SegNet.tail` (deterministic, up to full resolution), which a sampler may batch differently.
 """
 
 from __future__ import annotations
@@ -193,15 +195,26 @@ class SegNet(nn.Module):
 
     def suffix(self, state: PrefixState, *, generator: torch.Generator | None = None) -> Tensor:
         """Run the rest of the network, from ``encdrop3`` to the logits."""
+        return self.tail(self.middle(state, generator=generator), state)
+
+    def middle(self, state: PrefixState, *, generator: torch.Generator | None = None) -> Tensor:
+        """Run the part holding every dropout layer, from ``encdrop3`` to ``decdrop3``."""
         x = self._drop('encdrop3', state.features, generator)
-        pool1, pool2, pool3 = state.pools
+        pool3 = state.pools[2]
         x, pool4 = _pool(self.encoder[3](x))
         x = self._drop('encdrop4', x, generator)
         x, pool5 = _pool(self.encoder[4](x))
         x = self._drop('encdrop5', x, generator)
         x = self._drop('decdrop5', self.decoder[0](_unpool(x, pool5)), generator)
         x = self._drop('decdrop4', self.decoder[1](_unpool(x, pool4)), generator)
-        x = self._drop('decdrop3', self.decoder[2](_unpool(x, pool3)), generator)
+        return self._drop('decdrop3', self.decoder[2](_unpool(x, pool3)), generator)
+
+    def tail(self, x: Tensor, state: PrefixState) -> Tensor:
+        """Run the deterministic rest after ``decdrop3``: decoder blocks 2 and 1, the classifier.
+
+        ``state`` (for its pooling indices) must have the batch size of ``x``.
+        """
+        pool1, pool2, _ = state.pools
         x = self.decoder[3](_unpool(x, pool2))
         x = self.decoder[4](_unpool(x, pool1))
         logits: Tensor = self.classifier(x)

@@ -27,7 +27,6 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import cv2
 import numpy as np
 import torch
-import torch.nn.functional as F  # noqa: N812
 
 from riskaware_nav.checkpoint import (
     DROPOUT_CHECKPOINT,
@@ -52,12 +51,12 @@ if TYPE_CHECKING:
 
     import numpy.typing as npt
 
-__all__ = ['METHODS', 'PRECISIONS', 'SamplerError', 'Segmentation', 'Segmenter', 'probabilities']
+__all__ = ['METHODS', 'PRECISIONS', 'SamplerError', 'Segmentation', 'Segmenter']
 
 METHODS = ('deterministic', 'dropout', 'bootstrap', 'combined')
 PRECISIONS = {'float32': torch.float32, 'float16': torch.float16, 'bfloat16': torch.bfloat16}
 """Names of the ``precision`` option; the two 16-bit ones run the models under autocast."""
-DEFAULT_MAX_BATCH = {'cpu': 1, 'cuda': 16}
+DEFAULT_MAX_BATCH = {'cpu': 5, 'cuda': 16}
 """Passes per chunk by device type: a loop is fastest on CPUs, a batch on GPUs."""
 
 
@@ -264,7 +263,7 @@ class Segmenter:
             if method == 'deterministic':
                 model = self._dropout_model or self._bootstrap_models[0]
                 running = RunningConfidence(costs, measure=measure)
-                running.update(probabilities(model(x)))
+                running.update_logits(model(x))
                 return running.result(), 1
             if method == 'dropout':
                 return self._mc_dropout(x, num_samples, measure, costs, seed), num_samples
@@ -282,7 +281,11 @@ class Segmenter:
         costs: npt.NDArray[np.float32],
         seed: int,
     ) -> ConfidenceEstimate:
-        """Algorithm 1: T dropout passes sharing the deterministic prefix, chunk by chunk."""
+        """Algorithm 1: T dropout passes sharing the deterministic prefix, chunk by chunk.
+
+        On CPUs only the middle (the dropout layers, at low resolution) runs batched; the
+        high-resolution tail runs pass by pass, whose tensors stay in cache.
+        """
         assert self._dropout_model is not None
         model = self._dropout_model
         generator = torch.Generator(device=self.device).manual_seed(seed)
@@ -290,7 +293,9 @@ class Segmenter:
         state = model.prefix(x)
         for start in range(0, num_samples, self.max_batch):
             chunk = min(self.max_batch, num_samples - start)
-            running.update(probabilities(model.suffix(state.expand(chunk), generator=generator)))
+            middle = model.middle(state.expand(chunk), generator=generator)
+            for part in middle.split(1 if self.device.type == 'cpu' else chunk):
+                running.update_logits(model.tail(part, state.expand(len(part))))
         return running.result()
 
     def _ensemble(
@@ -299,7 +304,7 @@ class Segmenter:
         """Algorithm 2: one pass of each of the first K ensemble members."""
         running = RunningConfidence(costs, measure=measure)
         for model in self._bootstrap_models[:num_bootstraps]:
-            running.update(probabilities(model(x)))
+            running.update_logits(model(x))
         return running.result()
 
     def _with_oom_retry(
@@ -327,25 +332,6 @@ class Segmenter:
             # Module.to(memory_format=...) is documented but missing from torch's type stubs.
             folded = folded.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
         return folded
-
-
-def probabilities(logits: torch.Tensor) -> torch.Tensor:
-    """Return the softmax over classes (dim 1) of N×C×H×W logits, in float32 and their layout.
-
-    On CPUs torch's softmax over the channels of a channels_last tensor first converts it to
-    NCHW, which costs more than the softmax. There it is computed as exp(z) / Σ exp(z) with the
-    channel sum as a 1×1 convolution (about 2× faster): exact in float32 unless exp overflows or
-    the sum underflows (logits beyond about ±87), for which it falls back to torch's softmax.
-    """
-    z = logits.float()
-    if z.device.type != 'cpu' or not z.is_contiguous(memory_format=torch.channels_last):
-        return z.softmax(dim=1)
-    with torch.autocast('cpu', enabled=False):
-        e = z.exp()
-        total = F.conv2d(e, z.new_ones((1, z.shape[1], 1, 1)))
-    if not (torch.isfinite(total).all() and total.min() > 1e-30):
-        return z.softmax(dim=1)
-    return e.div_(total)
 
 
 def _resize(array: np.ndarray, size: tuple[int, int], interpolation: int) -> np.ndarray:

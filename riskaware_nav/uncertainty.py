@@ -4,8 +4,8 @@ Both algorithms take T softmax outputs O(p, c, t) — T Monte Carlo dropout pass
 or T bootstrap ensemble members (Algorithm 2) — and compute the same statistics, so one function,
 :func:`confidence_estimate`, implements both. :class:`RunningConfidence` gives the same numbers
 pass by pass, on the device and in O(C·H·W) memory, with the other selectable measures
-(:data:`MEASURES`); :func:`combine_conservative` is the paper's suggested per-pixel maximum of two
-estimates.
+(:data:`MEASURES`), from softmax outputs or straight from logits (:func:`probabilities`);
+:func:`combine_conservative` is the paper's suggested per-pixel maximum of two estimates.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import torch
+import torch.nn.functional as F  # noqa: N812
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -27,6 +28,7 @@ __all__ = [
     'UncertaintyError',
     'combine_conservative',
     'confidence_estimate',
+    'probabilities',
 ]
 
 MEASURES = ('cost_std', 'entropy', 'mutual_information', 'cost_variance')
@@ -113,32 +115,50 @@ class RunningConfidence:
         self._mean: torch.Tensor | None = None
         self._m2: torch.Tensor | None = None
         self._mean_entropy: torch.Tensor | None = None
+        self._scratch: torch.Tensor | None = None
         self._needs_m2 = measure in ('cost_std', 'cost_variance')
 
     def update(self, probs: npt.NDArray[np.floating] | torch.Tensor) -> None:
         """Add a batch of B softmax outputs, B×C×H×W (finiteness is checked in :meth:`result`)."""
-        batch = _checked_outputs(probs, len(self._costs), check_finite=False)
+        batch = self._checked_batch(_checked_outputs(probs, len(self._costs), check_finite=False))
+        for output in batch.float():
+            self._add(output, scratch=False)
+
+    def update_logits(self, logits: torch.Tensor) -> None:
+        """Add the softmax over classes of B×C×H×W logits, without allocating per output.
+
+        The same as ``update(probabilities(logits))``, with the softmax and the update sharing one
+        reused buffer (memory traffic, not arithmetic, bounds both on CPUs).
+        """
+        batch = self._checked_batch(_checked_outputs(logits, len(self._costs), check_finite=False))
+        for output in batch.split(1):
+            if self._scratch is None or self._scratch.shape != output.shape:
+                self._scratch = torch.empty_like(output, dtype=torch.float32)
+            self._add(probabilities(output, out=self._scratch)[0], scratch=True)
+
+    def _checked_batch(self, batch: torch.Tensor) -> torch.Tensor:
         if self._mean is not None and batch.shape[1:] != self._mean.shape:
             raise UncertaintyError(
                 f'outputs of shape {tuple(batch.shape[1:])} after {tuple(self._mean.shape)}'
             )
-        for output in batch.float():
-            self.count += 1
-            if self._mean is None:
-                self._costs = self._costs.to(output.device)
-                self._mean = output.clone()
-                self._m2 = torch.zeros_like(output) if self._needs_m2 else None
-            else:
-                delta = output - self._mean
-                self._mean.add_(delta, alpha=1 / self.count)
-                if self._m2 is not None:  # M2 += delta·(output - new mean) = delta²·(n-1)/n
-                    self._m2.addcmul_(delta, delta, value=(self.count - 1) / self.count)
-            if self.measure == 'mutual_information':
-                entropy = _entropy(output, dim=0)
-                if self._mean_entropy is None:
-                    self._mean_entropy = entropy
-                else:
-                    self._mean_entropy.lerp_(entropy, 1 / self.count)
+        return batch
+
+    def _add(self, output: torch.Tensor, *, scratch: bool) -> None:
+        """Add one C×H×W output; ``scratch``: it may be overwritten."""
+        self.count += 1
+        entropy = _entropy(output, dim=0) if self.measure == 'mutual_information' else None
+        if self._mean is None:
+            self._costs = self._costs.to(output.device)
+            self._mean = output.clone()
+            self._m2 = torch.zeros_like(output) if self._needs_m2 else None
+            self._mean_entropy = entropy
+            return
+        delta = output.sub_(self._mean) if scratch else output - self._mean
+        if self._m2 is not None:  # M2 += delta·(output - new mean) = delta²·(n-1)/n
+            self._m2.addcmul_(delta, delta, value=(self.count - 1) / self.count)
+        self._mean.add_(delta, alpha=1 / self.count)
+        if self._mean_entropy is not None and entropy is not None:
+            self._mean_entropy.lerp_(entropy, 1 / self.count)
 
     def result(self) -> ConfidenceEstimate:
         """Return the estimate over all outputs added so far."""
@@ -185,6 +205,28 @@ def combine_conservative(
     labels = mean_probs.argmax(axis=0).astype(np.uint8)
     uncertainty = np.max([e.uncertainty for e in estimates], axis=0).astype(np.float32)
     return ConfidenceEstimate(labels, costs[labels], uncertainty, mean_probs)
+
+
+def probabilities(logits: torch.Tensor, *, out: torch.Tensor | None = None) -> torch.Tensor:
+    """Return the softmax over classes (dim 1) of N×C×H×W logits, in float32 and their layout.
+
+    ``out``: a float32 tensor of the logits' shape and layout to write the result into.
+
+    On CPUs torch's softmax over the channels of a channels_last tensor first converts it to
+    NCHW, which costs more than the softmax. There it is computed as exp(z) / Σ exp(z) with the
+    channel sum as a 1×1 convolution (about 2× faster): exact in float32 unless exp overflows or
+    the sum underflows (logits beyond about ±87), for which it falls back to torch's softmax.
+    """
+    z = logits.float()
+    if z.device.type != 'cpu' or not z.is_contiguous(memory_format=torch.channels_last):
+        return z.softmax(dim=1) if out is None else out.copy_(z.softmax(dim=1))
+    with torch.autocast('cpu', enabled=False):
+        e = z.exp() if out is None else torch.exp(z, out=out)
+        total = F.conv2d(e, z.new_ones((1, z.shape[1], 1, 1)))
+    low, high = torch.aminmax(total)  # NaN fails both comparisons
+    if not (low > 1e-30 and high < float('inf')):
+        return e.copy_(z.softmax(dim=1))
+    return e.div_(total)
 
 
 def _argmax_classes(probs: torch.Tensor) -> torch.Tensor:

@@ -109,6 +109,18 @@ def test_shared_prefix_with_generator_matches_the_unshared_passes_mask_for_mask(
     torch.testing.assert_close(shared, unshared)
 
 
+def test_the_middle_holds_every_dropout_layer_and_the_tail_runs_per_sample():
+    model = bayesian_segnet(width=TINY).eval()
+    state = model.prefix(torch.randn(1, 3, 64, 96))
+    middle = model.middle(state.expand(3), generator=torch.Generator().manual_seed(4))
+    batched = model.tail(middle, state.expand(3))
+    one_by_one = torch.cat([model.tail(m, state) for m in middle.split(1)])
+    torch.testing.assert_close(batched, one_by_one)
+    torch.testing.assert_close(model.tail(middle[:1], state), model.tail(middle[:1], state))
+    again = model.suffix(state.expand(3), generator=torch.Generator().manual_seed(4))
+    torch.testing.assert_close(again, batched, rtol=0, atol=0)
+
+
 def test_fold_batchnorm_keeps_the_function_and_drops_the_batchnorm():
     model = bayesian_segnet(width=TINY).train()
     model(torch.randn(4, 3, 64, 96))  # give BatchNorm non-trivial running statistics

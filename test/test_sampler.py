@@ -19,13 +19,7 @@ from riskaware_nav.checkpoint import (
 )
 from riskaware_nav.classes import DEFAULT_CLASS_COSTS
 from riskaware_nav.model import bayesian_segnet, segnet
-from riskaware_nav.sampler import (
-    METHODS,
-    SamplerError,
-    Segmentation,
-    Segmenter,
-    probabilities,
-)
+from riskaware_nav.sampler import METHODS, SamplerError, Segmentation, Segmenter
 from riskaware_nav.uncertainty import confidence_estimate
 
 TINY = 1 / 16
@@ -281,10 +275,3 @@ def test_cuda_matches_cpu(dropout_model, bootstrap_models, image, precision):
     again = gpu.segment(image, method='dropout', num_samples=20)
     first = gpu.segment(image, method='dropout', num_samples=20)
     np.testing.assert_array_equal(again.uncertainty, first.uncertainty)
-
-
-@pytest.mark.parametrize(('scale', 'offset'), [(1.0, 0.0), (300.0, 0.0), (1.0, -200.0)])
-def test_channels_last_softmax_equals_torch_softmax_even_for_extreme_logits(scale, offset):
-    logits = torch.randn(2, 12, 5, 7) * scale + offset
-    fast = probabilities(logits.contiguous(memory_format=torch.channels_last))
-    torch.testing.assert_close(fast, logits.softmax(dim=1))

@@ -12,6 +12,7 @@ from riskaware_nav.uncertainty import (
     UncertaintyError,
     combine_conservative,
     confidence_estimate,
+    probabilities,
 )
 
 
@@ -202,3 +203,35 @@ def test_ties_go_to_the_first_class_in_either_memory_layout(channels_last):
     labels = running.result().labels
     assert labels[0, 0] == 5
     assert np.all(labels.ravel()[1:] == 0)
+
+
+@pytest.mark.parametrize(('scale', 'offset'), [(1.0, 0.0), (300.0, 0.0), (1.0, -200.0)])
+def test_channels_last_softmax_equals_torch_softmax_even_for_extreme_logits(scale, offset):
+    logits = (torch.randn(2, 12, 5, 7) * scale + offset).contiguous(
+        memory_format=torch.channels_last
+    )
+    torch.testing.assert_close(probabilities(logits), logits.softmax(dim=1))
+    out = torch.empty_like(logits)
+    assert probabilities(logits, out=out) is out
+    torch.testing.assert_close(out, logits.softmax(dim=1))
+
+
+@pytest.mark.parametrize('measure', MEASURES)
+@pytest.mark.parametrize('channels_last', [False, True])
+def test_update_from_logits_equals_update_from_their_softmax(measure, channels_last):
+    logits = torch.randn(5, 12, 6, 8) * 3
+    if channels_last:
+        logits = logits.contiguous(memory_format=torch.channels_last)
+    kept = logits.clone()
+    from_probs = RunningConfidence(DEFAULT_CLASS_COSTS, measure=measure)
+    from_logits = RunningConfidence(DEFAULT_CLASS_COSTS, measure=measure)
+    for chunk in (logits[:2], logits[2:3], logits[3:]):
+        from_probs.update(chunk.softmax(dim=1))
+        from_logits.update_logits(chunk)
+    torch.testing.assert_close(logits, kept, rtol=0, atol=0)  # the logits are left alone
+    expected, got = from_probs.result(), from_logits.result()
+    np.testing.assert_array_equal(got.labels, expected.labels)
+    np.testing.assert_allclose(got.uncertainty, expected.uncertainty, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(got.mean_probs, expected.mean_probs, rtol=1e-5, atol=1e-7)
+    with pytest.raises(UncertaintyError, match='11 classes'):
+        from_logits.update_logits(torch.zeros(1, 11, 6, 8))
