@@ -3,7 +3,10 @@
 image published → /risk_costmap received → /plan received, for deterministic, dropout T=5 and
 bootstrap K=5 at 360×480, a goal across the map. Prints the median latency of each stage, the
 inference time (reported by the node), the A* time on the same map (measured here), and the rest:
-decoding, message conversion and DDS transport.
+decoding, message conversion and DDS transport. The bench takes its arrival times from raw
+(serialized) messages and deserializes them afterwards: a Python subscriber needs about 9 ms to
+deserialize a 600-pose nav_msgs/Path, a cost of the measuring probe, not of the graph (a C++
+consumer such as Nav2 takes well under 1 ms).
 
 Run: scripts/with_env.sh python bench/bench_graph.py [--frames 10]
 """
@@ -14,6 +17,7 @@ import argparse
 import statistics
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import rclpy
@@ -22,6 +26,7 @@ from nav_msgs.msg import OccupancyGrid
 from nav_msgs.msg import Path as PathMsg
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
@@ -73,28 +78,31 @@ def main() -> None:
         goal = probe.node.create_publisher(PoseStamped, '/goal_pose', 10)
         arrivals: dict[str, dict[int, float]] = {'grid': {}, 'plan': {}}
         maps: dict[int, RiskCostMap] = {}
+        raw_maps: list[bytes] = []
 
-        def stamp(msg: object) -> int:
-            return int(msg.header.stamp.sec)  # type: ignore[attr-defined]
+        def arrival(kind: str, kind_type: type) -> Callable[[bytes], None]:
+            def record(raw: bytes) -> None:
+                now = time.perf_counter()
+                msg = deserialize_message(raw, kind_type)
+                arrivals[kind].setdefault(int(msg.header.stamp.sec), now)
 
-        probe.node.create_subscription(
-            OccupancyGrid,
-            '/risk_costmap',
-            lambda m: arrivals['grid'].setdefault(stamp(m), time.perf_counter()),
-            MAP_QOS,
+            return record
+
+        def map_of(sec: int) -> RiskCostMap:
+            """The full map of frame ``sec``, deserializing what arrived (after the timing)."""
+            while raw_maps:
+                msg = deserialize_message(raw_maps.pop(), RiskCostMap)
+                maps.setdefault(int(msg.header.stamp.sec), msg)
+            return maps[sec]
+
+        node = probe.node
+        node.create_subscription(
+            OccupancyGrid, '/risk_costmap', arrival('grid', OccupancyGrid), MAP_QOS, raw=True
         )
-        probe.node.create_subscription(
-            RiskCostMap,
-            '/risk_costmap/full',
-            lambda m: maps.setdefault(stamp(m), m),
-            MAP_QOS,
+        node.create_subscription(
+            RiskCostMap, '/risk_costmap/full', raw_maps.append, MAP_QOS, raw=True
         )
-        probe.node.create_subscription(
-            PathMsg,
-            '/plan',
-            lambda m: arrivals['plan'].setdefault(stamp(m), time.perf_counter()),
-            10,
-        )
+        node.create_subscription(PathMsg, '/plan', arrival('plan', PathMsg), 10, raw=True)
         probe.wait_for_node('segmentation_node', seg, timeout=120)
         probe.wait_for_subscriber(images, seg)
         probe.wait_for_subscriber(goal, planner)
@@ -131,8 +139,8 @@ def main() -> None:
                 if k:
                     to_map.append(1000 * (arrivals['grid'][sec] - sent))
                     to_plan.append(1000 * (arrivals['plan'][sec] - sent))
-                    infer.append(maps[sec].inference_ms)
-                    astar.append(planning_ms(maps[sec], target))
+                    infer.append(map_of(sec).inference_ms)
+                    astar.append(planning_ms(map_of(sec), target))
             total, ms, a = (statistics.median(v) for v in (to_plan, infer, astar))
             rest = total - ms - a
             print(

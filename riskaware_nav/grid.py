@@ -16,7 +16,7 @@ impassable unless unknown cells are allowed, then it costs ``unknown_cost``.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -52,8 +52,11 @@ def grid_to_image(data: npt.ArrayLike, height: int, width: int) -> npt.NDArray[n
     return np.ascontiguousarray(cells.reshape(height, width)[::-1])
 
 
-def cell_centre(geometry: MapGeometry, row: int, col: int) -> tuple[float, float]:
-    """Map-frame (x, y) of the centre of pixel (row, col)."""
+_Index = TypeVar('_Index', int, npt.NDArray[np.int64])
+
+
+def cell_centre(geometry: MapGeometry, row: _Index, col: _Index) -> tuple[Any, Any]:
+    """Map-frame (x, y) of the centre of pixel (row, col): floats, or arrays for index arrays."""
     res = geometry.resolution
     return (
         geometry.origin_x + (col + 0.5) * res,

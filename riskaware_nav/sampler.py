@@ -294,7 +294,9 @@ class Segmenter:
         for start in range(0, num_samples, self.max_batch):
             chunk = min(self.max_batch, num_samples - start)
             middle = model.middle(state.expand(chunk), generator=generator)
-            for part in middle.split(1 if self.device.type == 'cpu' else chunk):
+            step = 1 if self.device.type == 'cpu' else chunk
+            for first in range(0, chunk, step):
+                part = middle[first : first + step]
                 running.update_logits(model.tail(part, state.expand(len(part))))
         return running.result()
 

@@ -131,7 +131,7 @@ class RunningConfidence:
         reused buffer (memory traffic, not arithmetic, bounds both on CPUs).
         """
         batch = self._checked_batch(_checked_outputs(logits, len(self._costs), check_finite=False))
-        for output in batch.split(1):
+        for output in (batch[i : i + 1] for i in range(len(batch))):
             if self._scratch is None or self._scratch.shape != output.shape:
                 self._scratch = torch.empty_like(output, dtype=torch.float32)
             self._add(probabilities(output, out=self._scratch)[0], scratch=True)

@@ -46,6 +46,14 @@ def test_cell_centres_and_points_round_trip() -> None:
             assert point_to_pixel(GEOMETRY, *cell_centre(GEOMETRY, r, c)) == (r, c)
 
 
+def test_cell_centres_of_index_arrays_equal_those_of_each_cell() -> None:
+    rows, cols = np.array([0, 2, 1, 2]), np.array([3, 0, 1, 2])
+    xs, ys = cell_centre(GEOMETRY, rows, cols)
+    assert list(zip(xs, ys, strict=True)) == [
+        cell_centre(GEOMETRY, int(r), int(c)) for r, c in zip(rows, cols, strict=True)
+    ]
+
+
 @pytest.mark.parametrize('point', [(-1.01, 2.1), (1.0, 2.1), (0.0, 1.99), (0.0, 3.5)])
 def test_points_off_the_map_are_named(point: tuple[float, float]) -> None:
     with pytest.raises(OffMapError, match='outside the 4 × 3 map'):

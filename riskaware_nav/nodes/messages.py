@@ -160,19 +160,21 @@ def path_msg(header: Header, geometry: MapGeometry, path: npt.NDArray[np.int64])
     """A nav_msgs/Path through the centres of the path's pixels, oriented along the path."""
     msg = Path()
     msg.header = header
-    points = [cell_centre(geometry, int(r), int(c)) for r, c in path]
-    yaw = 0.0
-    for k, (x, y) in enumerate(points):
-        if k + 1 < len(points):
-            nx, ny = points[k + 1]
-            yaw = math.atan2(ny - y, nx - x)
+    xs, ys = cell_centre(geometry, path[:, 0], path[:, 1])
+    yaw = np.arctan2(np.diff(ys), np.diff(xs))  # towards the next pose; the last keeps its own
+    yaw = np.append(yaw, yaw[-1:] if len(yaw) else [0.0])
+    poses = []
+    for x, y, z, w in zip(
+        xs.tolist(), ys.tolist(), np.sin(yaw / 2).tolist(), np.cos(yaw / 2).tolist(), strict=True
+    ):
         pose = PoseStamped()
         pose.header = header
         pose.pose.position.x = x
         pose.pose.position.y = y
-        pose.pose.orientation.z = math.sin(yaw / 2.0)
-        pose.pose.orientation.w = math.cos(yaw / 2.0)
-        msg.poses.append(pose)
+        pose.pose.orientation.z = z
+        pose.pose.orientation.w = w
+        poses.append(pose)
+    msg.poses = poses
     return msg
 
 
