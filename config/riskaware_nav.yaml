@@ -19,7 +19,7 @@ segmentation_node:
     # bootstrap_checkpoints: []  # SegNet ensemble members; unset = the 5 shipped ones (start-up)
     device: auto                 # auto (CUDA when present) | cpu | cuda | cuda:N (start-up)
     precision: float32           # float32 | float16 | bfloat16 (autocast, for CUDA) (start-up)
-    max_batch: 0                 # passes per batch; 0 = per-device default (CPU: 1, CUDA: all)
+    max_batch: 0                 # passes per batch; 0 = per-device default (CPU: 5, CUDA: 16)
     seed: 0                      # dropout masks are reseeded per frame: same frame, same map
     frame_id: map                # frame of the published maps
     resolution: 0.1              # metres per image pixel (ground sample distance)

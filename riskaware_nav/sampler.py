@@ -57,7 +57,8 @@ METHODS = ('deterministic', 'dropout', 'bootstrap', 'combined')
 PRECISIONS = {'float32': torch.float32, 'float16': torch.float16, 'bfloat16': torch.bfloat16}
 """Names of the ``precision`` option; the two 16-bit ones run the models under autocast."""
 DEFAULT_MAX_BATCH = {'cpu': 5, 'cuda': 16}
-"""Passes per chunk by device type: a loop is fastest on CPUs, a batch on GPUs."""
+"""Passes per chunk by device type (see BENCHMARKS.md). On CPUs only the low-resolution dropout
+middle of a chunk runs as one batch, the full-resolution tail pass by pass; on GPUs all of it."""
 
 
 class SamplerError(ValueError):
