@@ -144,7 +144,7 @@ def bench_width(width: float, args: argparse.Namespace, image: np.ndarray) -> Ca
     )
     device = segmenter.device
     model.to(device)
-    x = preprocess(image, meta).to(device)
+    x = preprocess(image, meta).to(device).contiguous()  # (a) runs in NCHW
     print(
         f'\nwidth {width:g}: max_batch={segmenter.max_batch} '
         f'channels_last={segmenter.channels_last} precision={segmenter.precision}'

@@ -262,14 +262,15 @@ def preprocess(image: npt.NDArray[np.uint8], meta: ModelMeta) -> torch.Tensor:
     """Turn an H×W×3 uint8 RGB image into the model's normalised 1×3×h×w float tensor.
 
     The image is resized (bilinear) to ``meta.input_size`` = (h, w), scaled to [0, 1] and
-    normalised with ``meta.mean`` and ``meta.std``.
+    normalised with ``meta.mean`` and ``meta.std``. The tensor keeps the image's memory layout,
+    which is torch's channels_last.
     """
     if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
         raise ValueError(f'expected an H×W×3 uint8 RGB image, got {image.dtype} {image.shape}')
     height, width = meta.input_size
     if image.shape[:2] != (height, width):
         image = np.asarray(cv2.resize(image, (width, height), interpolation=cv2.INTER_LINEAR))
-    mean = np.asarray(meta.mean, dtype=np.float32) * 255
-    scale = 1 / (255 * np.asarray(meta.std, dtype=np.float32))
-    normalised = (image.astype(np.float32) - mean) * scale
-    return torch.from_numpy(normalised.transpose(2, 0, 1).copy()).unsqueeze(0)
+    mean = torch.tensor(meta.mean, dtype=torch.float32) * 255
+    scale = 1 / (255 * torch.tensor(meta.std, dtype=torch.float32))
+    normalised = torch.from_numpy(np.ascontiguousarray(image)).float().sub_(mean).mul_(scale)
+    return normalised.permute(2, 0, 1).unsqueeze(0)

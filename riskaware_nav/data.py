@@ -214,7 +214,7 @@ class AeroscapesDataset(Dataset[tuple[torch.Tensor, torch.Tensor]]):
         sample = self.samples[index]
         if self.crop is not None:
             sample = _augment(self.rng, sample, self.crop)
-        return preprocess(sample.image, self.crop_meta)[0], torch.from_numpy(
+        return preprocess(sample.image, self.crop_meta)[0].contiguous(), torch.from_numpy(
             sample.label.astype(np.int64)
         )
 

@@ -213,12 +213,11 @@ class Segmenter:
                 f'need {self.meta.num_classes} class costs, got shape {costs.shape}'
             )
         self._check_request(method, num_samples, num_bootstraps)
-        x = preprocess(image, self.meta).to(self.device)
+        layout = torch.channels_last if self.channels_last else torch.contiguous_format
+        x = preprocess(image, self.meta).to(self.device).contiguous(memory_format=layout)
         height, width = output_size or image.shape[:2]
         if height < 1 or width < 1:
             raise SamplerError(f'output_size must be positive, got {output_size}')
-        if self.channels_last:
-            x = x.contiguous(memory_format=torch.channels_last)
         seed = self.seed if seed is None else seed
         estimate, count = self._with_oom_retry(
             lambda: self._estimate(x, method, num_samples, num_bootstraps, measure, costs, seed)
