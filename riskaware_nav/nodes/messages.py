@@ -22,8 +22,9 @@ from rclpy.qos import (
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
-from riskaware_nav.grid import MapGeometry, cell_centre, grid_to_image, image_to_grid
+from riskaware_nav.grid import MapGeometry, grid_to_image, image_to_grid
 from riskaware_nav.msg import RiskCostMap
+from riskaware_nav.nodes.cdr import path_poses
 
 #: Maps: reliable, transient local, keep last 1 (the map_server / Nav2 convention).
 MAP_QOS = QoSProfile(
@@ -157,24 +158,20 @@ def occupancy_grid_values(msg: OccupancyGrid) -> tuple[MapGeometry, npt.NDArray[
 
 
 def path_msg(header: Header, geometry: MapGeometry, path: npt.NDArray[np.int64]) -> Path:
-    """A nav_msgs/Path through the centres of the path's pixels, oriented along the path."""
+    """A nav_msgs/Path through the centres of the path's pixels (see :func:`path_poses`).
+
+    The same message as :func:`riskaware_nav.nodes.cdr.path_cdr`, as an object (for services).
+    """
     msg = Path()
     msg.header = header
-    xs, ys = cell_centre(geometry, path[:, 0], path[:, 1])
-    yaw = np.arctan2(np.diff(ys), np.diff(xs))  # towards the next pose; the last keeps its own
-    yaw = np.append(yaw, yaw[-1:] if len(yaw) else [0.0])
-    poses = []
-    for x, y, z, w in zip(
-        xs.tolist(), ys.tolist(), np.sin(yaw / 2).tolist(), np.cos(yaw / 2).tolist(), strict=True
-    ):
+    for x, y, _, _, _, qz, qw in path_poses(geometry, path).tolist():
         pose = PoseStamped()
         pose.header = header
         pose.pose.position.x = x
         pose.pose.position.y = y
-        pose.pose.orientation.z = z
-        pose.pose.orientation.w = w
-        poses.append(pose)
-    msg.poses = poses
+        pose.pose.orientation.z = qz
+        pose.pose.orientation.w = qw
+        msg.poses.append(pose)
     return msg
 
 

@@ -18,6 +18,7 @@ from std_msgs.msg import Header
 from riskaware_nav.grid import MapGeometry, occupancy_to_cost, point_to_pixel
 from riskaware_nav.msg import RiskCostMap
 from riskaware_nav.nodes._main import run_node
+from riskaware_nav.nodes.cdr import path_cdr
 from riskaware_nav.nodes.messages import (
     MAP_QOS,
     costmap_layer,
@@ -127,8 +128,8 @@ class PlannerNode(Node):
             return
         goal = (self._goal.pose.position.x, self._goal.pose.position.y)
         path = self._plan(start, goal, self._goal.header.frame_id, 0.0)
-        if path.poses:
-            self._path_pub.publish(path)
+        if path is not None and self._map is not None:
+            self._path_pub.publish(path_cdr(self._map.header, self._map.geometry, path))
 
     def _on_plan_request(
         self, request: GetPlan.Request, response: GetPlan.Response
@@ -144,27 +145,25 @@ class PlannerNode(Node):
         goal = (request.goal.pose.position.x, request.goal.pose.position.y)
         frames = {start_frame, request.goal.header.frame_id} - {''}
         frame = frames.pop() if len(frames) == 1 else ('?' if frames else '')
-        response.plan = self._plan(start, goal, frame, float(request.tolerance))
+        path = self._plan(start, goal, frame, float(request.tolerance))
+        if self._map is not None:  # an empty path with the map's header when planning failed
+            cells = np.zeros((0, 2), np.int64) if path is None else path
+            response.plan = path_msg(self._map.header, self._map.geometry, cells)
         return response
 
     def _plan(
         self, start: tuple[float, float], goal: tuple[float, float], frame: str, tolerance: float
-    ) -> Path:
-        """Plan between map-frame points; log and return an empty path on a bad request.
-
-        The path's header is the map's, also when empty, so a caller can tell which map was
-        used.
-        """
+    ) -> npt.NDArray[np.int64] | None:
+        """Plan between map-frame points on the current map: its pixels, or None (logged)."""
         costmap = self._map
         log = self.get_logger()
         if costmap is None:
             log.error('cannot plan: no map received yet')
-            return Path()
-        empty = Path(header=costmap.header)
+            return None
         if frame and frame != costmap.header.frame_id:
             map_frame = costmap.header.frame_id
             log.error(f"cannot plan: pose frame '{frame}' is not the map's '{map_frame}'")
-            return empty
+            return None
         geometry = costmap.geometry
         try:
             start_px = point_to_pixel(geometry, *start)
@@ -179,9 +178,9 @@ class PlannerNode(Node):
             )
         except (ValueError, NoPathError) as exc:
             log.error(f'cannot plan from {start} to {goal}: {exc}')
-            return empty
+            return None
         log.info(f'planned {len(result.path)} cells, cost {result.cost:.1f}')
-        return path_msg(costmap.header, geometry, result.path)
+        return result.path
 
 
 def main(args: list[str] | None = None) -> int:

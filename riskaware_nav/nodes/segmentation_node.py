@@ -29,12 +29,12 @@ from riskaware_nav.grid import MapGeometry, cost_to_occupancy
 from riskaware_nav.images import ImageError, decode_compressed, decode_image
 from riskaware_nav.msg import RiskCostMap
 from riskaware_nav.nodes._main import run_node
+from riskaware_nav.nodes.cdr import risk_costmap_cdr
 from riskaware_nav.nodes.messages import (
     MAP_QOS,
     image_msg,
     image_qos,
     occupancy_grid_msg,
-    risk_costmap_msg,
 )
 from riskaware_nav.sampler import METHODS, Segmenter
 from riskaware_nav.uncertainty import MEASURES
@@ -267,7 +267,7 @@ class SegmentationNode(Node):
         header = Header(stamp=frame.header.stamp, frame_id=p['frame_id'])
         geometry = MapGeometry(map_h, map_w, self._resolution(p, width, map_w), *p['origin'])
         self._full_pub.publish(
-            risk_costmap_msg(
+            risk_costmap_cdr(
                 header,
                 geometry,
                 method=seg.method,

@@ -1,0 +1,182 @@
+"""The graph's largest messages serialized straight from arrays, for ``Publisher.publish(bytes)``.
+
+rclpy builds a message as Python objects and serializes them field by field: a 600-pose
+nav_msgs/Path costs about 5 ms that way, a camera-sized RiskCostMap about 2.5 ms. The writers
+here produce the same bytes as ``rclpy.serialization.serialize_message`` (the tests compare them)
+with numpy. The format is ROS 2's default CDR: a 4-byte encapsulation header (little endian),
+then the fields in order, each primitive aligned to its size counted from the end of the header;
+a string is a uint32 length (with the NUL) and the bytes and the NUL; a sequence a uint32 count
+and the elements.
+"""
+
+from __future__ import annotations
+
+import struct
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from riskaware_nav.grid import cell_centre, image_to_grid
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    import numpy.typing as npt
+    from builtin_interfaces.msg import Time
+    from std_msgs.msg import Header
+
+    from riskaware_nav.grid import MapGeometry
+
+__all__ = ['CdrWriter', 'path_cdr', 'path_poses', 'risk_costmap_cdr']
+
+CDR_LE = b'\x00\x01\x00\x00'
+"""Encapsulation header of little-endian plain CDR."""
+
+
+class CdrWriter:
+    """Append message fields in CDR; :meth:`data` gives the serialized message."""
+
+    def __init__(self) -> None:
+        self._parts: list[bytes | memoryview] = []
+        self._size = 0  # bytes after the encapsulation header
+
+    def scalar(self, fmt: str, value: float) -> None:
+        """A primitive in a little-endian :mod:`struct` format, e.g. ``'<I'`` or ``'<d'``."""
+        data = struct.pack(fmt, value)
+        self._align(len(data))
+        self._put(data)
+
+    def string(self, text: str) -> None:
+        """A string field."""
+        data = text.encode() + b'\x00'
+        self.scalar('<I', len(data))
+        self._put(data)
+
+    def strings(self, texts: Sequence[str]) -> None:
+        """A string[] field."""
+        self.scalar('<I', len(texts))
+        for text in texts:
+            self.string(text)
+
+    def array(self, values: npt.NDArray[Any]) -> None:
+        """A sequence of primitives (e.g. float32[]): ``values`` flattened, in C order."""
+        self.scalar('<I', values.size)
+        if values.size:
+            little = np.ascontiguousarray(values, dtype=values.dtype.newbyteorder('<'))
+            self._align(little.itemsize)
+            self._put(memoryview(little).cast('B'))
+
+    def header(self, header: Header) -> None:
+        """A std_msgs/Header field."""
+        self.time(header.stamp)
+        self.string(header.frame_id)
+
+    def time(self, stamp: Time) -> None:
+        """A builtin_interfaces/Time field."""
+        self.scalar('<i', stamp.sec)
+        self.scalar('<I', stamp.nanosec)
+
+    def map_info(self, geometry: MapGeometry, stamp: Time) -> None:
+        """A nav_msgs/MapMetaData field (as :func:`riskaware_nav.nodes.messages.map_info`)."""
+        self.time(stamp)
+        self.scalar('<f', geometry.resolution)
+        self.scalar('<I', geometry.width)
+        self.scalar('<I', geometry.height)
+        origin = (geometry.origin_x, geometry.origin_y, 0.0, 0.0, 0.0, 0.0, 1.0)
+        self.raw(struct.pack('<7d', *origin), 8)
+
+    def raw(self, data: bytes, alignment: int) -> None:
+        """Bytes already in CDR whose first field needs ``alignment``."""
+        self._align(alignment)
+        self._put(data)
+
+    @property
+    def size(self) -> int:
+        """Bytes written after the encapsulation header."""
+        return self._size
+
+    def data(self) -> bytes:
+        """The serialized message."""
+        return b''.join([CDR_LE, *self._parts])
+
+    def _align(self, size: int) -> None:
+        if pad := -self._size % size:
+            self._put(bytes(pad))
+
+    def _put(self, data: bytes | memoryview) -> None:
+        self._parts.append(data)
+        self._size += data.nbytes if isinstance(data, memoryview) else len(data)
+
+
+def path_poses(geometry: MapGeometry, path: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
+    """N×7 poses (x, y, z, qx, qy, qz, qw) through the centres of the path's pixels.
+
+    Each pose faces the next one; the last keeps the heading of the one before.
+    """
+    xs, ys = cell_centre(geometry, path[:, 0], path[:, 1])
+    yaw = np.arctan2(np.diff(ys), np.diff(xs))
+    yaw = np.append(yaw, yaw[-1:] if len(yaw) else [0.0])
+    poses = np.zeros((len(path), 7))
+    poses[:, 0], poses[:, 1] = xs, ys
+    poses[:, 5], poses[:, 6] = np.sin(yaw / 2), np.cos(yaw / 2)
+    return poses
+
+
+def path_cdr(header: Header, geometry: MapGeometry, path: npt.NDArray[np.int64]) -> bytes:
+    """A serialized nav_msgs/Path through the path's pixels; each pose has the path's header."""
+    poses = path_poses(geometry, path)
+    writer = CdrWriter()
+    writer.header(header)
+    writer.scalar('<I', len(poses))
+    if not len(poses):
+        return writer.data()
+    writer.header(header)  # the first pose on its own: its padding depends on what precedes
+    writer.raw(poses[0].tobytes(), 8)
+    # Every later pose starts 8-aligned, so all of them share one layout.
+    head = CdrWriter()
+    head.header(header)
+    head.raw(b'', 8)
+    head_bytes = head.data()[len(CDR_LE) :]
+    layout = np.dtype([('head', f'V{len(head_bytes)}'), ('pose', '<f8', (7,))])
+    rest = np.empty(len(poses) - 1, layout)
+    rest['head'] = np.void(head_bytes)
+    rest['pose'] = poses[1:]
+    writer.raw(rest.tobytes(), 8)
+    return writer.data()
+
+
+def risk_costmap_cdr(
+    header: Header,
+    geometry: MapGeometry,
+    *,
+    method: str,
+    measure: str,
+    num_samples: int,
+    risk_weight: float,
+    class_cost: npt.NDArray[np.float32],
+    uncertainty: npt.NDArray[np.float32],
+    cost: npt.NDArray[np.float32],
+    labels: npt.NDArray[np.uint8],
+    class_names: Sequence[str],
+    class_costs: npt.NDArray[np.float32],
+    inference_ms: float,
+) -> bytes:
+    """A serialized riskaware_nav/RiskCostMap from image-shaped arrays.
+
+    The message of :func:`riskaware_nav.nodes.messages.risk_costmap_msg` with the same
+    arguments, in the field order of ``msg/RiskCostMap.msg``.
+    """
+    writer = CdrWriter()
+    writer.header(header)
+    writer.map_info(geometry, header.stamp)
+    writer.string(method)
+    writer.string(measure)
+    writer.scalar('<H', num_samples)
+    writer.scalar('<f', risk_weight)
+    for layer in (class_cost, uncertainty, cost):
+        writer.array(image_to_grid(layer.astype(np.float32, copy=False)))
+    writer.array(image_to_grid(labels.astype(np.uint8, copy=False)))
+    writer.strings(class_names)
+    writer.array(np.asarray(class_costs, dtype=np.float32))
+    writer.scalar('<f', inference_ms)
+    return writer.data()
