@@ -1,0 +1,69 @@
+"""The numpy CDR writers give the messages rclpy would serialize (read back by rclpy itself)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from nav_msgs.msg import Path
+from rclpy.serialization import deserialize_message, serialize_message
+from riskaware_nav.msg import RiskCostMap
+from std_msgs.msg import Header
+
+from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
+from riskaware_nav.grid import MapGeometry
+from riskaware_nav.nodes.cdr import path_cdr, risk_costmap_cdr
+from riskaware_nav.nodes.messages import path_msg, risk_costmap_msg
+
+GEOMETRY = MapGeometry(height=40, width=60, resolution=0.25, origin_x=-1.5, origin_y=2.0)
+# Frame ids of every length modulo 8 move the padding before the poses' doubles.
+FRAME_IDS = ['', 'm', 'ma', 'map', 'mapx', 'map_f', 'map_fr', 'map_fra', 'map_fram']
+
+
+def _header(frame_id: str) -> Header:
+    header = Header(frame_id=frame_id)
+    header.stamp.sec, header.stamp.nanosec = 1_797_000_123, 456_789
+    return header
+
+
+@pytest.mark.parametrize('frame_id', FRAME_IDS)
+@pytest.mark.parametrize('length', [0, 1, 2, 17])
+def test_path_cdr_is_the_path_message(frame_id, length):
+    steps = np.random.default_rng(length).integers(-1, 2, size=(length, 2))
+    path = (np.cumsum(steps, axis=0) + np.array([20, 30])).astype(np.int64)
+    header = _header(frame_id)
+    expected = path_msg(header, GEOMETRY, path)
+    data = path_cdr(header, GEOMETRY, path)
+    assert deserialize_message(data, Path) == expected
+    assert len(data) == len(serialize_message(expected))
+
+
+@pytest.mark.parametrize(
+    ('frame_id', 'method', 'shape', 'names'),
+    [
+        ('map', 'dropout', (40, 60), AEROSCAPES_CLASSES),
+        ('', 'ground_truth', (3, 5), AEROSCAPES_CLASSES),
+        ('map_fra', 'bootstrap', (1, 1), ('a',)),
+        ('abc', '', (0, 0), ()),
+    ],
+)
+def test_risk_costmap_cdr_is_the_risk_costmap_message(frame_id, method, shape, names):
+    rng = np.random.default_rng(3)
+    geometry = GEOMETRY._replace(height=shape[0], width=shape[1])
+    fields = {
+        'method': method,
+        'measure': 'cost_std',
+        'num_samples': 5,
+        'risk_weight': 8.0,
+        'class_cost': rng.random(shape, dtype=np.float32),
+        'uncertainty': rng.random(shape, dtype=np.float32),
+        'cost': np.where(rng.random(shape) < 0.1, np.inf, rng.random(shape)).astype(np.float32),
+        'labels': rng.integers(0, 12, size=shape).astype(np.uint8),
+        'class_names': names,
+        'class_costs': DEFAULT_CLASS_COSTS[: len(names)],
+        'inference_ms': 12.5,
+    }
+    header = _header(frame_id)
+    expected = risk_costmap_msg(header, geometry, **fields)
+    data = risk_costmap_cdr(header, geometry, **fields)
+    assert deserialize_message(data, RiskCostMap) == expected
+    assert len(data) == len(serialize_message(expected))
