@@ -127,14 +127,29 @@ class RunningConfidence:
     def update_logits(self, logits: torch.Tensor) -> None:
         """Add the softmax over classes of B×C×H×W logits, without allocating per output.
 
-        The same as ``update(probabilities(logits))``, with the softmax and the update sharing one
-        reused buffer (memory traffic, not arithmetic, bounds both on CPUs).
+        The same numbers as ``update(probabilities(logits))``, with the softmax and the update
+        sharing one reused buffer and, on CPUs, the softmax's division fused into the update
+        (memory traffic, not arithmetic, bounds both).
         """
         batch = self._checked_batch(_checked_outputs(logits, len(self._costs), check_finite=False))
-        for output in (batch[i : i + 1] for i in range(len(batch))):
+        for output in (batch[i : i + 1].float() for i in range(len(batch))):
             if self._scratch is None or self._scratch.shape != output.shape:
-                self._scratch = torch.empty_like(output, dtype=torch.float32)
-            self._add(probabilities(output, out=self._scratch)[0], scratch=True)
+                self._scratch = torch.empty_like(output)
+            fusable = self._mean is not None and self.measure != 'mutual_information'
+            parts = _exp_and_total(output, out=self._scratch) if fusable else None
+            if parts is None:
+                self._add(probabilities(output, out=self._scratch)[0], scratch=True)
+            else:
+                self._add_exp(*parts)
+
+    def _add_exp(self, exp: torch.Tensor, total: torch.Tensor) -> None:
+        """Add the output exp / total (1×C×H×W by 1×1×H×W) after the first; overwrites exp."""
+        assert self._mean is not None
+        self.count += 1
+        neg_delta = torch.addcdiv(self._mean, exp[0], total[0], value=-1, out=exp[0])
+        if self._m2 is not None:
+            self._m2.addcmul_(neg_delta, neg_delta, value=(self.count - 1) / self.count)
+        self._mean.sub_(neg_delta, alpha=1 / self.count)
 
     def _checked_batch(self, batch: torch.Tensor) -> torch.Tensor:
         if self._mean is not None and batch.shape[1:] != self._mean.shape:
@@ -218,15 +233,26 @@ def probabilities(logits: torch.Tensor, *, out: torch.Tensor | None = None) -> t
     the sum underflows (logits beyond about ±87), for which it falls back to torch's softmax.
     """
     z = logits.float()
-    if z.device.type != 'cpu' or not z.is_contiguous(memory_format=torch.channels_last):
+    parts = _exp_and_total(z, out=out)
+    if parts is None:
         return z.softmax(dim=1) if out is None else out.copy_(z.softmax(dim=1))
+    exp, total = parts
+    return exp.div_(total)
+
+
+def _exp_and_total(
+    z: torch.Tensor, *, out: torch.Tensor | None
+) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """exp(z) and its sum over dim 1 for a channels_last CPU float32 z; None: use softmax."""
+    if z.device.type != 'cpu' or not z.is_contiguous(memory_format=torch.channels_last):
+        return None
     with torch.autocast('cpu', enabled=False):
-        e = z.exp() if out is None else torch.exp(z, out=out)
-        total = F.conv2d(e, z.new_ones((1, z.shape[1], 1, 1)))
+        exp = z.exp() if out is None else torch.exp(z, out=out)
+        total = F.conv2d(exp, z.new_ones((1, z.shape[1], 1, 1)))
     low, high = torch.aminmax(total)  # NaN fails both comparisons
     if not (low > 1e-30 and high < float('inf')):
-        return e.copy_(z.softmax(dim=1))
-    return e.div_(total)
+        return None
+    return exp, total
 
 
 def _argmax_classes(probs: torch.Tensor) -> torch.Tensor:

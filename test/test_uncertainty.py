@@ -218,8 +218,11 @@ def test_channels_last_softmax_equals_torch_softmax_even_for_extreme_logits(scal
 
 @pytest.mark.parametrize('measure', MEASURES)
 @pytest.mark.parametrize('channels_last', [False, True])
-def test_update_from_logits_equals_update_from_their_softmax(measure, channels_last):
-    logits = torch.randn(5, 12, 6, 8) * 3
+@pytest.mark.parametrize('scale', [3.0, 300.0])  # 300: exp overflows, torch's softmax is used
+def test_update_from_logits_equals_update_from_their_softmax(measure, channels_last, scale):
+    logits = torch.randn(5, 12, 6, 8) * scale
+    if scale > 100:
+        logits[3] /= 100  # an output without overflow between ones with
     if channels_last:
         logits = logits.contiguous(memory_format=torch.channels_last)
     kept = logits.clone()
