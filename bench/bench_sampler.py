@@ -7,7 +7,8 @@ call (preprocessing, prefix sharing, chunked passes, softmax, statistics, everyt
 (b)/(a), and the process's peak RSS (and CUDA memory) so far. Then, for the largest T, the cost
 of the statistics: the streaming Welford accumulation (:class:`RunningConfidence`) with and
 without the softmax, next to :func:`confidence_estimate` and a straightforward numpy
-Algorithm 1, as a share of (b).
+Algorithm 1, as a share of (b). By default glibc's allocator is pinned (``--allocator``) so
+that both sides are timed without the run-to-run lottery of page faults on freed buffers.
 
 Runs without ROS, on CPU or CUDA (``--device auto``)::
 
@@ -19,6 +20,7 @@ Runs without ROS, on CPU or CUDA (``--device auto``)::
 from __future__ import annotations
 
 import argparse
+import ctypes
 import platform
 import resource
 import sys
@@ -55,6 +57,13 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument('--channels-last', choices=['on', 'off'], default='on')
     parser.add_argument('--sweep', action='store_true', help='try max_batch and channels_last')
     parser.add_argument('--threads', type=int, default=None, help='torch threads (default: all)')
+    parser.add_argument(
+        '--allocator',
+        choices=['pinned', 'default'],
+        default='pinned',
+        help="pinned: glibc keeps freed memory mapped, so (a)'s large NCHW buffers do not "
+        'page-fault back in on some runs and not others (default: glibc as is)',
+    )
     parser.add_argument(
         '--clock',
         choices=['wall', 'cpu'],
@@ -262,12 +271,26 @@ def sweep(args: argparse.Namespace, image: np.ndarray) -> None:
             print(f'  {name}: {value:7.1f} ms')
 
 
+def pin_allocator() -> str:
+    """Stop glibc from returning freed memory to the kernel (mmap threshold 32 MiB, no trim)."""
+    try:
+        libc = ctypes.CDLL('libc.so.6')
+    except OSError:
+        return 'default (not glibc)'
+    m_trim_threshold, m_mmap_threshold = -1, -3
+    if libc.mallopt(m_mmap_threshold, 32 << 20) and libc.mallopt(m_trim_threshold, 1 << 30):
+        return 'pinned (glibc mallopt: mmap threshold 32 MiB, trim threshold 1 GiB)'
+    return 'default (mallopt failed)'
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
+    allocator = pin_allocator() if args.allocator == 'pinned' else 'default'
     if args.threads:
         torch.set_num_threads(args.threads)
     image = np.random.default_rng(0).integers(0, 256, size=(*args.size, 3), dtype=np.uint8)
     print(f'machine: {machine()}')
+    print(f'allocator: {allocator}')
     print(
         f'input {args.size[0]}×{args.size[1]}, min of {args.repeats} interleaved runs, '
         f'{args.clock} clock'
