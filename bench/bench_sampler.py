@@ -20,7 +20,6 @@ Runs without ROS, on CPU or CUDA (``--device auto``)::
 from __future__ import annotations
 
 import argparse
-import ctypes
 import platform
 import resource
 import sys
@@ -33,6 +32,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from riskaware_nav.allocator import keep_freed_memory
 from riskaware_nav.checkpoint import LoadedModel, ModelMeta, preprocess
 from riskaware_nav.classes import DEFAULT_CLASS_COSTS
 from riskaware_nav.model import SegNet, bayesian_segnet
@@ -61,8 +61,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         '--allocator',
         choices=['pinned', 'default'],
         default='pinned',
-        help="pinned: glibc keeps freed memory mapped, so (a)'s large NCHW buffers do not "
-        'page-fault back in on some runs and not others (default: glibc as is)',
+        help="pinned: glibc keeps freed memory mapped (as in the nodes), so (a)'s large NCHW "
+        'buffers do not page-fault back in on some runs and not others; default: glibc as is',
     )
     parser.add_argument(
         '--clock',
@@ -271,21 +271,10 @@ def sweep(args: argparse.Namespace, image: np.ndarray) -> None:
             print(f'  {name}: {value:7.1f} ms')
 
 
-def pin_allocator() -> str:
-    """Stop glibc from returning freed memory to the kernel (mmap threshold 32 MiB, no trim)."""
-    try:
-        libc = ctypes.CDLL('libc.so.6')
-    except OSError:
-        return 'default (not glibc)'
-    m_trim_threshold, m_mmap_threshold = -1, -3
-    if libc.mallopt(m_mmap_threshold, 32 << 20) and libc.mallopt(m_trim_threshold, 1 << 30):
-        return 'pinned (glibc mallopt: mmap threshold 32 MiB, trim threshold 1 GiB)'
-    return 'default (mallopt failed)'
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
-    allocator = pin_allocator() if args.allocator == 'pinned' else 'default'
+    pinned = args.allocator == 'pinned' and keep_freed_memory()
+    allocator = 'pinned (riskaware_nav.allocator, as the nodes)' if pinned else 'glibc default'
     if args.threads:
         torch.set_num_threads(args.threads)
     image = np.random.default_rng(0).integers(0, 256, size=(*args.size, 3), dtype=np.uint8)

@@ -11,6 +11,8 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 
+from riskaware_nav.allocator import keep_freed_memory
+
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Options of ``riskaware-nav graph``."""
@@ -29,6 +31,7 @@ def run(args: argparse.Namespace) -> int:
         ros_args += ['--params-file', args.params_file]
     if args.bag:
         ros_args += ['-p', f'evaluator_node:bag:={args.bag}']
+    keep_freed_memory()
     rclpy.init(args=ros_args)
     nodes: list[Node] = []
     executor = MultiThreadedExecutor()

@@ -1,0 +1,41 @@
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from riskaware_nav.allocator import keep_freed_memory
+
+# Allocate and free buffers of a node's sizes (1-24 MiB) again and again; print the page faults.
+LOOP = """
+import resource, sys
+import numpy as np
+from riskaware_nav.allocator import keep_freed_memory
+if sys.argv[1] == 'pinned':
+    assert keep_freed_memory()
+sizes = [1 << 20, 3 << 20, 6 << 20, 12 << 20, 24 << 20]
+for size in sizes:
+    np.ones(size // 4, np.float32)
+start = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+for _ in range(20):
+    for size in sizes:
+        np.ones(size // 4, np.float32)
+print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - start)
+"""
+
+
+def _page_faults(mode: str) -> int:
+    run = subprocess.run(
+        [sys.executable, '-c', LOOP, mode], capture_output=True, text=True, check=True
+    )
+    return int(run.stdout)
+
+
+@pytest.mark.skipif(not sys.platform.startswith('linux'), reason='glibc only')
+def test_freed_buffers_are_reused_instead_of_faulted_back_in():
+    assert keep_freed_memory()
+    pinned, default = _page_faults('pinned'), _page_faults('default')
+    touched = 20 * (46 << 20) // 4096  # pages written by the loop
+    assert pinned < touched // 100
+    assert default > 10 * max(pinned, 1)  # the premise: glibc alone faults them back in
