@@ -4,9 +4,9 @@ image published → /risk_costmap received → /plan received, for deterministic
 bootstrap K=5 at 360×480, a goal across the map. Prints the median latency of each stage, the
 inference time (reported by the node), the A* time on the same map (measured here), and the rest:
 decoding, message conversion and DDS transport. The bench takes its arrival times from raw
-(serialized) messages and deserializes them afterwards: a Python subscriber needs about 9 ms to
-deserialize a 600-pose nav_msgs/Path, a cost of the measuring probe, not of the graph (a C++
-consumer such as Nav2 takes well under 1 ms).
+(serialized) messages, reading only their stamps, and deserializes the maps afterwards: a Python
+subscriber needs about 9 ms to deserialize a 600-pose nav_msgs/Path, a cost of the measuring
+probe, not of the graph (a C++ consumer such as Nav2 takes well under 1 ms).
 
 Run: scripts/with_env.sh python bench/bench_graph.py [--frames 10]
 """
@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import struct
 import sys
 import time
 from collections.abc import Callable
@@ -80,11 +81,10 @@ def main() -> None:
         maps: dict[int, RiskCostMap] = {}
         raw_maps: list[bytes] = []
 
-        def arrival(kind: str, kind_type: type) -> Callable[[bytes], None]:
+        def arrival(kind: str) -> Callable[[bytes], None]:
             def record(raw: bytes) -> None:
-                now = time.perf_counter()
-                msg = deserialize_message(raw, kind_type)
-                arrivals[kind].setdefault(int(msg.header.stamp.sec), now)
+                # header.stamp.sec: the first field, after the 4-byte CDR encapsulation header
+                arrivals[kind].setdefault(struct.unpack_from('<i', raw, 4)[0], time.perf_counter())
 
             return record
 
@@ -97,12 +97,12 @@ def main() -> None:
 
         node = probe.node
         node.create_subscription(
-            OccupancyGrid, '/risk_costmap', arrival('grid', OccupancyGrid), MAP_QOS, raw=True
+            OccupancyGrid, '/risk_costmap', arrival('grid'), MAP_QOS, raw=True
         )
         node.create_subscription(
             RiskCostMap, '/risk_costmap/full', raw_maps.append, MAP_QOS, raw=True
         )
-        node.create_subscription(PathMsg, '/plan', arrival('plan', PathMsg), 10, raw=True)
+        node.create_subscription(PathMsg, '/plan', arrival('plan'), 10, raw=True)
         probe.wait_for_node('segmentation_node', seg, timeout=120)
         probe.wait_for_subscriber(images, seg)
         probe.wait_for_subscriber(goal, planner)

@@ -3,7 +3,8 @@
 By default glibc serves allocations above a threshold that adapts at run time (128 KiB to
 32 MiB) with fresh mmap()s and returns freed heap memory to the kernel. A node handles the same
 large buffers every frame — feature maps, softmax outputs, 0.5–2.2 MB messages — so each frame
-page-faults them back in: 5–10 % of the graph's end-to-end latency here (BENCHMARKS.md).
+page-faults them back in: up to about 10 % of the graph's end-to-end latency here
+(BENCHMARKS.md).
 :func:`keep_freed_memory` pins both thresholds, so freed buffers are reused; the process then
 keeps its peak heap instead of shrinking between frames.
 """
@@ -24,7 +25,7 @@ TRIM_THRESHOLD = 1 << 30
 
 
 def keep_freed_memory() -> bool:
-    """Pin glibc's mmap and trim thresholds; False (and nothing done) without glibc."""
+    """Pin glibc's mmap and trim thresholds; False where mallopt is missing or refuses one."""
     name = ctypes.util.find_library('c')
     try:
         libc = ctypes.CDLL(name)

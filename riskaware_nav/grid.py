@@ -16,7 +16,7 @@ impassable unless unknown cells are allowed, then it costs ``unknown_cost``.
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple, TypeVar
+from typing import Any, NamedTuple, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -52,16 +52,38 @@ def grid_to_image(data: npt.ArrayLike, height: int, width: int) -> npt.NDArray[n
     return np.ascontiguousarray(cells.reshape(height, width)[::-1])
 
 
-_Index = TypeVar('_Index', int, npt.NDArray[np.int64])
+@overload
+def cell_centre(geometry: MapGeometry, row: int, col: int) -> tuple[float, float]: ...
 
 
-def cell_centre(geometry: MapGeometry, row: _Index, col: _Index) -> tuple[Any, Any]:
+@overload
+def cell_centre(
+    geometry: MapGeometry, row: npt.NDArray[np.int64], col: npt.NDArray[np.int64]
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
+
+
+def cell_centre(geometry: MapGeometry, row: Any, col: Any) -> tuple[Any, Any]:
     """Map-frame (x, y) of the centre of pixel (row, col): floats, or arrays for index arrays."""
     res = geometry.resolution
     return (
         geometry.origin_x + (col + 0.5) * res,
         geometry.origin_y + (geometry.height - 1 - row + 0.5) * res,
     )
+
+
+def path_poses(geometry: MapGeometry, path: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
+    """N×7 poses (x, y, z, qx, qy, qz, qw) through the centres of an N×2 path's pixels.
+
+    Each pose faces the next one; the last keeps the heading of the one before (a single pose
+    faces +x).
+    """
+    xs, ys = cell_centre(geometry, path[:, 0], path[:, 1])
+    yaw = np.arctan2(np.diff(ys), np.diff(xs))
+    yaw = np.append(yaw, yaw[-1:] if len(yaw) else [0.0])
+    poses = np.zeros((len(path), 7))
+    poses[:, 0], poses[:, 1] = xs, ys
+    poses[:, 5], poses[:, 6] = np.sin(yaw / 2), np.cos(yaw / 2)
+    return poses
 
 
 def point_to_pixel(geometry: MapGeometry, x: float, y: float) -> tuple[int, int]:

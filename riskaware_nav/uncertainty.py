@@ -125,22 +125,26 @@ class RunningConfidence:
             self._add(output, scratch=False)
 
     def update_logits(self, logits: torch.Tensor) -> None:
-        """Add the softmax over classes of B×C×H×W logits, without allocating per output.
+        """Add the softmax over classes of B×C×H×W logits.
 
-        The same numbers as ``update(probabilities(logits))``, with the softmax and the update
-        sharing one reused buffer and, on CPUs, the softmax's division fused into the update
-        (memory traffic, not arithmetic, bounds both).
+        The same numbers as ``update(probabilities(logits))``. On CPUs, where memory traffic
+        bounds both, the softmax of every output goes into one reused buffer and its division is
+        fused into the update; on GPUs the batch takes one softmax.
         """
         batch = self._checked_batch(_checked_outputs(logits, len(self._costs), check_finite=False))
+        if batch.device.type != 'cpu':
+            for output in batch.float().softmax(dim=1):
+                self._add(output, scratch=True)
+            return
         for output in (batch[i : i + 1].float() for i in range(len(batch))):
             if self._scratch is None or self._scratch.shape != output.shape:
                 self._scratch = torch.empty_like(output)
-            fusable = self._mean is not None and self.measure != 'mutual_information'
-            parts = _exp_and_total(output, out=self._scratch) if fusable else None
-            if parts is None:
+            if self._mean is None or self.measure == 'mutual_information':  # needs the output
                 self._add(probabilities(output, out=self._scratch)[0], scratch=True)
-            else:
+            elif parts := _exp_and_total(output, out=self._scratch):
                 self._add_exp(*parts)
+            else:  # not channels_last, or beyond exp's range
+                self._add(self._scratch.copy_(output.softmax(dim=1))[0], scratch=True)
 
     def _add_exp(self, exp: torch.Tensor, total: torch.Tensor) -> None:
         """Add the output exp / total (1×C×H×W by 1×1×H×W) after the first; overwrites exp."""
@@ -200,7 +204,7 @@ class RunningConfidence:
                 uncertainty = torch.einsum('c,chw->hw', weights, spread)
         if not (torch.isfinite(uncertainty).all() and torch.isfinite(mean_probs.sum(dim=0)).all()):
             raise UncertaintyError('probs contained NaN or infinite values')
-        return _to_numpy(labels, class_cost, uncertainty, mean_probs)
+        return _to_numpy(labels, class_cost, uncertainty, mean_probs.clone())  # not the live mean
 
 
 def combine_conservative(
@@ -225,7 +229,8 @@ def combine_conservative(
 def probabilities(logits: torch.Tensor, *, out: torch.Tensor | None = None) -> torch.Tensor:
     """Return the softmax over classes (dim 1) of N×C×H×W logits, in float32 and their layout.
 
-    ``out``: a float32 tensor of the logits' shape and layout to write the result into.
+    ``out``: a float32 tensor of the logits' shape and layout to write the result into (not
+    the logits' own memory).
 
     On CPUs torch's softmax over the channels of a channels_last tensor first converts it to
     NCHW, which costs more than the softmax. There it is computed as exp(z) / Σ exp(z) with the
@@ -233,6 +238,8 @@ def probabilities(logits: torch.Tensor, *, out: torch.Tensor | None = None) -> t
     the sum underflows (logits beyond about ±87), for which it falls back to torch's softmax.
     """
     z = logits.float()
+    if out is not None and out.untyped_storage().data_ptr() == z.untyped_storage().data_ptr():
+        raise UncertaintyError('out must not share memory with the logits')
     parts = _exp_and_total(z, out=out)
     if parts is None:
         return z.softmax(dim=1) if out is None else out.copy_(z.softmax(dim=1))

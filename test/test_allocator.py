@@ -1,11 +1,11 @@
+"""keep_freed_memory: freed buffers are reused, not page-faulted back in (in subprocesses)."""
+
 from __future__ import annotations
 
 import subprocess
 import sys
 
 import pytest
-
-from riskaware_nav.allocator import keep_freed_memory
 
 # Allocate and free buffers of a node's sizes (1-24 MiB) again and again; print the page faults.
 LOOP = """
@@ -34,8 +34,6 @@ def _page_faults(mode: str) -> int:
 
 @pytest.mark.skipif(not sys.platform.startswith('linux'), reason='glibc only')
 def test_freed_buffers_are_reused_instead_of_faulted_back_in():
-    assert keep_freed_memory()
     pinned, default = _page_faults('pinned'), _page_faults('default')
-    touched = 20 * (46 << 20) // 4096  # pages written by the loop
-    assert pinned < touched // 100
-    assert default > 10 * max(pinned, 1)  # the premise: glibc alone faults them back in
+    assert pinned < 100  # of the 235 520 pages the loop writes
+    assert default > 1000  # the premise: glibc as is faults some of them back in

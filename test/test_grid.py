@@ -15,6 +15,7 @@ from riskaware_nav.grid import (
     grid_to_image,
     image_to_grid,
     occupancy_to_cost,
+    path_poses,
     point_to_pixel,
 )
 
@@ -74,3 +75,17 @@ def test_occupancy_read_back_as_positive_costs() -> None:
     assert occupancy_to_cost([-1], allow_unknown=True, unknown_cost=7.0)[0] == 7.0
     with pytest.raises(ValueError, match=r'-1\.\.100'):
         occupancy_to_cost([101])
+
+
+def test_path_poses_pass_through_the_cell_centres_facing_the_next_cell() -> None:
+    path = np.array([[2, 0], [2, 1], [1, 1], [0, 1]])  # east, then north twice (rows go up)
+    poses = path_poses(GEOMETRY, path)
+    assert poses.shape == (4, 7)
+    assert [tuple(p[:2]) for p in poses] == [
+        cell_centre(GEOMETRY, int(r), int(c)) for r, c in path
+    ]
+    yaws = 2 * np.arctan2(poses[:, 5], poses[:, 6])
+    np.testing.assert_allclose(yaws, [0.0, math.pi / 2, math.pi / 2, math.pi / 2])
+    assert np.all(poses[:, 2:5] == 0)
+    np.testing.assert_array_equal(path_poses(GEOMETRY, path[:1])[0, 3:], [0, 0, 0, 1])
+    assert path_poses(GEOMETRY, path[:0]).shape == (0, 7)

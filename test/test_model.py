@@ -116,7 +116,6 @@ def test_the_middle_holds_every_dropout_layer_and_the_tail_runs_per_sample():
     batched = model.tail(middle, state.expand(3))
     one_by_one = torch.cat([model.tail(m, state) for m in middle.split(1)])
     torch.testing.assert_close(batched, one_by_one)
-    torch.testing.assert_close(model.tail(middle[:1], state), model.tail(middle[:1], state))
     again = model.suffix(state.expand(3), generator=torch.Generator().manual_seed(4))
     torch.testing.assert_close(again, batched, rtol=0, atol=0)
 

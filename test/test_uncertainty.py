@@ -214,6 +214,17 @@ def test_channels_last_softmax_equals_torch_softmax_even_for_extreme_logits(scal
     out = torch.empty_like(logits)
     assert probabilities(logits, out=out) is out
     torch.testing.assert_close(out, logits.softmax(dim=1))
+    with pytest.raises(UncertaintyError, match='share memory'):
+        probabilities(logits, out=logits)
+
+
+def test_an_estimate_is_not_changed_by_later_updates():
+    running = RunningConfidence(DEFAULT_CLASS_COSTS)
+    running.update_logits(torch.randn(2, 12, 4, 5))
+    first = running.result()
+    kept = first.mean_probs.copy()
+    running.update_logits(torch.randn(2, 12, 4, 5))
+    np.testing.assert_array_equal(first.mean_probs, kept)
 
 
 @pytest.mark.parametrize('measure', MEASURES)

@@ -1,12 +1,14 @@
 """The graph's largest messages serialized straight from arrays, for ``Publisher.publish(bytes)``.
 
 rclpy builds a message as Python objects and serializes them field by field: a 600-pose
-nav_msgs/Path costs about 5 ms that way, a camera-sized RiskCostMap about 2.5 ms. The writers
-here produce the same bytes as ``rclpy.serialization.serialize_message`` (the tests compare them)
-with numpy. The format is ROS 2's default CDR: a 4-byte encapsulation header (little endian),
-then the fields in order, each primitive aligned to its size counted from the end of the header;
-a string is a uint32 length (with the NUL) and the bytes and the NUL; a sequence a uint32 count
-and the elements.
+nav_msgs/Path costs about 5 ms that way, a 360×480 RiskCostMap about 2 ms. The writers here
+produce, with numpy, the messages ``rclpy.serialization.serialize_message`` would: the same
+length, only the unspecified padding bytes may differ (the tests read them back with rclpy).
+
+The format is ROS 2's default CDR: a 4-byte encapsulation header (little endian), then the
+fields in order, each primitive aligned to its size counted from the end of the header; a string
+is a uint32 length (with the NUL) and the bytes and the NUL; a sequence a uint32 count and the
+elements.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from riskaware_nav.grid import cell_centre, image_to_grid
+from riskaware_nav.grid import image_to_grid, path_poses
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -27,7 +29,7 @@ if TYPE_CHECKING:
 
     from riskaware_nav.grid import MapGeometry
 
-__all__ = ['CdrWriter', 'path_cdr', 'path_poses', 'risk_costmap_cdr']
+__all__ = ['CdrWriter', 'path_cdr', 'risk_costmap_cdr']
 
 CDR_LE = b'\x00\x01\x00\x00'
 """Encapsulation header of little-endian plain CDR."""
@@ -106,20 +108,6 @@ class CdrWriter:
     def _put(self, data: bytes | memoryview) -> None:
         self._parts.append(data)
         self._size += data.nbytes if isinstance(data, memoryview) else len(data)
-
-
-def path_poses(geometry: MapGeometry, path: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
-    """N×7 poses (x, y, z, qx, qy, qz, qw) through the centres of the path's pixels.
-
-    Each pose faces the next one; the last keeps the heading of the one before.
-    """
-    xs, ys = cell_centre(geometry, path[:, 0], path[:, 1])
-    yaw = np.arctan2(np.diff(ys), np.diff(xs))
-    yaw = np.append(yaw, yaw[-1:] if len(yaw) else [0.0])
-    poses = np.zeros((len(path), 7))
-    poses[:, 0], poses[:, 1] = xs, ys
-    poses[:, 5], poses[:, 6] = np.sin(yaw / 2), np.cos(yaw / 2)
-    return poses
 
 
 def path_cdr(header: Header, geometry: MapGeometry, path: npt.NDArray[np.int64]) -> bytes:

@@ -22,9 +22,8 @@ from rclpy.qos import (
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
-from riskaware_nav.grid import MapGeometry, grid_to_image, image_to_grid
+from riskaware_nav.grid import MapGeometry, grid_to_image, image_to_grid, path_poses
 from riskaware_nav.msg import RiskCostMap
-from riskaware_nav.nodes.cdr import path_poses
 
 #: Maps: reliable, transient local, keep last 1 (the map_server / Nav2 convention).
 MAP_QOS = QoSProfile(

@@ -40,6 +40,13 @@ class CostMap(NamedTuple):
     source: str
 
 
+class Planned(NamedTuple):
+    """A planning attempt on a map: the pixels of the path, None if it failed (logged)."""
+
+    costmap: CostMap
+    path: npt.NDArray[np.int64] | None
+
+
 class PlannerNode(Node):
     """A* on /risk_costmap/full (or any /risk_costmap OccupancyGrid) → /plan, /plan_path."""
 
@@ -127,9 +134,10 @@ class PlannerNode(Node):
             self.get_logger().warning('no start pose yet: set /initialpose or the start parameter')
             return
         goal = (self._goal.pose.position.x, self._goal.pose.position.y)
-        path = self._plan(start, goal, self._goal.header.frame_id, 0.0)
-        if path is not None and self._map is not None:
-            self._path_pub.publish(path_cdr(self._map.header, self._map.geometry, path))
+        planned = self._plan(start, goal, self._goal.header.frame_id, 0.0)
+        if planned is not None and planned.path is not None:
+            costmap = planned.costmap
+            self._path_pub.publish(path_cdr(costmap.header, costmap.geometry, planned.path))
 
     def _on_plan_request(
         self, request: GetPlan.Request, response: GetPlan.Response
@@ -145,16 +153,17 @@ class PlannerNode(Node):
         goal = (request.goal.pose.position.x, request.goal.pose.position.y)
         frames = {start_frame, request.goal.header.frame_id} - {''}
         frame = frames.pop() if len(frames) == 1 else ('?' if frames else '')
-        path = self._plan(start, goal, frame, float(request.tolerance))
-        if self._map is not None:  # an empty path with the map's header when planning failed
-            cells = np.zeros((0, 2), np.int64) if path is None else path
-            response.plan = path_msg(self._map.header, self._map.geometry, cells)
+        planned = self._plan(start, goal, frame, float(request.tolerance))
+        if planned is not None:  # an empty path with the map's header when planning failed
+            costmap = planned.costmap
+            cells = np.zeros((0, 2), np.int64) if planned.path is None else planned.path
+            response.plan = path_msg(costmap.header, costmap.geometry, cells)
         return response
 
     def _plan(
         self, start: tuple[float, float], goal: tuple[float, float], frame: str, tolerance: float
-    ) -> npt.NDArray[np.int64] | None:
-        """Plan between map-frame points on the current map: its pixels, or None (logged)."""
+    ) -> Planned | None:
+        """Plan between map-frame points on the current map; None without a map (logged)."""
         costmap = self._map
         log = self.get_logger()
         if costmap is None:
@@ -163,7 +172,7 @@ class PlannerNode(Node):
         if frame and frame != costmap.header.frame_id:
             map_frame = costmap.header.frame_id
             log.error(f"cannot plan: pose frame '{frame}' is not the map's '{map_frame}'")
-            return None
+            return Planned(costmap, None)
         geometry = costmap.geometry
         try:
             start_px = point_to_pixel(geometry, *start)
@@ -178,9 +187,9 @@ class PlannerNode(Node):
             )
         except (ValueError, NoPathError) as exc:
             log.error(f'cannot plan from {start} to {goal}: {exc}')
-            return None
+            return Planned(costmap, None)
         log.info(f'planned {len(result.path)} cells, cost {result.cost:.1f}')
-        return result.path
+        return Planned(costmap, result.path)
 
 
 def main(args: list[str] | None = None) -> int:
