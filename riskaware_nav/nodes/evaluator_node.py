@@ -21,6 +21,7 @@ import rclpy
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.srv import GetPlan
 from rcl_interfaces.srv import SetParameters
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image
@@ -77,6 +78,10 @@ PARAMETERS: dict[str, Any] = {
     'frame_id': 'map',
     'shutdown_when_done': True,
 }
+
+
+SUMMARY_ACK_TIMEOUT_S = 5.0
+"""How long the evaluator waits for its subscribers to acknowledge the summary."""
 
 
 class EvaluationAbortedError(RuntimeError):
@@ -294,6 +299,9 @@ class EvaluatorNode(Node):
         )
         written = write_report(evaluation, Path(self._p['output_dir']))
         self._summary_pub.publish(_summary_msg(evaluation, self.get_clock().now().to_msg()))
+        # Delivered before the node shuts down (shutdown_when_done), not lost in flight.
+        if not self._summary_pub.wait_for_all_acked(Duration(seconds=SUMMARY_ACK_TIMEOUT_S)):
+            log.warning(f'/evaluation/summary not acknowledged within {SUMMARY_ACK_TIMEOUT_S} s')
         print(summary_table(evaluation), flush=True)
         print(f'report: {", ".join(str(p) for p in written)}', flush=True)
 

@@ -58,7 +58,7 @@ def test_the_graph_gives_the_offline_numbers_for_the_same_seed(
         '-p',
         f'methods:={json.dumps(METHODS)}',
     )
-    probe.wait_for_messages(summaries, 1, seg, planner, timeout=240)
+    probe.wait_for_messages(summaries, 1, seg, planner, evaluator, timeout=240)
     evaluator.process.wait(timeout=30)
     assert evaluator.process.returncode == 0, evaluator.output
     graph = json.loads((out / 'report.json').read_text())
