@@ -151,8 +151,8 @@ def risk_costmap_cdr(
 ) -> bytes:
     """A serialized riskaware_nav/RiskCostMap from image-shaped arrays.
 
-    The message of :func:`riskaware_nav.nodes.messages.risk_costmap_msg` with the same
-    arguments, in the field order of ``msg/RiskCostMap.msg``.
+    The fields go in the order of ``msg/RiskCostMap.msg``, the layers flipped into grid order
+    (riskaware_nav.grid); ``class_costs`` are per class (+inf = not traversable).
     """
     writer = CdrWriter()
     writer.header(header)

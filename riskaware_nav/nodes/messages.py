@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 from array import array
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -19,11 +18,13 @@ from rclpy.qos import (
     ReliabilityPolicy,
     qos_profile_sensor_data,
 )
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
 from riskaware_nav.grid import MapGeometry, grid_to_image, image_to_grid, path_poses
 from riskaware_nav.msg import RiskCostMap
+from riskaware_nav.nodes.cdr import risk_costmap_cdr
 
 #: Maps: reliable, transient local, keep last 1 (the map_server / Nav2 convention).
 MAP_QOS = QoSProfile(
@@ -94,38 +95,12 @@ def costmap_layer(
     return grid_to_image(cells, geometry.height, geometry.width)
 
 
-def risk_costmap_msg(
-    header: Header,
-    geometry: MapGeometry,
-    *,
-    method: str,
-    measure: str,
-    num_samples: int,
-    risk_weight: float,
-    class_cost: npt.NDArray[np.float32],
-    uncertainty: npt.NDArray[np.float32],
-    cost: npt.NDArray[np.float32],
-    labels: npt.NDArray[np.uint8],
-    class_names: Sequence[str],
-    class_costs: npt.NDArray[np.float32],
-    inference_ms: float,
-) -> RiskCostMap:
-    """A RiskCostMap from image-shaped arrays."""
-    msg = RiskCostMap()
-    msg.header = header
-    msg.info = map_info(geometry, header.stamp)
-    msg.method = method
-    msg.uncertainty_measure = measure
-    msg.num_samples = int(num_samples)
-    msg.risk_weight = float(risk_weight)
-    msg.class_cost = _cells('f', class_cost)
-    msg.uncertainty = _cells('f', uncertainty)
-    msg.cost = _cells('f', cost)
-    msg.labels = _cells('B', labels)
-    msg.class_names = list(class_names)
-    msg.class_costs = array('f', np.asarray(class_costs, dtype=np.float32).tobytes())
-    msg.inference_ms = float(inference_ms)
-    return msg
+def risk_costmap_msg(header: Header, geometry: MapGeometry, **fields: Any) -> RiskCostMap:
+    """A RiskCostMap from image-shaped arrays (the arguments of ``risk_costmap_cdr``).
+
+    One encoder serves both: :func:`riskaware_nav.nodes.cdr.risk_costmap_cdr`, read back here.
+    """
+    return deserialize_message(risk_costmap_cdr(header, geometry, **fields), RiskCostMap)
 
 
 def _cells(typecode: str, image: npt.NDArray[np.generic]) -> array[Any]:

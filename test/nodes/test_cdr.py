@@ -10,9 +10,9 @@ from riskaware_nav.msg import RiskCostMap
 from std_msgs.msg import Header
 
 from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
-from riskaware_nav.grid import MapGeometry
+from riskaware_nav.grid import MapGeometry, grid_to_image
 from riskaware_nav.nodes.cdr import path_cdr, risk_costmap_cdr
-from riskaware_nav.nodes.messages import path_msg, risk_costmap_msg
+from riskaware_nav.nodes.messages import map_info, path_msg
 
 GEOMETRY = MapGeometry(height=40, width=60, resolution=0.25, origin_x=-1.5, origin_y=2.0)
 # Frame ids of every length modulo 8 move the padding before the poses' doubles.
@@ -46,24 +46,37 @@ def test_path_cdr_is_the_path_message(frame_id, length):
         ('abc', '', (0, 0), ()),
     ],
 )
-def test_risk_costmap_cdr_is_the_risk_costmap_message(frame_id, method, shape, names):
+def test_risk_costmap_cdr_reads_back_as_its_fields(frame_id, method, shape, names):
     rng = np.random.default_rng(3)
     geometry = GEOMETRY._replace(height=shape[0], width=shape[1])
-    fields = {
-        'method': method,
-        'measure': 'cost_std',
-        'num_samples': 5,
-        'risk_weight': 8.0,
+    layers = {
         'class_cost': rng.random(shape, dtype=np.float32),
         'uncertainty': rng.random(shape, dtype=np.float32),
         'cost': np.where(rng.random(shape) < 0.1, np.inf, rng.random(shape)).astype(np.float32),
         'labels': rng.integers(0, 12, size=shape).astype(np.uint8),
-        'class_names': names,
-        'class_costs': DEFAULT_CLASS_COSTS[: len(names)],
-        'inference_ms': 12.5,
     }
+    class_costs = DEFAULT_CLASS_COSTS[: len(names)]
     header = _header(frame_id)
-    expected = risk_costmap_msg(header, geometry, **fields)
-    data = risk_costmap_cdr(header, geometry, **fields)
-    assert deserialize_message(data, RiskCostMap) == expected
-    assert len(data) == len(serialize_message(expected))
+    data = risk_costmap_cdr(
+        header,
+        geometry,
+        method=method,
+        measure='cost_std',
+        num_samples=5,
+        risk_weight=8.0,
+        class_names=names,
+        class_costs=class_costs,
+        inference_ms=12.5,
+        **layers,
+    )
+    msg = deserialize_message(data, RiskCostMap)
+    assert msg.header == header
+    assert msg.info == map_info(geometry, header.stamp)
+    assert (msg.method, msg.uncertainty_measure, msg.num_samples) == (method, 'cost_std', 5)
+    assert (msg.risk_weight, msg.inference_ms) == (8.0, 12.5)
+    for name, layer in layers.items():
+        cells = np.asarray(getattr(msg, name), dtype=layer.dtype)
+        np.testing.assert_array_equal(grid_to_image(cells, *shape), layer)
+    assert msg.class_names == list(names)
+    np.testing.assert_array_equal(np.asarray(msg.class_costs, np.float32), class_costs)
+    assert len(data) == len(serialize_message(msg))
