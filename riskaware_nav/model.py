@@ -26,8 +26,9 @@ from __future__ import annotations
 
 import copy
 import itertools
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, TypeAlias
 
+import numpy as np
 import torch
 import torch.nn.functional as F  # noqa: N812
 from torch import Tensor, nn
@@ -40,6 +41,7 @@ __all__ = [
     'ARCHITECTURES',
     'DROPOUT_LAYERS',
     'MCDropout',
+    'MaskGenerator',
     'ModelError',
     'PooledFeatures',
     'PrefixState',
@@ -47,6 +49,7 @@ __all__ = [
     'bayesian_segnet',
     'build_model',
     'fold_batchnorm',
+    'mask_generator',
     'segnet',
 ]
 
@@ -87,22 +90,55 @@ class PrefixState(NamedTuple):
         )
 
 
+MaskGenerator: TypeAlias = torch.Generator | np.random.Generator
+"""A seeded source of Monte Carlo dropout masks (see :func:`mask_generator`)."""
+
+
+def mask_generator(device: torch.device | str, seed: int) -> MaskGenerator:
+    """Return the mask source for tensors on ``device``, seeded with ``seed``.
+
+    On CPUs it is numpy's: torch's CPU generator draws the masks' uniforms one at a time
+    (≈ 3 ns each, a tenth of a Monte Carlo pass at width 1/4), numpy fills random bytes in bulk.
+    """
+    if torch.device(device).type == 'cpu':
+        return np.random.default_rng(seed)
+    return torch.Generator(device=device).manual_seed(seed)
+
+
 class MCDropout(nn.Dropout):
     """Element-wise dropout that can also sample at inference time from a given generator.
 
     With ``generator=None`` it behaves like :class:`torch.nn.Dropout` (active in training mode
     only). With a generator it always drops (Monte Carlo dropout), drawing its Bernoulli masks
-    from that generator, so a seeded generator reproduces the masks; the module's mode is unused.
+    from that generator in the memory order of ``x``, so a seeded generator reproduces the masks;
+    the module's mode is unused.
     """
 
-    def forward(self, x: Tensor, generator: torch.Generator | None = None) -> Tensor:
+    def forward(self, x: Tensor, generator: MaskGenerator | None = None) -> Tensor:
         """Drop elements of ``x`` with probability ``p`` and rescale the rest by 1/(1-p)."""
         if generator is None:
             return super().forward(x)
         keep = 1.0 - self.p
+        if isinstance(generator, np.random.Generator):
+            return x.mul(_keep_mask(x, keep, generator)).div_(keep)
         # Bernoulli(keep) masks as uniform < keep, several times faster than bernoulli_ on CPUs.
         mask = torch.empty_like(x).uniform_(generator=generator).lt_(keep)
         return mask.mul_(x).div_(keep)
+
+
+def _keep_mask(x: Tensor, keep: float, rng: np.random.Generator) -> Tensor:
+    """A Bernoulli(keep) 0/1 mask shaped and laid out like ``x``, drawn by numpy.
+
+    uint8, not bool: torch multiplies a float tensor by uint8 faster than by bool.
+    """
+    layout = torch.empty_like(x, dtype=torch.uint8, device='cpu')  # dense, in x's memory format
+    size = layout.numel()
+    if keep == 0.5:  # one random bit per element
+        flat = np.unpackbits(np.frombuffer(rng.bytes((size + 7) // 8), np.uint8), count=size)
+    else:
+        flat = (rng.random(size, dtype=np.float32) < keep).view(np.uint8)
+    mask = torch.from_numpy(flat).as_strided(layout.shape, layout.stride())
+    return mask.to(x.device)
 
 
 def _conv_bn_relu(in_channels: int, out_channels: int) -> nn.Sequential:
@@ -174,7 +210,7 @@ class SegNet(nn.Module):
         )
         _init_weights(self)
 
-    def forward(self, x: Tensor, *, generator: torch.Generator | None = None) -> Tensor:
+    def forward(self, x: Tensor, *, generator: MaskGenerator | None = None) -> Tensor:
         """Return the logits for ``x``; a ``generator`` samples the dropout masks (MC dropout)."""
         return self.suffix(self.prefix(x), generator=generator)
 
@@ -193,11 +229,11 @@ class SegNet(nn.Module):
             pools.append(pool)
         return PrefixState(x, tuple(pools))
 
-    def suffix(self, state: PrefixState, *, generator: torch.Generator | None = None) -> Tensor:
+    def suffix(self, state: PrefixState, *, generator: MaskGenerator | None = None) -> Tensor:
         """Run the rest of the network, from ``encdrop3`` to the logits."""
         return self.tail(self.middle(state, generator=generator), state)
 
-    def middle(self, state: PrefixState, *, generator: torch.Generator | None = None) -> Tensor:
+    def middle(self, state: PrefixState, *, generator: MaskGenerator | None = None) -> Tensor:
         """Run the part holding every dropout layer, from ``encdrop3`` to ``decdrop3``."""
         x = self._drop('encdrop3', state.features, generator)
         pool3 = state.pools[2]
@@ -220,7 +256,7 @@ class SegNet(nn.Module):
         logits: Tensor = self.classifier(x)
         return logits
 
-    def _drop(self, name: str, x: Tensor, generator: torch.Generator | None) -> Tensor:
+    def _drop(self, name: str, x: Tensor, generator: MaskGenerator | None) -> Tensor:
         """Apply dropout layer ``name``; the identity in a plain SegNet."""
         if name not in self.dropout:
             return x

@@ -38,7 +38,7 @@ from riskaware_nav.checkpoint import (
     preprocess,
     shipped_bootstrap_checkpoints,
 )
-from riskaware_nav.model import SegNet, fold_batchnorm
+from riskaware_nav.model import SegNet, fold_batchnorm, mask_generator
 from riskaware_nav.uncertainty import (
     ConfidenceEstimate,
     RunningConfidence,
@@ -288,7 +288,7 @@ class Segmenter:
         """
         assert self._dropout_model is not None
         model = self._dropout_model
-        generator = torch.Generator(device=self.device).manual_seed(seed)
+        generator = mask_generator(self.device, seed)
         running = RunningConfidence(costs, measure=measure)
         state = model.prefix(x)
         for start in range(0, num_samples, self.max_batch):

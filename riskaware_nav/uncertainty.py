@@ -202,7 +202,8 @@ class RunningConfidence:
                 spread = self._m2
             with torch.autocast(spread.device.type, enabled=False):  # keep float32
                 uncertainty = torch.einsum('c,chw->hw', weights, spread)
-        if not (torch.isfinite(uncertainty).all() and torch.isfinite(mean_probs.sum(dim=0)).all()):
+        # Softmax outputs are at most 1: their total is finite exactly when each one is.
+        if not (torch.isfinite(uncertainty).all() and torch.isfinite(mean_probs.sum())):
             raise UncertaintyError('probs contained NaN or infinite values')
         return _to_numpy(labels, class_cost, uncertainty, mean_probs.clone())  # not the live mean
 

@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 from torch import nn
@@ -12,6 +13,7 @@ from riskaware_nav.model import (
     bayesian_segnet,
     build_model,
     fold_batchnorm,
+    mask_generator,
     segnet,
 )
 
@@ -85,6 +87,33 @@ def test_seeded_generator_reproduces_the_dropout_masks():
     first = model(x, generator=torch.Generator().manual_seed(7))
     again = model(x, generator=torch.Generator().manual_seed(7))
     torch.testing.assert_close(first, again, rtol=0, atol=0)
+
+
+def test_cpu_masks_come_from_numpy_seeded_and_distinct_across_an_expanded_batch():
+    assert isinstance(mask_generator('cpu', 0), np.random.Generator)
+    model = bayesian_segnet(width=TINY).eval()
+    x = torch.randn(1, 3, 64, 96)
+    first = model(x, generator=mask_generator('cpu', 7))
+    torch.testing.assert_close(first, model(x, generator=mask_generator('cpu', 7)), rtol=0, atol=0)
+    assert not torch.allclose(first, model(x, generator=mask_generator('cpu', 8)))
+    state = model.prefix(x)
+    shared = model.suffix(state.expand(2), generator=mask_generator('cpu', 3))
+    unshared = model(x.expand(2, -1, -1, -1), generator=mask_generator('cpu', 3))
+    torch.testing.assert_close(shared, unshared)
+    assert not torch.allclose(shared[0], shared[1])  # the expanded copies get their own masks
+
+
+@pytest.mark.parametrize('p', [0.5, 0.3])
+@pytest.mark.parametrize('layout', [torch.contiguous_format, torch.channels_last])
+def test_numpy_masks_drop_the_right_fraction_and_rescale(p, layout):
+    x = torch.ones(4, 16, 100, 120).contiguous(memory_format=layout)
+    dropped = MCDropout(p)(x, mask_generator('cpu', 0))
+    assert dropped.is_contiguous(memory_format=layout)
+    kept = dropped != 0
+    assert kept.float().mean().item() == pytest.approx(1 - p, abs=0.003)  # 768 000 draws
+    torch.testing.assert_close(dropped[kept], torch.full_like(dropped[kept], 1 / (1 - p)))
+    assert kept[:, 0].float().mean().item() == pytest.approx(1 - p, abs=0.01)  # every channel
+    assert kept[:, -1].float().mean().item() == pytest.approx(1 - p, abs=0.01)
 
 
 def test_training_mode_uses_dropout_without_a_generator():

@@ -18,7 +18,7 @@ from riskaware_nav.checkpoint import (
     shipped_bootstrap_checkpoints,
 )
 from riskaware_nav.classes import DEFAULT_CLASS_COSTS
-from riskaware_nav.model import bayesian_segnet, segnet
+from riskaware_nav.model import bayesian_segnet, mask_generator, segnet
 from riskaware_nav.sampler import METHODS, SamplerError, Segmentation, Segmenter
 from riskaware_nav.uncertainty import confidence_estimate
 
@@ -66,7 +66,7 @@ def image() -> np.ndarray:
 
 
 def _softmax_passes(model, x, num_samples, seed):
-    generator = torch.Generator().manual_seed(seed)
+    generator = mask_generator('cpu', seed)  # as the segmenter's, for the same masks
     with torch.no_grad():
         return model(x.expand(num_samples, -1, -1, -1), generator=generator).softmax(1)
 
