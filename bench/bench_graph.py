@@ -2,11 +2,14 @@
 
 image published → /risk_costmap received → /plan received, for deterministic, dropout T=5 and
 bootstrap K=5 at 360×480, a goal across the map. Prints the median latency of each stage, the
-inference time (reported by the node), the A* time on the same map (measured here), and the rest:
-decoding, message conversion and DDS transport. The bench takes its arrival times from raw
-(serialized) messages, reading only their stamps, and deserializes the maps afterwards: a Python
-subscriber needs about 9 ms to deserialize a 600-pose nav_msgs/Path, a cost of the measuring
-probe, not of the graph (a C++ consumer such as Nav2 takes well under 1 ms).
+inference time (reported by the node), the A* time on the same map (measured here), and the rest
+(total − inference − A*, frame by frame): decoding, message conversion and DDS transport.
+
+The bench publishes the frames serialized, as rosbag2's player does, and takes its arrival
+times from raw (serialized) messages, reading only their stamps; it deserializes the maps
+afterwards. Python (de)serialization in the measuring probe is not graph latency: it needs
+about 9 ms to deserialize a 600-pose nav_msgs/Path, which a C++ consumer such as Nav2 does in
+well under 1 ms.
 
 Run: scripts/with_env.sh python bench/bench_graph.py [--frames 10]
 """
@@ -27,7 +30,7 @@ from nav_msgs.msg import OccupancyGrid
 from nav_msgs.msg import Path as PathMsg
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
@@ -114,7 +117,7 @@ def main() -> None:
         scenes = [render_scene(0, k).image for k in range(3)]
         print(
             f'{"setting":<16}{"→ map":>8}{"→ plan":>8}{"inference":>11}{"A*":>7}'
-            f'{"rest":>7}{"inference share":>17}{"rest share":>12}   (medians, ms)'
+            f'{"rest":>7}{"inference share":>17}{"rest share":>12}   (medians over frames, ms)'
         )
         sec = 0
         for name, values in SETTINGS.items():
@@ -127,8 +130,9 @@ def main() -> None:
                 sec += 1
                 msg = image_msg(Header(), scenes[k % 3], 'rgb8')
                 msg.header.stamp.sec = sec
+                frame = serialize_message(msg)
                 sent = time.perf_counter()
-                images.publish(msg)
+                images.publish(frame)
                 probe.spin_until(
                     lambda s=sec: s in arrivals['plan'] and s in arrivals['grid'],
                     120,
@@ -141,11 +145,16 @@ def main() -> None:
                     to_plan.append(1000 * (arrivals['plan'][sec] - sent))
                     infer.append(map_of(sec).inference_ms)
                     astar.append(planning_ms(map_of(sec), target))
-            total, ms, a = (statistics.median(v) for v in (to_plan, infer, astar))
-            rest = total - ms - a
+            # The rest frame by frame: A* takes 2.5 to 8 ms on the three scenes, so medians of
+            # the parts would subtract one frame's A* from another frame's total.
+            rest = [t - i - a for t, i, a in zip(to_plan, infer, astar, strict=True)]
+            median = statistics.median
+            total = median(to_plan)
             print(
-                f'{name:<16}{statistics.median(to_map):>8.1f}{total:>8.1f}{ms:>11.1f}{a:>7.1f}'
-                f'{rest:>7.1f}{ms / total:>17.0%}{rest / total:>12.0%}'
+                f'{name:<16}{median(to_map):>8.1f}{total:>8.1f}{median(infer):>11.1f}'
+                f'{median(astar):>7.1f}{median(rest):>7.1f}'
+                f'{median(i / t for i, t in zip(infer, to_plan, strict=True)):>17.0%}'
+                f'{median(r / t for r, t in zip(rest, to_plan, strict=True)):>12.0%}'
             )
     finally:
         seg.stop()

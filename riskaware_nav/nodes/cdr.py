@@ -1,9 +1,11 @@
-"""The graph's largest messages serialized straight from arrays, for ``Publisher.publish(bytes)``.
+"""The graph's largest messages serialized straight from arrays, and read back without copies.
 
 rclpy builds a message as Python objects and serializes them field by field: a 600-pose
 nav_msgs/Path costs about 5 ms that way, a 360×480 RiskCostMap about 2 ms. The writers here
-produce, with numpy, the messages ``rclpy.serialization.serialize_message`` would: the same
-length, only the unspecified padding bytes may differ (the tests read them back with rclpy).
+produce, with numpy, the messages ``rclpy.serialization.serialize_message`` would (for
+``Publisher.publish(bytes)``): the same length, only the unspecified padding bytes may differ
+(the tests read them back with rclpy). :func:`read_risk_costmap` reads a RiskCostMap that a raw
+subscription delivers, its layers as numpy views of the bytes (rclpy: 0.4 ms and four copies).
 
 The format is ROS 2's default CDR: a 4-byte encapsulation header (little endian), then the
 fields in order, each primitive aligned to its size counted from the end of the header; a string
@@ -14,9 +16,12 @@ elements.
 from __future__ import annotations
 
 import struct
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
+from builtin_interfaces.msg import Time
+from nav_msgs.msg import MapMetaData
+from std_msgs.msg import Header
 
 from riskaware_nav.grid import image_to_grid, path_poses
 
@@ -24,12 +29,17 @@ if TYPE_CHECKING:
     from collections.abc import Sequence
 
     import numpy.typing as npt
-    from builtin_interfaces.msg import Time
-    from std_msgs.msg import Header
 
     from riskaware_nav.grid import MapGeometry
 
-__all__ = ['CdrWriter', 'path_cdr', 'risk_costmap_cdr']
+__all__ = [
+    'CdrReader',
+    'CdrWriter',
+    'RiskCostMapFields',
+    'path_cdr',
+    'read_risk_costmap',
+    'risk_costmap_cdr',
+]
 
 CDR_LE = b'\x00\x01\x00\x00'
 """Encapsulation header of little-endian plain CDR."""
@@ -168,3 +178,108 @@ def risk_costmap_cdr(
     writer.array(np.asarray(class_costs, dtype=np.float32))
     writer.scalar('<f', inference_ms)
     return writer.data()
+
+
+class CdrReader:
+    """Read message fields in CDR order from serialized bytes; ValueError when they run out."""
+
+    def __init__(self, data: bytes) -> None:
+        if data[: len(CDR_LE)] != CDR_LE:
+            raise ValueError(f'not little-endian plain CDR (header {bytes(data[:4])!r})')
+        self._data = memoryview(data)[len(CDR_LE) :]
+        self._pos = 0  # bytes read after the encapsulation header
+
+    def scalar(self, fmt: str) -> Any:
+        """A primitive in a little-endian :mod:`struct` format, e.g. ``'<I'`` or ``'<d'``."""
+        size = struct.calcsize(fmt)
+        self._align(size)
+        return struct.unpack(fmt, self._take(size))[0]
+
+    def string(self) -> str:
+        """A string field."""
+        data = self._take(self.scalar('<I'))
+        return bytes(data[:-1]).decode()  # without the NUL
+
+    def strings(self) -> list[str]:
+        """A string[] field."""
+        return [self.string() for _ in range(self.scalar('<I'))]
+
+    def array(self, dtype: npt.DTypeLike) -> npt.NDArray[Any]:
+        """A sequence of primitives, as a read-only numpy view of the bytes."""
+        little = np.dtype(dtype).newbyteorder('<')
+        count = self.scalar('<I')
+        if count:
+            self._align(little.itemsize)
+        return np.frombuffer(self._take(count * little.itemsize), little)
+
+    def header(self) -> Header:
+        """A std_msgs/Header field."""
+        stamp = self.time()
+        return Header(stamp=stamp, frame_id=self.string())
+
+    def time(self) -> Time:
+        """A builtin_interfaces/Time field."""
+        sec = self.scalar('<i')
+        return Time(sec=sec, nanosec=self.scalar('<I'))
+
+    def map_info(self) -> MapMetaData:
+        """A nav_msgs/MapMetaData field."""
+        info = MapMetaData(map_load_time=self.time())
+        info.resolution = self.scalar('<f')
+        info.width, info.height = self.scalar('<I'), self.scalar('<I')
+        self._align(8)
+        pose = struct.unpack('<7d', self._take(56))
+        position, orientation = info.origin.position, info.origin.orientation
+        position.x, position.y, position.z = pose[:3]
+        orientation.x, orientation.y, orientation.z, orientation.w = pose[3:]
+        return info
+
+    def _align(self, size: int) -> None:
+        self._take(-self._pos % size)
+
+    def _take(self, size: int) -> memoryview:
+        if self._pos + size > len(self._data):
+            raise ValueError(
+                f'message truncated: {size} more bytes needed at byte {self._pos}, '
+                f'{len(self._data)} there'
+            )
+        self._pos += size
+        return self._data[self._pos - size : self._pos]
+
+
+class RiskCostMapFields(NamedTuple):
+    """The fields of a riskaware_nav/RiskCostMap, its per-cell layers as numpy arrays."""
+
+    header: Header
+    info: MapMetaData
+    method: str
+    uncertainty_measure: str
+    num_samples: int
+    risk_weight: float
+    class_cost: npt.NDArray[np.float32]
+    uncertainty: npt.NDArray[np.float32]
+    cost: npt.NDArray[np.float32]
+    labels: npt.NDArray[np.uint8]
+    class_names: list[str]
+    class_costs: npt.NDArray[np.float32]
+    inference_ms: float
+
+
+def read_risk_costmap(data: bytes) -> RiskCostMapFields:
+    """Read a serialized RiskCostMap (as a raw subscription gets it); ValueError if truncated."""
+    reader = CdrReader(data)
+    return RiskCostMapFields(
+        header=reader.header(),
+        info=reader.map_info(),
+        method=reader.string(),
+        uncertainty_measure=reader.string(),
+        num_samples=reader.scalar('<H'),
+        risk_weight=reader.scalar('<f'),
+        class_cost=reader.array(np.float32),
+        uncertainty=reader.array(np.float32),
+        cost=reader.array(np.float32),
+        labels=reader.array(np.uint8),
+        class_names=reader.strings(),
+        class_costs=reader.array(np.float32),
+        inference_ms=reader.scalar('<f'),
+    )

@@ -24,7 +24,7 @@ from std_msgs.msg import Header
 
 from riskaware_nav.grid import MapGeometry, grid_to_image, image_to_grid, path_poses
 from riskaware_nav.msg import RiskCostMap
-from riskaware_nav.nodes.cdr import risk_costmap_cdr
+from riskaware_nav.nodes.cdr import RiskCostMapFields, risk_costmap_cdr
 
 #: Maps: reliable, transient local, keep last 1 (the map_server / Nav2 convention).
 MAP_QOS = QoSProfile(
@@ -84,9 +84,9 @@ def map_info(geometry: MapGeometry, stamp: Time) -> MapMetaData:
 
 
 def costmap_layer(
-    msg: RiskCostMap, field: str, dtype: npt.DTypeLike = np.float32
+    msg: RiskCostMap | RiskCostMapFields, field: str, dtype: npt.DTypeLike = np.float32
 ) -> npt.NDArray[Any]:
-    """One per-cell field of a RiskCostMap, image-shaped; ValueError if malformed.
+    """One per-cell field of a RiskCostMap (or of its raw read), image-shaped; ValueError if bad.
 
     ``field``: 'cost', 'class_cost', 'uncertainty' (float32) or 'labels' (uint8).
     """

@@ -1,4 +1,5 @@
-"""The numpy CDR writers give the messages rclpy would serialize (read back by rclpy itself)."""
+"""The numpy CDR writers give the messages rclpy would serialize (read back by rclpy itself),
+and the reader reads what rclpy serializes."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from std_msgs.msg import Header
 
 from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
 from riskaware_nav.grid import MapGeometry, grid_to_image
-from riskaware_nav.nodes.cdr import path_cdr, risk_costmap_cdr
+from riskaware_nav.nodes.cdr import path_cdr, read_risk_costmap, risk_costmap_cdr
 from riskaware_nav.nodes.messages import map_info, path_msg
 
 GEOMETRY = MapGeometry(height=40, width=60, resolution=0.25, origin_x=-1.5, origin_y=2.0)
@@ -37,16 +38,16 @@ def test_path_cdr_is_the_path_message(frame_id, length):
     assert len(data) == len(serialize_message(expected))
 
 
-@pytest.mark.parametrize(
-    ('frame_id', 'method', 'shape', 'names'),
-    [
-        ('map', 'dropout', (40, 60), AEROSCAPES_CLASSES),
-        ('', 'ground_truth', (3, 5), AEROSCAPES_CLASSES),
-        ('map_fra', 'bootstrap', (1, 1), ('a',)),
-        ('abc', '', (0, 0), ()),
-    ],
-)
-def test_risk_costmap_cdr_reads_back_as_its_fields(frame_id, method, shape, names):
+CASES = [
+    ('map', 'dropout', (40, 60), AEROSCAPES_CLASSES),
+    ('', 'ground_truth', (3, 5), AEROSCAPES_CLASSES),
+    ('map_fra', 'bootstrap', (1, 1), ('a',)),
+    ('abc', '', (0, 0), ()),
+]
+
+
+def _risk_costmap(frame_id, method, shape, names):
+    """A RiskCostMap's arguments of random layers, and its serialization."""
     rng = np.random.default_rng(3)
     geometry = GEOMETRY._replace(height=shape[0], width=shape[1])
     layers = {
@@ -69,6 +70,12 @@ def test_risk_costmap_cdr_reads_back_as_its_fields(frame_id, method, shape, name
         inference_ms=12.5,
         **layers,
     )
+    return header, geometry, layers, class_costs, data
+
+
+@pytest.mark.parametrize(('frame_id', 'method', 'shape', 'names'), CASES)
+def test_risk_costmap_cdr_reads_back_as_its_fields(frame_id, method, shape, names):
+    header, geometry, layers, class_costs, data = _risk_costmap(frame_id, method, shape, names)
     msg = deserialize_message(data, RiskCostMap)
     assert msg.header == header
     assert msg.info == map_info(geometry, header.stamp)
@@ -80,3 +87,28 @@ def test_risk_costmap_cdr_reads_back_as_its_fields(frame_id, method, shape, name
     assert msg.class_names == list(names)
     np.testing.assert_array_equal(np.asarray(msg.class_costs, np.float32), class_costs)
     assert len(data) == len(serialize_message(msg))
+
+
+@pytest.mark.parametrize('frame_id', FRAME_IDS)
+@pytest.mark.parametrize(('method', 'shape', 'names'), [case[1:] for case in CASES])
+def test_read_risk_costmap_reads_what_rclpy_serializes(frame_id, method, shape, names):
+    *_, data = _risk_costmap(frame_id, method, shape, names)
+    msg = deserialize_message(data, RiskCostMap)
+    data = serialize_message(msg)  # rclpy's own bytes, padding included
+    fields = read_risk_costmap(data)
+    for name, value in fields._asdict().items():
+        expected = getattr(msg, name)
+        if isinstance(value, np.ndarray):
+            assert value.dtype == np.asarray(expected).dtype
+            np.testing.assert_array_equal(value, np.asarray(expected))
+        else:
+            assert value == expected, name
+
+
+def test_read_risk_costmap_refuses_truncated_and_foreign_bytes():
+    *_, data = _risk_costmap('map', 'dropout', (4, 6), AEROSCAPES_CLASSES)
+    for length in range(len(data)):
+        with pytest.raises(ValueError, match=r'truncated|CDR'):
+            read_risk_costmap(data[:length])
+    with pytest.raises(ValueError, match='little-endian'):
+        read_risk_costmap(b'\x00\x00\x00\x00' + data[4:])  # big-endian CDR

@@ -9,6 +9,7 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import OccupancyGrid, Path
 from nav_msgs.srv import GetPlan
+from rclpy.serialization import serialize_message
 from riskaware_nav.msg import RiskCostMap
 from std_msgs.msg import Header
 
@@ -125,6 +126,14 @@ def test_plan_path_service_on_the_full_map_and_bad_requests(
 
     blocked = wall_map()
     blocked[5:8, 25:28] = math.inf
+    truncated = serialize_message(full_map(blocked))[:300]  # the planner reads them raw
+    full_pub.publish(truncated)
+    probe.spin_until(
+        lambda: 'ignoring malformed RiskCostMap: message truncated' in node.output,
+        20,
+        'the truncated map reported',
+        node,
+    )
     bad = full_map(blocked)
     bad.cost = bad.cost[:-1]  # malformed: one cell short
     full_pub.publish(bad)
