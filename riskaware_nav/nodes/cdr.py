@@ -4,8 +4,9 @@ rclpy builds a message as Python objects and serializes them field by field: a 6
 nav_msgs/Path costs about 5 ms that way, a 360×480 RiskCostMap about 2 ms. The writers here
 produce, with numpy, the messages ``rclpy.serialization.serialize_message`` would (for
 ``Publisher.publish(bytes)``): the same length, only the unspecified padding bytes may differ
-(the tests read them back with rclpy). :func:`read_risk_costmap` reads a RiskCostMap that a raw
-subscription delivers, its layers as numpy views of the bytes (rclpy: 0.4 ms and four copies).
+(the tests read them back with rclpy). :func:`read_risk_costmap` and :func:`read_image` read what
+a raw subscription delivers, the arrays as numpy views of the bytes: rclpy would take 0.4 ms for
+a 360×480 RiskCostMap and 1.3 ms for a 1280×720 rgb8 Image.
 
 The format is ROS 2's default CDR: a 4-byte encapsulation header (little endian), then the
 fields in order, each primitive aligned to its size counted from the end of the header; a string
@@ -35,8 +36,10 @@ if TYPE_CHECKING:
 __all__ = [
     'CdrReader',
     'CdrWriter',
+    'ImageFields',
     'RiskCostMapFields',
     'path_cdr',
+    'read_image',
     'read_risk_costmap',
     'risk_costmap_cdr',
 ]
@@ -282,4 +285,30 @@ def read_risk_costmap(data: bytes) -> RiskCostMapFields:
         class_names=reader.strings(),
         class_costs=reader.array(np.float32),
         inference_ms=reader.scalar('<f'),
+    )
+
+
+class ImageFields(NamedTuple):
+    """The fields of a sensor_msgs/Image, its pixels as a numpy array."""
+
+    header: Header
+    height: int
+    width: int
+    encoding: str
+    is_bigendian: int
+    step: int
+    data: npt.NDArray[np.uint8]
+
+
+def read_image(data: bytes) -> ImageFields:
+    """Read a serialized sensor_msgs/Image; ValueError if truncated."""
+    reader = CdrReader(data)
+    return ImageFields(
+        header=reader.header(),
+        height=reader.scalar('<I'),
+        width=reader.scalar('<I'),
+        encoding=reader.string(),
+        is_bigendian=reader.scalar('<B'),
+        step=reader.scalar('<I'),
+        data=reader.array(np.uint8),
     )

@@ -29,7 +29,7 @@ from riskaware_nav.grid import MapGeometry, cost_to_occupancy
 from riskaware_nav.images import ImageError, decode_compressed, decode_image
 from riskaware_nav.msg import RiskCostMap
 from riskaware_nav.nodes._main import run_node
-from riskaware_nav.nodes.cdr import risk_costmap_cdr
+from riskaware_nav.nodes.cdr import read_image, risk_costmap_cdr
 from riskaware_nav.nodes.messages import (
     MAP_QOS,
     image_msg,
@@ -109,7 +109,8 @@ class SegmentationNode(Node):
         # DDS keeps a few frames so every one reaches the callback: the node's own depth-1
         # slot does the dropping, and counts it.
         qos = image_qos(self.get_parameter('image_reliability').value, depth=5)
-        self.create_subscription(Image, 'uav/camera/image_raw', self._on_image, qos)
+        # Raw: read_image takes the pixels as a view of the bytes (rclpy: 1.3 ms at 1280×720).
+        self.create_subscription(Image, 'uav/camera/image_raw', self._on_image, qos, raw=True)
         self.create_subscription(
             CompressedImage, 'uav/camera/image_raw/compressed', self._on_compressed, qos
         )
@@ -181,7 +182,13 @@ class SegmentationNode(Node):
 
     # -- input ------------------------------------------------------------------------------
 
-    def _on_image(self, msg: Image) -> None:
+    def _on_image(self, data: bytes) -> None:
+        try:
+            msg = read_image(data)
+        except ValueError as exc:
+            self._counts['received'] += 1
+            self._bad_input('message', f'skipping an unreadable Image message: {exc}')
+            return
         self._accept(
             msg.header,
             lambda: decode_image(msg.encoding, msg.height, msg.width, msg.step, msg.data),

@@ -8,11 +8,12 @@ import pytest
 from nav_msgs.msg import Path
 from rclpy.serialization import deserialize_message, serialize_message
 from riskaware_nav.msg import RiskCostMap
+from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
 from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
 from riskaware_nav.grid import MapGeometry, grid_to_image
-from riskaware_nav.nodes.cdr import path_cdr, read_risk_costmap, risk_costmap_cdr
+from riskaware_nav.nodes.cdr import path_cdr, read_image, read_risk_costmap, risk_costmap_cdr
 from riskaware_nav.nodes.messages import map_info, path_msg
 
 GEOMETRY = MapGeometry(height=40, width=60, resolution=0.25, origin_x=-1.5, origin_y=2.0)
@@ -112,3 +113,23 @@ def test_read_risk_costmap_refuses_truncated_and_foreign_bytes():
             read_risk_costmap(data[:length])
     with pytest.raises(ValueError, match='little-endian'):
         read_risk_costmap(b'\x00\x00\x00\x00' + data[4:])  # big-endian CDR
+
+
+IMAGES = [('rgb8', 3, 5, 3), ('mono8', 4, 7, 1), ('', 0, 0, 0)]
+
+
+@pytest.mark.parametrize('frame_id', FRAME_IDS)
+@pytest.mark.parametrize(('encoding', 'height', 'width', 'channels'), IMAGES)
+def test_read_image_reads_what_rclpy_serializes(frame_id, encoding, height, width, channels):
+    size = height * width * channels
+    pixels = np.random.default_rng(1).integers(0, 256, size=size, dtype=np.uint8)
+    msg = Image(header=_header(frame_id), height=height, width=width, encoding=encoding)
+    msg.is_bigendian, msg.step, msg.data = 1, width * channels, pixels.tobytes()
+    data = serialize_message(msg)
+    fields = read_image(data)
+    assert fields.header == msg.header
+    assert (fields.height, fields.width, fields.step) == (height, width, width * channels)
+    assert (fields.encoding, fields.is_bigendian) == (encoding, 1)
+    np.testing.assert_array_equal(fields.data, pixels)
+    with pytest.raises(ValueError, match='truncated'):
+        read_image(data[:-1])

@@ -16,6 +16,7 @@ from nav_msgs.msg import OccupancyGrid
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
+from rclpy.serialization import serialize_message
 from riskaware_nav.msg import RiskCostMap
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
@@ -193,6 +194,7 @@ def test_bad_frames_are_reported_and_the_next_good_frame_works(
     info_pub.publish(CameraInfo(width=64, height=48))  # fx = 0: wrong
     for msg in (wrong_encoding, short, empty):
         graph.images.publish(msg)
+    graph.images.publish(serialize_message(image_msg(pixels, 'rgb8', 3))[:100])  # truncated
     graph.compressed.publish(corrupt)
     good = graph.result(lambda: graph.images.publish(image_msg(pixels, 'rgb8', 9)), 9)
     check_costmap(good, 48, 64)
@@ -208,8 +210,9 @@ def test_bad_frames_are_reported_and_the_next_good_frame_works(
         ]
         return max(values, default=0)
 
-    probe.spin_until(lambda: bad_count() >= 5, 10, 'diagnostics: 5 bad inputs', graph.node)
+    probe.spin_until(lambda: bad_count() >= 6, 10, 'diagnostics: 6 bad inputs', graph.node)
     assert 'unsupported image encoding' in graph.node.output
+    assert 'unreadable Image message: message truncated' in graph.node.output
     assert graph.node.alive()
 
 
