@@ -1,10 +1,13 @@
 """Benchmark the MC-dropout sampler against T sequential full passes of the plain model.
 
-For each width and T it prints, measured in the same run and interleaved so that both see the
-same machine load: (a) ms for T full forward passes of the unmodified Bayesian SegNet (eval,
-NCHW, BatchNorm unfolded, dropout sampled), (b) ms for one ``Segmenter.segment(method='dropout')``
-call (preprocessing, prefix sharing, chunked passes, softmax, statistics, everything), the ratio
-(b)/(a), and the process's peak RSS (and CUDA memory) so far. Then, for the largest T, the cost
+For each width and T it prints, measured in the same run and interleaved so that all see the
+same machine load: ms for T full forward passes of the unmodified Bayesian SegNet (eval, NCHW,
+BatchNorm unfolded) with its dropout sampled two ways, (a) by ``nn.Dropout`` in training mode
+(plain PyTorch MC dropout) and (a') from a seeded torch generator (``MCDropout``'s uniform masks,
+several times faster than ``nn.Dropout``'s on CPUs: the stricter baseline); (b) ms for one
+``Segmenter.segment(method='dropout')`` call (preprocessing, prefix sharing, chunked passes,
+softmax, statistics, everything); the ratios (b)/(a) and (b)/(a'); and the process's peak RSS
+(and CUDA memory) so far. Then, for the largest T, the cost
 of the statistics: the streaming Welford accumulation (:class:`RunningConfidence`) with and
 without the softmax, next to :func:`confidence_estimate` and a straightforward numpy
 Algorithm 1, as a share of (b). By default glibc's allocator is pinned (``--allocator``) so
@@ -122,12 +125,17 @@ def interleaved(
     return {name: min(values) for name, values in times.items()}
 
 
-def full_passes(model: SegNet, x: torch.Tensor, num_samples: int, device: torch.device) -> None:
-    """(a): T sequential forward passes of the unmodified model with sampled dropout."""
-    generator = torch.Generator(device=device).manual_seed(0)
+def full_passes(
+    model: SegNet, x: torch.Tensor, num_samples: int, device: torch.device, *, seeded: bool
+) -> None:
+    """(a) / (a'): T sequential forward passes of the unmodified model with sampled dropout."""
+    generator = torch.Generator(device=device).manual_seed(0) if seeded else None
+    for layer in model.dropout.values():
+        layer.train(not seeded)  # nn.Dropout samples in training mode; BatchNorm stays in eval
     with torch.inference_mode():
         for _ in range(num_samples):
             model(x, generator=generator)
+    model.eval()
 
 
 def numpy_algorithm_1(probs: np.ndarray, costs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -158,13 +166,14 @@ def bench_width(width: float, args: argparse.Namespace, image: np.ndarray) -> Ca
         f'\nwidth {width:g}: max_batch={segmenter.max_batch} '
         f'channels_last={segmenter.channels_last} precision={segmenter.precision}'
     )
-    header = ('T', '(a) passes ms', '(b) sampler ms', '(b)/(a)', 'peak RSS MiB')
-    print('{:>3} {:>14} {:>15} {:>8} {:>14}'.format(*header))
+    header = ('T', '(a) ms', "(a') ms", '(b) ms', '(b)/(a)', "(b)/(a')", 'peak RSS MiB')
+    print('{:>3} {:>9} {:>9} {:>9} {:>8} {:>9} {:>13}'.format(*header))
     sampler_ms = 0.0
     for num_samples in args.samples:
         ms = interleaved(
             {
-                'a': lambda t=num_samples: full_passes(model, x, t, device),
+                'a': lambda t=num_samples: full_passes(model, x, t, device, seeded=False),
+                'seeded': lambda t=num_samples: full_passes(model, x, t, device, seeded=True),
                 'b': lambda t=num_samples: segmenter.segment(
                     image, method='dropout', num_samples=t
                 ),
@@ -173,9 +182,10 @@ def bench_width(width: float, args: argparse.Namespace, image: np.ndarray) -> Ca
             device,
         )
         sampler_ms = ms['b']
+        a, seeded, b = ms['a'], ms['seeded'], ms['b']
         print(
-            f'{num_samples:>3} {ms["a"]:>14.1f} {ms["b"]:>15.1f} {ms["b"] / ms["a"]:>8.2f} '
-            f'{peak_memory_mib(device):>14}'
+            f'{num_samples:>3} {a:>9.1f} {seeded:>9.1f} {b:>9.1f} {b / a:>8.2f} '
+            f'{b / seeded:>9.2f} {peak_memory_mib(device):>13}'
         )
     if args.precision != 'float32':
         compare_precision(segmenter, LoadedModel(model, meta), image, max(args.samples))

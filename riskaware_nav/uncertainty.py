@@ -116,6 +116,7 @@ class RunningConfidence:
         self._m2: torch.Tensor | None = None
         self._mean_entropy: torch.Tensor | None = None
         self._scratch: torch.Tensor | None = None
+        self._mean_lent = False  # result() handed out the running mean: copy before updating
         self._needs_m2 = measure in ('cost_std', 'cost_variance')
 
     def update(self, probs: npt.NDArray[np.floating] | torch.Tensor) -> None:
@@ -148,12 +149,12 @@ class RunningConfidence:
 
     def _add_exp(self, exp: torch.Tensor, total: torch.Tensor) -> None:
         """Add the output exp / total (1×C×H×W by 1×1×H×W) after the first; overwrites exp."""
-        assert self._mean is not None
+        mean = self._own_mean()
         self.count += 1
-        neg_delta = torch.addcdiv(self._mean, exp[0], total[0], value=-1, out=exp[0])
+        neg_delta = torch.addcdiv(mean, exp[0], total[0], value=-1, out=exp[0])
         if self._m2 is not None:
             self._m2.addcmul_(neg_delta, neg_delta, value=(self.count - 1) / self.count)
-        self._mean.sub_(neg_delta, alpha=1 / self.count)
+        mean.sub_(neg_delta, alpha=1 / self.count)
 
     def _checked_batch(self, batch: torch.Tensor) -> torch.Tensor:
         if self._mean is not None and batch.shape[1:] != self._mean.shape:
@@ -172,15 +173,27 @@ class RunningConfidence:
             self._m2 = torch.zeros_like(output) if self._needs_m2 else None
             self._mean_entropy = entropy
             return
-        delta = output.sub_(self._mean) if scratch else output - self._mean
+        mean = self._own_mean()
+        delta = output.sub_(mean) if scratch else output - mean
         if self._m2 is not None:  # M2 += delta·(output - new mean) = delta²·(n-1)/n
             self._m2.addcmul_(delta, delta, value=(self.count - 1) / self.count)
-        self._mean.add_(delta, alpha=1 / self.count)
+        mean.add_(delta, alpha=1 / self.count)
         if self._mean_entropy is not None and entropy is not None:
             self._mean_entropy.lerp_(entropy, 1 / self.count)
 
+    def _own_mean(self) -> torch.Tensor:
+        """The running mean to update, copied first if :meth:`result` handed it out."""
+        assert self._mean is not None
+        if self._mean_lent:
+            self._mean, self._mean_lent = self._mean.clone(), False
+        return self._mean
+
     def result(self) -> ConfidenceEstimate:
-        """Return the estimate over all outputs added so far."""
+        """Return the estimate over all outputs added so far.
+
+        Its ``mean_probs`` is read-only: on CPUs it is the running mean itself, which the next
+        update copies before changing it.
+        """
         if self._mean is None:
             raise UncertaintyError('no softmax outputs were added')
         mean_probs = self._mean
@@ -202,10 +215,13 @@ class RunningConfidence:
                 spread = self._m2
             with torch.autocast(spread.device.type, enabled=False):  # keep float32
                 uncertainty = torch.einsum('c,chw->hw', weights, spread)
-        # Softmax outputs are at most 1: their total is finite exactly when each one is.
-        if not (torch.isfinite(uncertainty).all() and torch.isfinite(mean_probs.sum())):
+        # Both are non-negative and bounded: their totals are finite exactly when each value is.
+        if not torch.isfinite(uncertainty.sum() + mean_probs.sum()):
             raise UncertaintyError('probs contained NaN or infinite values')
-        return _to_numpy(labels, class_cost, uncertainty, mean_probs.clone())  # not the live mean
+        estimate = _to_numpy(labels, class_cost, uncertainty, mean_probs)
+        estimate.mean_probs.flags.writeable = False
+        self._mean_lent = True
+        return estimate
 
 
 def combine_conservative(

@@ -220,11 +220,15 @@ def test_channels_last_softmax_equals_torch_softmax_even_for_extreme_logits(scal
 
 def test_an_estimate_is_not_changed_by_later_updates():
     running = RunningConfidence(DEFAULT_CLASS_COSTS)
-    running.update_logits(torch.randn(2, 12, 4, 5))
+    logits = torch.randn(4, 12, 4, 5)
+    running.update_logits(logits[:2])
     first = running.result()
     kept = first.mean_probs.copy()
-    running.update_logits(torch.randn(2, 12, 4, 5))
+    assert not first.mean_probs.flags.writeable
+    running.update_logits(logits[2:])
     np.testing.assert_array_equal(first.mean_probs, kept)
+    expected = confidence_estimate(logits.softmax(dim=1), DEFAULT_CLASS_COSTS)
+    np.testing.assert_allclose(running.result().mean_probs, expected.mean_probs, rtol=1e-6)
 
 
 @pytest.mark.parametrize('measure', MEASURES)
