@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any, NamedTuple
 
 import cv2
@@ -90,7 +92,12 @@ class SegmentationNode(Node):
             reason = self._invalid(name, self._value(name))
             if reason:
                 raise ValueError(f'invalid parameter: {reason}')
-        self._segmenter = self._load_segmenter()
+        # Every torch call of the node runs on this one thread. Torch work on a second thread
+        # (say, loading the models here) gives OpenMP a second thread pool, more pool threads
+        # than cores, and libgomp then stops spinning between parallel regions: every torch op
+        # pays a thread wake-up (about 70 µs here), which doubled the inference time.
+        self._inference = ThreadPoolExecutor(max_workers=1, thread_name_prefix='inference')
+        self._segmenter = self._inference.submit(self._load_segmenter).result()
         self._frame: Frame | None = None
         self._wake = threading.Condition()
         self._stopping = False
@@ -116,8 +123,7 @@ class SegmentationNode(Node):
         )
         self.create_subscription(CameraInfo, 'uav/camera/camera_info', self._on_camera_info, 1)
         self.create_timer(1.0, self._publish_diagnostics)
-        self._worker = threading.Thread(target=self._work, name='inference', daemon=True)
-        self._worker.start()
+        self._working = self._inference.submit(self._work)
         self.add_on_set_parameters_callback(self._check_parameters)
         self.get_logger().info(
             f'ready: {self._value("method")}, {self._num_bootstraps_loaded} bootstrap members, '
@@ -346,11 +352,13 @@ class SegmentationNode(Node):
         self._diagnostics.publish(array)
 
     def destroy_node(self) -> None:
-        """Stop the inference thread, then the node."""
+        """Stop the inference thread (after its current frame, 5 s at most), then the node."""
         with self._wake:
             self._stopping = True
             self._wake.notify()
-        self._worker.join(timeout=5.0)
+        with contextlib.suppress(TimeoutError):
+            self._working.result(timeout=5.0)
+        self._inference.shutdown(wait=False)
         super().destroy_node()
 
 
