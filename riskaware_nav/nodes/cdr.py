@@ -38,6 +38,7 @@ __all__ = [
     'CdrWriter',
     'ImageFields',
     'RiskCostMapFields',
+    'occupancy_grid_cdr',
     'path_cdr',
     'read_image',
     'read_risk_costmap',
@@ -143,6 +144,17 @@ def path_cdr(header: Header, geometry: MapGeometry, path: npt.NDArray[np.int64])
     rest['head'] = np.void(head_bytes)
     rest['pose'] = poses[1:]
     writer.raw(rest.tobytes(), 8)
+    return writer.data()
+
+
+def occupancy_grid_cdr(
+    header: Header, geometry: MapGeometry, values: npt.NDArray[np.int8]
+) -> bytes:
+    """A serialized nav_msgs/OccupancyGrid from image-shaped values, flipped into grid order."""
+    writer = CdrWriter()
+    writer.header(header)
+    writer.map_info(geometry, header.stamp)
+    writer.array(image_to_grid(values.astype(np.int8, copy=False)))
     return writer.data()
 
 

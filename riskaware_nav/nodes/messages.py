@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from array import array
 from typing import Any
 
 import numpy as np
@@ -22,9 +21,9 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
-from riskaware_nav.grid import MapGeometry, grid_to_image, image_to_grid, path_poses
+from riskaware_nav.grid import MapGeometry, grid_to_image, path_poses
 from riskaware_nav.msg import RiskCostMap
-from riskaware_nav.nodes.cdr import RiskCostMapFields, risk_costmap_cdr
+from riskaware_nav.nodes.cdr import RiskCostMapFields, occupancy_grid_cdr, risk_costmap_cdr
 
 #: Maps: reliable, transient local, keep last 1 (the map_server / Nav2 convention).
 MAP_QOS = QoSProfile(
@@ -103,25 +102,14 @@ def risk_costmap_msg(header: Header, geometry: MapGeometry, **fields: Any) -> Ri
     return deserialize_message(risk_costmap_cdr(header, geometry, **fields), RiskCostMap)
 
 
-def _cells(typecode: str, image: npt.NDArray[np.generic]) -> array[Any]:
-    """An image-shaped array as a message's array field in grid order.
-
-    Assigning an ``array.array`` of the field's type skips rosidl's per-element checks, which
-    cost tens of milliseconds for a camera-sized map.
-    """
-    cells = image_to_grid(image.astype(np.dtype(typecode), copy=False))
-    return array(typecode, cells.tobytes())
-
-
 def occupancy_grid_msg(
     header: Header, geometry: MapGeometry, values: npt.NDArray[np.int8]
 ) -> OccupancyGrid:
-    """An OccupancyGrid from image-shaped values (see riskaware_nav.grid for the value rule)."""
-    msg = OccupancyGrid()
-    msg.header = header
-    msg.info = map_info(geometry, header.stamp)
-    msg.data = _cells('b', values)
-    return msg
+    """An OccupancyGrid from image-shaped values (see riskaware_nav.grid for the value rule).
+
+    Read back from :func:`riskaware_nav.nodes.cdr.occupancy_grid_cdr`, which the node publishes.
+    """
+    return deserialize_message(occupancy_grid_cdr(header, geometry, values), OccupancyGrid)
 
 
 def occupancy_grid_values(msg: OccupancyGrid) -> tuple[MapGeometry, npt.NDArray[np.int8]]:

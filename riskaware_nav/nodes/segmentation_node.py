@@ -31,13 +31,8 @@ from riskaware_nav.grid import MapGeometry, cost_to_occupancy
 from riskaware_nav.images import ImageError, decode_compressed, decode_image
 from riskaware_nav.msg import RiskCostMap
 from riskaware_nav.nodes._main import run_node
-from riskaware_nav.nodes.cdr import read_image, risk_costmap_cdr
-from riskaware_nav.nodes.messages import (
-    MAP_QOS,
-    image_msg,
-    image_qos,
-    occupancy_grid_msg,
-)
+from riskaware_nav.nodes.cdr import occupancy_grid_cdr, read_image, risk_costmap_cdr
+from riskaware_nav.nodes.messages import MAP_QOS, image_msg, image_qos
 from riskaware_nav.sampler import METHODS, Segmenter
 from riskaware_nav.uncertainty import MEASURES
 
@@ -299,7 +294,7 @@ class SegmentationNode(Node):
             )
         )
         values = cost_to_occupancy(cost, p['occupancy_max_cost'])
-        self._grid_pub.publish(occupancy_grid_msg(header, geometry, values))
+        self._grid_pub.publish(occupancy_grid_cdr(header, geometry, values))
         self._publish_debug(header, frame.image, seg.labels, seg.uncertainty)
         self._counts['processed'] += 1
         self._last_inference_ms = seg.inference_ms

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from nav_msgs.msg import Path
+from nav_msgs.msg import OccupancyGrid, Path
 from rclpy.serialization import deserialize_message, serialize_message
 from riskaware_nav.msg import RiskCostMap
 from sensor_msgs.msg import Image
@@ -13,7 +13,13 @@ from std_msgs.msg import Header
 
 from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
 from riskaware_nav.grid import MapGeometry, grid_to_image
-from riskaware_nav.nodes.cdr import path_cdr, read_image, read_risk_costmap, risk_costmap_cdr
+from riskaware_nav.nodes.cdr import (
+    occupancy_grid_cdr,
+    path_cdr,
+    read_image,
+    read_risk_costmap,
+    risk_costmap_cdr,
+)
 from riskaware_nav.nodes.messages import map_info, path_msg
 
 GEOMETRY = MapGeometry(height=40, width=60, resolution=0.25, origin_x=-1.5, origin_y=2.0)
@@ -37,6 +43,20 @@ def test_path_cdr_is_the_path_message(frame_id, length):
     data = path_cdr(header, GEOMETRY, path)
     assert deserialize_message(data, Path) == expected
     assert len(data) == len(serialize_message(expected))
+
+
+@pytest.mark.parametrize('frame_id', FRAME_IDS)
+@pytest.mark.parametrize('shape', [(40, 60), (1, 3), (0, 0)])
+def test_occupancy_grid_cdr_reads_back_as_its_fields(frame_id, shape):
+    values = np.random.default_rng(2).integers(-1, 101, size=shape).astype(np.int8)
+    geometry = GEOMETRY._replace(height=shape[0], width=shape[1])
+    header = _header(frame_id)
+    data = occupancy_grid_cdr(header, geometry, values)
+    msg = deserialize_message(data, OccupancyGrid)
+    assert msg.header == header
+    assert msg.info == map_info(geometry, header.stamp)
+    np.testing.assert_array_equal(grid_to_image(np.asarray(msg.data, np.int8), *shape), values)
+    assert len(data) == len(serialize_message(msg))
 
 
 CASES = [
