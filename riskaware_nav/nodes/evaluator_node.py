@@ -82,6 +82,9 @@ PARAMETERS: dict[str, Any] = {
 
 SUMMARY_ACK_TIMEOUT_S = 5.0
 """How long the evaluator waits for its subscribers to acknowledge the summary."""
+DISCOVERY_S = 3.0
+"""The evaluator lives at least this long: a summary published sooner may precede the discovery
+of subscribers that started with it (DDS discovery takes up to a second or so on loopback)."""
 
 
 class EvaluationAbortedError(RuntimeError):
@@ -112,6 +115,7 @@ class EvaluatorNode(Node):
         )
         self._p = p
         self.exit_code = 0
+        self._started = time.monotonic()
         self._maps: dict[int, list[RiskCostMap]] = {}
         self._arrived = threading.Condition()
         self._image_pub = self.create_publisher(
@@ -300,6 +304,7 @@ class EvaluatorNode(Node):
         written = write_report(evaluation, Path(self._p['output_dir']))
         self._summary_pub.publish(_summary_msg(evaluation, self.get_clock().now().to_msg()))
         # Delivered before the node shuts down (shutdown_when_done), not lost in flight.
+        time.sleep(max(0.0, self._started + DISCOVERY_S - time.monotonic()))
         if not self._summary_pub.wait_for_all_acked(Duration(seconds=SUMMARY_ACK_TIMEOUT_S)):
             log.warning(f'/evaluation/summary not acknowledged within {SUMMARY_ACK_TIMEOUT_S} s')
         print(summary_table(evaluation), flush=True)
