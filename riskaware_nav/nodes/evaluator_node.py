@@ -304,8 +304,10 @@ class EvaluatorNode(Node):
         written = write_report(evaluation, Path(self._p['output_dir']))
         self._summary_pub.publish(_summary_msg(evaluation, self.get_clock().now().to_msg()))
         # Delivered before the node shuts down (shutdown_when_done), not lost in flight.
-        time.sleep(max(0.0, self._started + DISCOVERY_S - time.monotonic()))
-        if not self._summary_pub.wait_for_all_acked(Duration(seconds=SUMMARY_ACK_TIMEOUT_S)):
+        while time.monotonic() < self._started + DISCOVERY_S and rclpy.ok(context=self.context):
+            time.sleep(0.05)
+        acked = Duration(seconds=SUMMARY_ACK_TIMEOUT_S)
+        if rclpy.ok(context=self.context) and not self._summary_pub.wait_for_all_acked(acked):
             log.warning(f'/evaluation/summary not acknowledged within {SUMMARY_ACK_TIMEOUT_S} s')
         print(summary_table(evaluation), flush=True)
         print(f'report: {", ".join(str(p) for p in written)}', flush=True)

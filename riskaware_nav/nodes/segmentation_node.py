@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import contextlib
 import math
+import queue
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
 from typing import Any, NamedTuple
 
 import cv2
@@ -87,15 +86,18 @@ class SegmentationNode(Node):
             reason = self._invalid(name, self._value(name))
             if reason:
                 raise ValueError(f'invalid parameter: {reason}')
-        # Every torch call of the node runs on this one thread. Torch work on a second thread
-        # (say, loading the models here) gives OpenMP a second thread pool, more pool threads
-        # than cores, and libgomp then stops spinning between parallel regions: every torch op
-        # pays a thread wake-up (about 70 µs here), which doubled the inference time.
-        self._inference = ThreadPoolExecutor(max_workers=1, thread_name_prefix='inference')
-        self._segmenter = self._inference.submit(self._load_segmenter).result()
         self._frame: Frame | None = None
         self._wake = threading.Condition()
         self._stopping = False
+        # Every torch call of the node runs on the inference thread, which loads the models
+        # too. Torch work on a second thread gives OpenMP a second thread pool, more pool
+        # threads than cores, and libgomp then stops spinning between parallel regions: every
+        # torch op pays a thread wake-up (about 70 µs here), which doubled the inference time.
+        self._loaded: queue.SimpleQueue[Exception | None] = queue.SimpleQueue()
+        self._worker = threading.Thread(target=self._work, name='inference', daemon=True)
+        self._worker.start()
+        if (error := self._loaded.get()) is not None:
+            raise error  # a missing or bad checkpoint
         self._last_logged: dict[str, float] = {}
         self._counts = {'received': 0, 'processed': 0, 'dropped': 0, 'bad_input': 0}
         self._last_inference_ms = 0.0
@@ -118,7 +120,6 @@ class SegmentationNode(Node):
         )
         self.create_subscription(CameraInfo, 'uav/camera/camera_info', self._on_camera_info, 1)
         self.create_timer(1.0, self._publish_diagnostics)
-        self._working = self._inference.submit(self._work)
         self.add_on_set_parameters_callback(self._check_parameters)
         self.get_logger().info(
             f'ready: {self._value("method")}, {self._num_bootstraps_loaded} bootstrap members, '
@@ -236,6 +237,13 @@ class SegmentationNode(Node):
     # -- inference --------------------------------------------------------------------------
 
     def _work(self) -> None:
+        """The inference thread: load the models (errors go to __init__), then segment frames."""
+        try:
+            self._segmenter = self._load_segmenter()
+        except Exception as exc:  # raised by __init__ on the main thread
+            self._loaded.put(exc)
+            return
+        self._loaded.put(None)
         while True:
             with self._wake:
                 while self._frame is None and not self._stopping:
@@ -351,9 +359,7 @@ class SegmentationNode(Node):
         with self._wake:
             self._stopping = True
             self._wake.notify()
-        with contextlib.suppress(TimeoutError):
-            self._working.result(timeout=5.0)
-        self._inference.shutdown(wait=False)
+        self._worker.join(timeout=5.0)
         super().destroy_node()
 
 
