@@ -36,11 +36,9 @@ def run(args: argparse.Namespace) -> int:
     nodes: list[Node] = []
     executor = MultiThreadedExecutor()
     try:
-        nodes = [SegmentationNode(), PlannerNode()]
-        if args.bag:
-            nodes.append(EvaluatorNode())
-        for node in nodes:
-            executor.add_node(node)
+        for make_node in (SegmentationNode, PlannerNode, *([EvaluatorNode] if args.bag else [])):
+            nodes.append(make_node())  # one by one: an interrupt still destroys the made ones
+            executor.add_node(nodes[-1])
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
