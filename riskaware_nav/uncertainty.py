@@ -140,12 +140,12 @@ class RunningConfidence:
         for output in (batch[i : i + 1].float() for i in range(len(batch))):
             if self._scratch is None or self._scratch.shape != output.shape:
                 self._scratch = torch.empty_like(output)
-            if self._mean is None or self.measure == 'mutual_information':  # needs the output
+            needs_output = self._mean is None or self.measure == 'mutual_information'
+            parts = None if needs_output else _exp_and_total(output, out=self._scratch)
+            if parts is None:  # also when not channels_last or beyond exp's range
                 self._add(probabilities(output, out=self._scratch)[0], scratch=True)
-            elif parts := _exp_and_total(output, out=self._scratch):
+            else:
                 self._add_exp(*parts)
-            else:  # not channels_last, or beyond exp's range
-                self._add(self._scratch.copy_(output.softmax(dim=1))[0], scratch=True)
 
     def _add_exp(self, exp: torch.Tensor, total: torch.Tensor) -> None:
         """Add the output exp / total (1×C×H×W by 1×1×H×W) after the first; overwrites exp."""
