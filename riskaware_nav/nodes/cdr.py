@@ -106,11 +106,6 @@ class CdrWriter:
         self._align(alignment)
         self._put(data)
 
-    @property
-    def size(self) -> int:
-        """Bytes written after the encapsulation header."""
-        return self._size
-
     def data(self) -> bytes:
         """The serialized message."""
         return b''.join([CDR_LE, *self._parts])
