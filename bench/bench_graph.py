@@ -7,7 +7,7 @@ inference time (reported by the node), the A* time on the same map (measured her
 
 The bench publishes the frames serialized, as rosbag2's player does, and takes its arrival
 times from raw (serialized) messages, reading only their stamps; it deserializes the maps
-afterwards. Python (de)serialization in the measuring probe is not graph latency: it needs
+afterwards. Python (de)serialization in the measuring probe is not graph latency: rclpy needs
 about 9 ms to deserialize a 600-pose nav_msgs/Path, which a C++ consumer such as Nav2 does in
 well under 1 ms.
 
@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import struct
 import sys
 import time
 from collections.abc import Callable
@@ -30,7 +29,7 @@ from nav_msgs.msg import OccupancyGrid
 from nav_msgs.msg import Path as PathMsg
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
@@ -38,6 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
 from riskaware_nav.msg import RiskCostMap
 
 from riskaware_nav.grid import point_to_pixel
+from riskaware_nav.nodes.cdr import CdrReader, RiskCostMapFields, read_risk_costmap
 from riskaware_nav.nodes.messages import (
     MAP_QOS,
     costmap_layer,
@@ -57,7 +57,7 @@ SETTINGS = {
 }
 
 
-def planning_ms(msg: RiskCostMap, goal: PoseStamped) -> float:
+def planning_ms(msg: RiskCostMapFields, goal: PoseStamped) -> float:
     """Time of the planner's A* on this map between the bench's start and goal, run here."""
     geometry, cost = geometry_of(msg.info), costmap_layer(msg, 'cost')
     start = point_to_pixel(geometry, *START)
@@ -81,21 +81,21 @@ def main() -> None:
         images = probe.node.create_publisher(Image, '/uav/camera/image_raw', image_qos('reliable'))
         goal = probe.node.create_publisher(PoseStamped, '/goal_pose', 10)
         arrivals: dict[str, dict[int, float]] = {'grid': {}, 'plan': {}}
-        maps: dict[int, RiskCostMap] = {}
+        maps: dict[int, RiskCostMapFields] = {}
         raw_maps: list[bytes] = []
 
         def arrival(kind: str) -> Callable[[bytes], None]:
             def record(raw: bytes) -> None:
-                # header.stamp.sec: the first field, after the 4-byte CDR encapsulation header
-                arrivals[kind].setdefault(struct.unpack_from('<i', raw, 4)[0], time.perf_counter())
+                sec = CdrReader(raw).scalar('<i')  # header.stamp.sec, the first field
+                arrivals[kind].setdefault(sec, time.perf_counter())
 
             return record
 
-        def map_of(sec: int) -> RiskCostMap:
-            """The full map of frame ``sec``, deserializing what arrived (after the timing)."""
+        def map_of(sec: int) -> RiskCostMapFields:
+            """The full map of frame ``sec``, reading what arrived (after the timing)."""
             while raw_maps:
-                msg = deserialize_message(raw_maps.pop(), RiskCostMap)
-                maps.setdefault(int(msg.header.stamp.sec), msg)
+                msg = read_risk_costmap(raw_maps.pop())
+                maps.setdefault(msg.header.stamp.sec, msg)
             return maps[sec]
 
         node = probe.node
