@@ -216,6 +216,9 @@ class SegmentationNode(Node):
                 self._counts['dropped'] += 1
             self._frame = Frame(header, image)
             self._wake.notify()
+        # Hand the GIL to the woken inference thread now: otherwise it waits until the
+        # executor's own Python work ends and it blocks in rcl_wait (0.4–0.5 ms a frame here).
+        time.sleep(0)
 
     def _on_camera_info(self, msg: CameraInfo) -> None:
         fx = float(msg.k[0])
