@@ -23,6 +23,7 @@ Runs without ROS, on CPU or CUDA (``--device auto``)::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import platform
 import resource
 import sys
@@ -35,6 +36,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from riskaware_nav import uncertainty
 from riskaware_nav.allocator import keep_freed_memory
 from riskaware_nav.checkpoint import LoadedModel, ModelMeta, preprocess
 from riskaware_nav.classes import DEFAULT_CLASS_COSTS
@@ -43,7 +45,7 @@ from riskaware_nav.sampler import Segmenter
 from riskaware_nav.uncertainty import RunningConfidence, confidence_estimate, probabilities
 
 if TYPE_CHECKING:
-    from collections.abc import Callable, Sequence
+    from collections.abc import Callable, Iterator, Sequence
 
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
@@ -189,7 +191,8 @@ def bench_width(width: float, args: argparse.Namespace, image: np.ndarray) -> Ca
         )
     if args.precision != 'float32':
         compare_precision(segmenter, LoadedModel(model, meta), image, max(args.samples))
-    return lambda: bench_statistics(model, x, segmenter, max(args.samples), sampler_ms, args)
+    samples = max(args.samples)
+    return lambda: bench_statistics(model, x, image, segmenter, samples, sampler_ms, args)
 
 
 def compare_precision(
@@ -207,9 +210,43 @@ def compare_precision(
     )
 
 
+@contextlib.contextmanager
+def timed_statistics(device: torch.device) -> Iterator[dict[str, float]]:
+    """Add up the ms spent in the softmax + statistics (RunningConfidence.update_logits and
+    .result) and in the softmax's exp and channel sum alone, while the context is open."""
+    spent = {'softmax + streaming': 0.0, 'exp and sum': 0.0}
+    patched = [
+        (RunningConfidence, 'update_logits', 'softmax + streaming'),
+        (RunningConfidence, 'result', 'softmax + streaming'),
+        (uncertainty, '_exp_and_total', 'exp and sum'),  # looked up at each call
+    ]
+    originals = [getattr(owner, name) for owner, name, _ in patched]
+
+    def timed(function: Callable[..., object], key: str) -> Callable[..., object]:
+        def run(*args: object, **kwargs: object) -> object:
+            sync(device)
+            start = time.perf_counter()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                sync(device)
+                spent[key] += 1e3 * (time.perf_counter() - start)
+
+        return run
+
+    for (owner, name, key), function in zip(patched, originals, strict=True):
+        setattr(owner, name, timed(function, key))
+    try:
+        yield spent
+    finally:
+        for (owner, name, _), function in zip(patched, originals, strict=True):
+            setattr(owner, name, function)
+
+
 def bench_statistics(
     model: SegNet,
     x: torch.Tensor,
+    image: np.ndarray,
     segmenter: Segmenter,
     num_samples: int,
     sampler_ms: float,
@@ -250,6 +287,25 @@ def bench_statistics(
     print(f'\nwidth {model.width:g}: statistics for T={num_samples} ({tuple(stacked.shape)}):')
     for name, value in ms.items():
         print(f'  {name:<22} {value:8.1f} ms = {value / sampler_ms:6.1%} of (b)')
+    # The same work inside the sampler, where the network's tensors have pushed the running
+    # statistics out of the caches between passes.
+    runs = []
+    with timed_statistics(device) as spent:
+        for _ in range(args.repeats):
+            spent.update(dict.fromkeys(spent, 0.0))
+            sync(device)
+            start = time.perf_counter()
+            segmenter.segment(image, method='dropout', num_samples=num_samples)
+            sync(device)
+            runs.append((1e3 * (time.perf_counter() - start), dict(spent)))
+    total, inside = min(runs, key=lambda run: run[0])
+    print(f'  inside the fastest of {args.repeats} (b) runs ({total:.1f} ms):')
+    with_softmax = inside['softmax + streaming']
+    for name, value in (
+        ('streaming', with_softmax - inside['exp and sum']),
+        ('softmax + streaming', with_softmax),
+    ):
+        print(f'  {name:<22} {value:8.1f} ms = {value / total:6.1%} of it')
 
 
 def sweep(args: argparse.Namespace, image: np.ndarray) -> None:
