@@ -7,10 +7,11 @@ BatchNorm unfolded) with its dropout sampled two ways, (a) by ``nn.Dropout`` in 
 several times faster than ``nn.Dropout``'s on CPUs: the stricter baseline); (b) ms for one
 ``Segmenter.segment(method='dropout')`` call (preprocessing, prefix sharing, chunked passes,
 softmax, statistics, everything); the ratios (b)/(a) and (b)/(a'); and the process's peak RSS
-(and CUDA memory) so far. Then, for the largest T, the cost
-of the statistics: the streaming Welford accumulation (:class:`RunningConfidence`) with and
-without the softmax, next to :func:`confidence_estimate` and a straightforward numpy
-Algorithm 1, as a share of (b). By default glibc's allocator is pinned (``--allocator``) so
+(and CUDA memory) so far. Then, for the largest T, the cost of the statistics: the streaming
+Welford accumulation (:class:`RunningConfidence`) with and without the softmax, next to
+:func:`confidence_estimate` and a straightforward numpy Algorithm 1, as a share of (b); and the
+same accumulation timed inside (b), where the network's tensors evict the running statistics
+from the caches between passes. By default glibc's allocator is pinned (``--allocator``) so
 that both sides are timed without the run-to-run lottery of page faults on freed buffers.
 
 Runs without ROS, on CPU or CUDA (``--device auto``)::
