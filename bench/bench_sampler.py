@@ -212,7 +212,9 @@ def compare_precision(
 
 
 @contextlib.contextmanager
-def timed_statistics(device: torch.device) -> Iterator[dict[str, float]]:
+def timed_statistics(
+    device: torch.device, clock: Callable[[], float]
+) -> Iterator[dict[str, float]]:
     """Add up the ms spent in the softmax + statistics (RunningConfidence.update_logits and
     .result) and in the softmax's exp and channel sum alone, while the context is open."""
     spent = {'softmax + streaming': 0.0, 'exp and sum': 0.0}
@@ -226,12 +228,12 @@ def timed_statistics(device: torch.device) -> Iterator[dict[str, float]]:
     def timed(function: Callable[..., object], key: str) -> Callable[..., object]:
         def run(*args: object, **kwargs: object) -> object:
             sync(device)
-            start = time.perf_counter()
+            start = clock()
             try:
                 return function(*args, **kwargs)
             finally:
                 sync(device)
-                spent[key] += 1e3 * (time.perf_counter() - start)
+                spent[key] += 1e3 * (clock() - start)
 
         return run
 
@@ -291,14 +293,15 @@ def bench_statistics(
     # The same work inside the sampler, where the network's tensors have pushed the running
     # statistics out of the caches between passes.
     runs = []
-    with timed_statistics(device) as spent:
+    clock = CLOCKS[args.clock]
+    with timed_statistics(device, clock) as spent:
         for _ in range(args.repeats):
             spent.update(dict.fromkeys(spent, 0.0))
             sync(device)
-            start = time.perf_counter()
+            start = clock()
             segmenter.segment(image, method='dropout', num_samples=num_samples)
             sync(device)
-            runs.append((1e3 * (time.perf_counter() - start), dict(spent)))
+            runs.append((1e3 * (clock() - start), dict(spent)))
     total, inside = min(runs, key=lambda run: run[0])
     print(f'  inside the fastest of {args.repeats} (b) runs ({total:.1f} ms):')
     with_softmax = inside['softmax + streaming']
