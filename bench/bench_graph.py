@@ -11,14 +11,18 @@ afterwards. Python (de)serialization in the measuring probe is not graph latency
 about 9 ms to deserialize a 600-pose nav_msgs/Path, which a C++ consumer such as Nav2 does in
 well under 1 ms.
 
-Run: scripts/with_env.sh python bench/bench_graph.py [--frames 10]
+Run: scripts/with_env.sh python bench/bench_graph.py [--frames 10] [--one-process]
+
+``--one-process`` runs both nodes in one ``riskaware-nav graph`` process instead.
 """
 
 from __future__ import annotations
 
 import argparse
+import shutil
 import statistics
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -70,13 +74,24 @@ def planning_ms(msg: RiskCostMapFields, goal: PoseStamped) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument('--frames', type=int, default=10)
+    parser.add_argument('--one-process', action='store_true', help='riskaware-nav graph')
     args = parser.parse_args()
     rclpy.init()
     probe = Probe('bench_graph')
-    seg = NodeProcess.ros2_run(
-        'segmentation_node', '--ros-args', '-p', 'image_reliability:=reliable'
-    )
-    planner = NodeProcess.ros2_run('planner_node', '--ros-args', '-p', f'start:={list(START)}')
+    if args.one_process:
+        params = tempfile.NamedTemporaryFile('w', suffix='.yaml')  # noqa: SIM115 - closed below
+        params.write(
+            'segmentation_node: {ros__parameters: {image_reliability: reliable}}\n'
+            f'planner_node: {{ros__parameters: {{start: {list(START)}}}}}\n'
+        )
+        params.flush()
+        cli = Path(shutil.which('riskaware-nav') or 'riskaware-nav')
+        seg = planner = NodeProcess.python(cli, 'graph', '--params-file', params.name)
+    else:
+        seg = NodeProcess.ros2_run(
+            'segmentation_node', '--ros-args', '-p', 'image_reliability:=reliable'
+        )
+        planner = NodeProcess.ros2_run('planner_node', '--ros-args', '-p', f'start:={list(START)}')
     try:
         images = probe.node.create_publisher(Image, '/uav/camera/image_raw', image_qos('reliable'))
         goal = probe.node.create_publisher(PoseStamped, '/goal_pose', 10)
@@ -108,6 +123,7 @@ def main() -> None:
         node.create_subscription(PathMsg, '/plan', arrival('plan'), 10, raw=True)
         probe.wait_for_node('segmentation_node', seg, timeout=120)
         probe.wait_for_subscriber(images, seg)
+        probe.wait_for_node('planner_node', planner)
         probe.wait_for_subscriber(goal, planner)
         target = PoseStamped()
         target.header.frame_id = 'map'
@@ -157,8 +173,10 @@ def main() -> None:
                 f'{median(r / t for r, t in zip(rest, to_plan, strict=True)):>12.0%}'
             )
     finally:
-        seg.stop()
-        planner.stop()
+        for process in {seg, planner}:
+            process.stop()
+        if args.one_process:
+            params.close()
         probe.node.destroy_node()
         rclpy.try_shutdown()
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Callable
 
@@ -10,6 +11,16 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
 from riskaware_nav.allocator import keep_freed_memory
+
+
+def cap_openmp_spinning() -> None:
+    """Cap libgomp's idle spinning unless ``GOMP_SPINCOUNT`` is set; call before torch loads.
+
+    OpenMP threads spin-wait after each parallel region: libgomp's default is 300 000 spins,
+    milliseconds of a core taken from the planner and DDS after every frame. 10 000 keep the
+    back-to-back ops of one inference fast (BENCHMARKS.md).
+    """
+    os.environ.setdefault('GOMP_SPINCOUNT', '10000')
 
 
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:

@@ -1,6 +1,10 @@
-"""``riskaware-nav graph``: the three nodes in one process (a MultiThreadedExecutor).
+"""``riskaware-nav graph``: the three nodes in one process, on one executor thread.
 
-The primary way is one process per node (``ros2 run``); this is a convenience.
+The primary way is one process per node (``ros2 run``); this is a convenience. The executor is
+a SingleThreadedExecutor: no callback of the three blocks (inference and evaluation run on the
+nodes' own threads), and with rclpy's MultiThreadedExecutor, whose pool threads contend for the
+GIL with the inference thread, image → path took 38–280 ms instead of 23–25 ms
+(deterministic, BENCHMARKS.md).
 """
 
 from __future__ import annotations
@@ -8,10 +12,11 @@ from __future__ import annotations
 import argparse
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
 from riskaware_nav.allocator import keep_freed_memory
+from riskaware_nav.nodes._main import cap_openmp_spinning
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
@@ -22,6 +27,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Spin segmentation_node, planner_node and (with --bag) evaluator_node until interrupted."""
+    cap_openmp_spinning()  # before the nodes import torch
     from riskaware_nav.nodes.evaluator_node import EvaluatorNode
     from riskaware_nav.nodes.planner_node import PlannerNode
     from riskaware_nav.nodes.segmentation_node import SegmentationNode
@@ -34,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     keep_freed_memory()
     rclpy.init(args=ros_args)
     nodes: list[Node] = []
-    executor = MultiThreadedExecutor()
+    executor = SingleThreadedExecutor()
     try:
         for make_node in (SegmentationNode, PlannerNode, *([EvaluatorNode] if args.bag else [])):
             nodes.append(make_node())  # one by one: an interrupt still destroys the made ones
