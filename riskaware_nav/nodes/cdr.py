@@ -93,7 +93,7 @@ class CdrWriter:
         self.scalar('<I', stamp.nanosec)
 
     def map_info(self, geometry: MapGeometry, stamp: Time) -> None:
-        """A nav_msgs/MapMetaData field (as :func:`riskaware_nav.nodes.messages.map_info`)."""
+        """A nav_msgs/MapMetaData field: the geometry, unrotated, loaded at ``stamp``."""
         self.time(stamp)
         self.scalar('<f', geometry.resolution)
         self.scalar('<I', geometry.width)

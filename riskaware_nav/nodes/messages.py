@@ -69,19 +69,6 @@ def geometry_of(info: MapMetaData) -> MapGeometry:
     )
 
 
-def map_info(geometry: MapGeometry, stamp: Time) -> MapMetaData:
-    """MapMetaData of a map geometry."""
-    info = MapMetaData()
-    info.map_load_time = stamp
-    info.resolution = float(geometry.resolution)
-    info.width = geometry.width
-    info.height = geometry.height
-    info.origin.position.x = geometry.origin_x
-    info.origin.position.y = geometry.origin_y
-    info.origin.orientation.w = 1.0
-    return info
-
-
 def costmap_layer(
     msg: RiskCostMap | RiskCostMapFields, field: str, dtype: npt.DTypeLike = np.float32
 ) -> npt.NDArray[Any]:

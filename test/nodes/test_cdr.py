@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from nav_msgs.msg import OccupancyGrid, Path
+from builtin_interfaces.msg import Time
+from nav_msgs.msg import MapMetaData, OccupancyGrid, Path
 from rclpy.serialization import deserialize_message, serialize_message
 from riskaware_nav.msg import RiskCostMap
 from sensor_msgs.msg import Image
@@ -20,11 +21,20 @@ from riskaware_nav.nodes.cdr import (
     read_risk_costmap,
     risk_costmap_cdr,
 )
-from riskaware_nav.nodes.messages import map_info, path_msg
+from riskaware_nav.nodes.messages import path_msg
 
 GEOMETRY = MapGeometry(height=40, width=60, resolution=0.25, origin_x=-1.5, origin_y=2.0)
 # Frame ids of every length modulo 8 move the padding before the poses' doubles.
 FRAME_IDS = ['', 'm', 'ma', 'map', 'mapx', 'map_f', 'map_fr', 'map_fra', 'map_fram']
+
+
+def map_info(geometry: MapGeometry, stamp: Time) -> MapMetaData:
+    """The MapMetaData the writers must produce: the geometry, no rotation, loaded at ``stamp``."""
+    info = MapMetaData(map_load_time=stamp, resolution=geometry.resolution)
+    info.width, info.height = geometry.width, geometry.height
+    info.origin.position.x, info.origin.position.y = geometry.origin_x, geometry.origin_y
+    info.origin.orientation.w = 1.0
+    return info
 
 
 def _header(frame_id: str) -> Header:
