@@ -8,21 +8,16 @@ summary ``report.md`` that sets the figures beside the paper's.
 
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from riskaware_nav.bags import check_bag
 from riskaware_nav.evaluation import (
     Evaluation,
     EvaluationConfig,
-    EvaluationError,
     MethodSummary,
     Setting,
-    add_model_arguments,
     evaluate_bag,
-    load_segmenter,
 )
 from riskaware_nav.report import TITLES, headline, summary_table, title, write_report
 
@@ -36,9 +31,7 @@ __all__ = [
     'PAPER_TABLE_1',
     'PAPER_TABLE_2',
     'PAPER_TABLE_3',
-    'configure_parser',
     'experiment_settings',
-    'run',
     'run_experiments',
 ]
 
@@ -276,39 +269,3 @@ def _sweep_section(
     for dataset, figures in paper.items():
         lines.append(f'| paper, {dataset} | ' + ' | '.join(f'{v:.3f}' for v in figures) + ' |')
     return [*lines, '']
-
-
-def _default_bags() -> list[Path]:
-    for root in (Path.cwd() / 'bags', Path(__file__).resolve().parents[1] / 'bags'):
-        if all((root / name).is_dir() for name in BUNDLED_BAGS):
-            return [root / name for name in BUNDLED_BAGS]
-    msg = f'the bundled bags ({", ".join(BUNDLED_BAGS)}) are not in ./bags/; give --bags'
-    raise EvaluationError(msg)
-
-
-def configure_parser(parser: argparse.ArgumentParser) -> None:
-    """Add the ``experiments`` options."""
-    parser.add_argument('--out', type=Path, required=True, help='output folder')
-    parser.add_argument('--bags', nargs='+', type=Path, help='bags (default: the bundled ones)')
-    parser.add_argument('--pairs', type=int, default=10, help='start/goal pairs per frame')
-    parser.add_argument('--seed', type=int, default=0)
-    add_model_arguments(parser)
-
-
-def run(args: argparse.Namespace) -> int:
-    """Run the experiments and print the Table I of each bag."""
-    bags = args.bags or _default_bags()
-    for bag in bags:
-        check_bag(bag)
-    segmenter = load_segmenter(args.checkpoints, args.device)
-    config = EvaluationConfig(
-        settings=experiment_settings(segmenter.num_bootstrap_models),
-        pairs=args.pairs,
-        seed=args.seed,
-    )
-    evaluations = run_experiments(bags, segmenter, args.out, config)
-    for evaluation in evaluations:
-        print(f'{evaluation.bag.name}:')
-        print(summary_table(evaluation))
-    print(f'report: {args.out / "report.md"}')
-    return 0

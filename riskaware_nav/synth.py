@@ -14,7 +14,6 @@ its first images do not change with ``count``.
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 from typing import NamedTuple
 
@@ -23,7 +22,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from riskaware_nav.classes import AEROSCAPES_CLASSES, IGNORE_LABEL, KENTLAND_CLASSES
-from riskaware_nav.cli import image_size
 from riskaware_nav.scenery import SCENE_KINDS, SKY, Canvas, Floats, Style, compose, noise
 
 __all__ = [
@@ -31,9 +29,7 @@ __all__ = [
     'Scene',
     'SynthError',
     'SynthSummary',
-    'configure_parser',
     'render_scene',
-    'run',
     'write_dataset',
 ]
 
@@ -258,38 +254,3 @@ def write_dataset(
     counts = histogram[: len(AEROSCAPES_CLASSES)]
     frequency = tuple(float(c) for c in counts / max(1, counts.sum()))
     return SynthSummary(out, tuple(train), tuple(val), frequency)
-
-
-def configure_parser(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``riskaware-nav synth``."""
-    parser.add_argument('--out', type=Path, required=True, help='dataset folder to write')
-    parser.add_argument('--count', type=int, default=500, help='number of images (default 500)')
-    parser.add_argument('--seed', type=int, default=0, help='dataset seed (default 0)')
-    parser.add_argument(
-        '--domain',
-        choices=DOMAINS,
-        default='aeroscapes',
-        help='aeroscapes (all 12 classes) or shifted (Kentland-like, 4 classes)',
-    )
-    parser.add_argument(
-        '--size', type=image_size, default=(360, 480), help='image size HxW (default 360x480)'
-    )
-    parser.add_argument(
-        '--first', type=int, default=0, help='index of the first scene (default 0)'
-    )
-    parser.add_argument(
-        '--val-fraction', type=float, default=0.2, help='share of ids in val.txt (default 0.2)'
-    )
-
-
-def run(args: argparse.Namespace) -> int:
-    """Write the dataset and print its split sizes and class frequencies."""
-    summary = write_dataset(
-        args.out, args.count, args.seed, args.domain, args.size, args.val_fraction, args.first
-    )
-    print(
-        f'wrote {len(summary.train_ids)} trn + {len(summary.val_ids)} val images to {summary.root}'
-    )
-    for name, share in zip(AEROSCAPES_CLASSES, summary.class_frequency, strict=True):
-        print(f'  {name:<13}{100 * share:6.2f}%')
-    return 0

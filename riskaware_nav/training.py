@@ -9,11 +9,9 @@ replacement of the training ids (seeded by ``(seed, k)``).
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import math
 import shlex
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,13 +25,11 @@ from tqdm import tqdm
 
 from riskaware_nav.checkpoint import (
     ModelMeta,
-    bootstrap_checkpoint,
     load_checkpoint,
     save_checkpoint,
 )
 from riskaware_nav.classes import AEROSCAPES_CLASSES, IGNORE_LABEL
-from riskaware_nav.cli import image_size
-from riskaware_nav.data import SPLITS, AeroscapesDataset, dataset_split
+from riskaware_nav.data import SPLITS, AeroscapesDataset
 from riskaware_nav.model import ARCHITECTURES
 
 if TYPE_CHECKING:
@@ -49,12 +45,11 @@ __all__ = [
     'Trained',
     'TrainingError',
     'bootstrap_ids',
-    'configure_parser',
     'evaluate',
     'median_frequency_weights',
     'resolve_device',
-    'run',
     'scores',
+    'state_path',
     'train',
 ]
 
@@ -204,7 +199,8 @@ def scores(matrix: NDArray[np.int64]) -> Evaluation:
     )
 
 
-def _state_path(out: Path) -> Path:
+def state_path(out: Path) -> Path:
+    """The resume state that :func:`train` keeps beside ``out`` while it runs."""
     return out.with_name(f'{out.name}.resume')
 
 
@@ -279,9 +275,9 @@ def train(
         torch.from_numpy(weights).to(device),
     )
     history: list[list[float]] = []
-    start, best, state_path = 0, -1.0, _state_path(out)
-    if resume and state_path.is_file():
-        state = torch.load(state_path, map_location='cpu', weights_only=True)
+    start, best, state_file = 0, -1.0, state_path(out)
+    if resume and state_file.is_file():
+        state = torch.load(state_file, map_location='cpu', weights_only=True)
         model.load_state_dict(state['model'])
         optimizer.load_state_dict(state['optimizer'])
         run.schedule.load_state_dict(state['schedule'])
@@ -317,7 +313,7 @@ def train(
                 seconds=round(time.monotonic() - started, 1),
             )
             save_checkpoint(out, model, _with_results(meta, summary, result))
-        tmp = state_path.with_name(f'.{state_path.name}.tmp')
+        tmp = state_file.with_name(f'.{state_file.name}.tmp')
         torch.save(
             {
                 'model': model.state_dict(),
@@ -329,8 +325,8 @@ def train(
             },
             tmp,
         )
-        tmp.replace(state_path)
-    state_path.unlink(missing_ok=True)
+        tmp.replace(state_file)
+    state_file.unlink(missing_ok=True)
     return Trained(out, load_checkpoint(out).meta, history)
 
 
@@ -368,120 +364,3 @@ def _with_results(meta: ModelMeta, training: dict[str, Any], result: Evaluation)
         },
     }
     return dataclasses.replace(meta, training=training, metrics=metrics)
-
-
-def configure_parser(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``riskaware-nav train``."""
-    parser.add_argument(
-        '--data', type=Path, required=True, help='Aeroscapes-layout data set folder'
-    )
-    parser.add_argument(
-        '--out',
-        type=Path,
-        required=True,
-        help='checkpoint to write; with --bootstrap a folder for bootstrap_<k>.pt',
-    )
-    parser.add_argument(
-        '--model', dest='arch', choices=sorted(ARCHITECTURES), default='bayesian_segnet'
-    )
-    parser.add_argument('--width', type=float, default=1.0, help='channel multiplier (1 = VGG16)')
-    parser.add_argument(
-        '--dropout', type=float, default=None, help='dropout of a bayesian_segnet (default 0.5)'
-    )
-    parser.add_argument(
-        '--input-size',
-        type=image_size,
-        default=(360, 480),
-        help='model input HxW (default 360x480)',
-    )
-    parser.add_argument(
-        '--crop',
-        type=image_size,
-        default=None,
-        help='train on random crops HxW of the input (default: whole input)',
-    )
-    parser.add_argument('--epochs', type=int, default=30)
-    parser.add_argument('--batch-size', type=int, default=4)
-    parser.add_argument(
-        '--lr', type=float, default=2e-3, help='AdamW learning rate, cosine-annealed'
-    )
-    parser.add_argument('--weight-decay', type=float, default=1e-4)
-    parser.add_argument(
-        '--balance-power',
-        type=float,
-        default=1.0,
-        help='exponent of the median-frequency class weights (1 = SegNet, 0 = unweighted)',
-    )
-    parser.add_argument(
-        '--max-class-weight',
-        type=float,
-        default=10.0,
-        help='clip of the median-frequency class weights',
-    )
-    parser.add_argument(
-        '--split',
-        choices=SPLITS,
-        default='dataset',
-        help='dataset: trn.txt/val.txt; paper: 1963/653/653 of all ids',
-    )
-    parser.add_argument(
-        '--bootstrap',
-        type=int,
-        default=0,
-        metavar='K',
-        help='train K bootstrap members on resamples of the training ids',
-    )
-    parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument(
-        '--device', default='auto', help='auto (CUDA when present), cpu, cuda, cuda:1, ...'
-    )
-    parser.add_argument(
-        '--threads',
-        type=int,
-        default=None,
-        help='CPU threads for torch (1 is fastest on a busy CPU)',
-    )
-    parser.add_argument(
-        '--resume', action='store_true', help='continue interrupted runs from their last epoch'
-    )
-    parser.add_argument('--quiet', action='store_true', help='no progress bars')
-
-
-def run(args: argparse.Namespace) -> int:
-    """Train the model(s) and print the validation figures of each best checkpoint."""
-    fields = {f.name for f in dataclasses.fields(TrainConfig)}
-    config = TrainConfig(**{k: v for k, v in vars(args).items() if k in fields})
-    if config.threads:
-        torch.set_num_threads(config.threads)
-    split = dataset_split(config.data, config.split, config.seed)
-    jobs: list[tuple[Path, tuple[str, ...], int | None]]
-    if config.bootstrap:
-        config.out.mkdir(parents=True, exist_ok=True)
-        jobs = [
-            (config.out / bootstrap_checkpoint(k), bootstrap_ids(split.train, k, config.seed), k)
-            for k in range(config.bootstrap)
-        ]
-    else:
-        config.out.parent.mkdir(parents=True, exist_ok=True)
-        jobs = [(config.out, split.train, None)]
-    for out, ids, member in jobs:
-        if args.resume and out.is_file() and not _state_path(out).is_file():
-            print(f'{out}: already trained, skipped')
-            continue
-        meta = train(
-            config,
-            out,
-            ids,
-            split.val,
-            member=member,
-            resume=args.resume,
-            progress=not args.quiet and sys.stderr.isatty(),
-        ).meta
-        print(
-            f'{out}: val pixel accuracy {meta.metrics["val_pixel_accuracy"]:.4f}, '
-            f'mean IoU {meta.metrics["val_mean_iou"]:.4f}'
-        )
-        for name in AEROSCAPES_CLASSES:
-            iou = meta.metrics['val_class_iou'][name]
-            print(f'  {name:<13}' + ('   absent' if iou is None else f'{iou:9.4f}'))
-    return 0

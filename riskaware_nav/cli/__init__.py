@@ -16,21 +16,27 @@ class Command(NamedTuple):
 
 
 COMMANDS: dict[str, Command] = {
-    'synth': Command('riskaware_nav.synth', 'synthetic aerial scenes in the Aeroscapes layout'),
-    'train': Command('riskaware_nav.training', 'train a Bayesian SegNet or bootstrap SegNets'),
-    'make-bag': Command('riskaware_nav.bags', 'write a rosbag2 bag of images and labels'),
-    'evaluate': Command('riskaware_nav.evaluation', 'surprise factor of a bag, in one process'),
-    'experiments': Command('riskaware_nav.experiments', "reproduce the paper's results section"),
+    'synth': Command(
+        'riskaware_nav.cli.synth', 'synthetic aerial scenes in the Aeroscapes layout'
+    ),
+    'train': Command('riskaware_nav.cli.train', 'train a Bayesian SegNet or bootstrap SegNets'),
+    'make-bag': Command('riskaware_nav.cli.make_bag', 'write a rosbag2 bag of images and labels'),
+    'evaluate': Command('riskaware_nav.cli.evaluate', 'surprise factor of a bag, in one process'),
+    'experiments': Command(
+        'riskaware_nav.cli.experiments', "reproduce the paper's results section"
+    ),
     'graph': Command('riskaware_nav.nodes.graph', 'run the three nodes in one process'),
 }
 
 
 def image_size(text: str) -> tuple[int, int]:
-    """Parse an ``HxW`` command-line value such as ``360x480`` (an argparse ``type``)."""
+    """Parse a positive ``HxW`` command-line value such as ``360x480`` (an argparse ``type``)."""
     try:
         h, w = (int(v) for v in text.lower().split('x'))
     except ValueError:
         raise argparse.ArgumentTypeError(f'expected HxW, e.g. 360x480, got {text!r}') from None
+    if h < 1 or w < 1:
+        raise argparse.ArgumentTypeError(f'size must be positive, got {text!r}')
     return h, w
 
 

@@ -1,0 +1,48 @@
+"""``riskaware-nav experiments``: the paper's results section on the bundled bags."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from riskaware_nav.bags import check_bag
+from riskaware_nav.cli.evaluate import add_model_arguments
+from riskaware_nav.evaluation import EvaluationConfig, EvaluationError, load_segmenter
+from riskaware_nav.experiments import BUNDLED_BAGS, experiment_settings, run_experiments
+from riskaware_nav.report import summary_table
+
+
+def _default_bags() -> list[Path]:
+    for root in (Path.cwd() / 'bags', Path(__file__).resolve().parents[1] / 'bags'):
+        if all((root / name).is_dir() for name in BUNDLED_BAGS):
+            return [root / name for name in BUNDLED_BAGS]
+    msg = f'the bundled bags ({", ".join(BUNDLED_BAGS)}) are not in ./bags/; give --bags'
+    raise EvaluationError(msg)
+
+
+def configure_parser(parser: argparse.ArgumentParser) -> None:
+    """Add the ``experiments`` options."""
+    parser.add_argument('--out', type=Path, required=True, help='output folder')
+    parser.add_argument('--bags', nargs='+', type=Path, help='bags (default: the bundled ones)')
+    parser.add_argument('--pairs', type=int, default=10, help='start/goal pairs per frame')
+    parser.add_argument('--seed', type=int, default=0)
+    add_model_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the experiments and print the Table I of each bag."""
+    bags = args.bags or _default_bags()
+    for bag in bags:
+        check_bag(bag)
+    segmenter = load_segmenter(args.checkpoints, args.device)
+    config = EvaluationConfig(
+        settings=experiment_settings(segmenter.num_bootstrap_models),
+        pairs=args.pairs,
+        seed=args.seed,
+    )
+    evaluations = run_experiments(bags, segmenter, args.out, config)
+    for evaluation in evaluations:
+        print(f'{evaluation.bag.name}:')
+        print(summary_table(evaluation))
+    print(f'report: {args.out / "report.md"}')
+    return 0

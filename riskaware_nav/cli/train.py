@@ -1,0 +1,134 @@
+"""``riskaware-nav train``: train a Bayesian SegNet, or K bootstrap SegNets."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+
+import torch
+
+from riskaware_nav.checkpoint import bootstrap_checkpoint
+from riskaware_nav.classes import AEROSCAPES_CLASSES
+from riskaware_nav.cli import image_size
+from riskaware_nav.data import SPLITS, dataset_split
+from riskaware_nav.model import ARCHITECTURES
+from riskaware_nav.training import TrainConfig, bootstrap_ids, state_path, train
+
+
+def configure_parser(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``riskaware-nav train``."""
+    parser.add_argument(
+        '--data', type=Path, required=True, help='Aeroscapes-layout data set folder'
+    )
+    parser.add_argument(
+        '--out',
+        type=Path,
+        required=True,
+        help='checkpoint to write; with --bootstrap a folder for bootstrap_<k>.pt',
+    )
+    parser.add_argument(
+        '--model', dest='arch', choices=sorted(ARCHITECTURES), default='bayesian_segnet'
+    )
+    parser.add_argument('--width', type=float, default=1.0, help='channel multiplier (1 = VGG16)')
+    parser.add_argument(
+        '--dropout', type=float, default=None, help='dropout of a bayesian_segnet (default 0.5)'
+    )
+    parser.add_argument(
+        '--input-size',
+        type=image_size,
+        default=(360, 480),
+        help='model input HxW (default 360x480)',
+    )
+    parser.add_argument(
+        '--crop',
+        type=image_size,
+        default=None,
+        help='train on random crops HxW of the input (default: whole input)',
+    )
+    parser.add_argument('--epochs', type=int, default=30)
+    parser.add_argument('--batch-size', type=int, default=4)
+    parser.add_argument(
+        '--lr', type=float, default=2e-3, help='AdamW learning rate, cosine-annealed'
+    )
+    parser.add_argument('--weight-decay', type=float, default=1e-4)
+    parser.add_argument(
+        '--balance-power',
+        type=float,
+        default=1.0,
+        help='exponent of the median-frequency class weights (1 = SegNet, 0 = unweighted)',
+    )
+    parser.add_argument(
+        '--max-class-weight',
+        type=float,
+        default=10.0,
+        help='clip of the median-frequency class weights',
+    )
+    parser.add_argument(
+        '--split',
+        choices=SPLITS,
+        default='dataset',
+        help='dataset: trn.txt/val.txt; paper: 1963/653/653 of all ids',
+    )
+    parser.add_argument(
+        '--bootstrap',
+        type=int,
+        default=0,
+        metavar='K',
+        help='train K bootstrap members on resamples of the training ids',
+    )
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument(
+        '--device', default='auto', help='auto (CUDA when present), cpu, cuda, cuda:1, ...'
+    )
+    parser.add_argument(
+        '--threads',
+        type=int,
+        default=None,
+        help='CPU threads for torch (1 is fastest on a busy CPU)',
+    )
+    parser.add_argument(
+        '--resume', action='store_true', help='continue interrupted runs from their last epoch'
+    )
+    parser.add_argument('--quiet', action='store_true', help='no progress bars')
+
+
+def run(args: argparse.Namespace) -> int:
+    """Train the model(s) and print the validation figures of each best checkpoint."""
+    fields = {f.name for f in dataclasses.fields(TrainConfig)}
+    config = TrainConfig(**{k: v for k, v in vars(args).items() if k in fields})
+    if config.threads:
+        torch.set_num_threads(config.threads)
+    split = dataset_split(config.data, config.split, config.seed)
+    jobs: list[tuple[Path, tuple[str, ...], int | None]]
+    if config.bootstrap:
+        config.out.mkdir(parents=True, exist_ok=True)
+        jobs = [
+            (config.out / bootstrap_checkpoint(k), bootstrap_ids(split.train, k, config.seed), k)
+            for k in range(config.bootstrap)
+        ]
+    else:
+        config.out.parent.mkdir(parents=True, exist_ok=True)
+        jobs = [(config.out, split.train, None)]
+    for out, ids, member in jobs:
+        if args.resume and out.is_file() and not state_path(out).is_file():
+            print(f'{out}: already trained, skipped')
+            continue
+        meta = train(
+            config,
+            out,
+            ids,
+            split.val,
+            member=member,
+            resume=args.resume,
+            progress=not args.quiet and sys.stderr.isatty(),
+        ).meta
+        print(
+            f'{out}: val pixel accuracy {meta.metrics["val_pixel_accuracy"]:.4f}, '
+            f'mean IoU {meta.metrics["val_mean_iou"]:.4f}'
+        )
+        for name in AEROSCAPES_CLASSES:
+            iou = meta.metrics['val_class_iou'][name]
+            print(f'  {name:<13}' + ('   absent' if iou is None else f'{iou:9.4f}'))
+    return 0
