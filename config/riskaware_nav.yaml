@@ -8,7 +8,7 @@ segmentation_node:
     num_samples: 5               # T, MC-dropout passes (>= 1, run-time)
     num_bootstraps: 5            # K, bootstrap members used (1..number loaded, run-time)
     risk_weight: 8.0             # lambda (>= 0; 0 = risk-neutral; the paper uses 8; run-time)
-    uncertainty_measure: cost_std  # cost_std (the paper's) | entropy | mutual_information | cost_variance
+    uncertainty_measure: cost_std  # cost_std (the paper's) | entropy | mutual_information | cost_variance | max_prob
     # Traversal cost L per class, Aeroscapes order: Background, Person, Bike, Car, Drone, Boat,
     # Animal, Obstacle, Construction, Vegetation, Road, Sky (the paper's Table I; run-time).
     class_costs: [20.0, 140.0, 130.0, 90.0, 7.0, 80.0, 120.0, 100.0, 110.0, 5.0, 1.0, 150.0]

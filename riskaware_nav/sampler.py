@@ -79,6 +79,8 @@ class Segmentation(NamedTuple):
     """Stochastic outputs used: T, K, T + K, or 1 for ``deterministic``."""
     inference_ms: float
     """Wall time of the call."""
+    confidence: npt.NDArray[np.float32]
+    """max over c of Ô(p, c), the top mean softmax probability, H×W (for calibration)."""
 
 
 class Segmenter:
@@ -224,6 +226,7 @@ class Segmenter:
         )
         labels = _resize(estimate.labels, (height, width), cv2.INTER_NEAREST)
         uncertainty = _resize(estimate.uncertainty, (height, width), cv2.INTER_LINEAR)
+        confidence = _resize(estimate.mean_probs.max(axis=0), (height, width), cv2.INTER_LINEAR)
         return Segmentation(
             labels,
             costs[labels],
@@ -231,6 +234,7 @@ class Segmenter:
             method,
             count,
             (time.perf_counter() - started) * 1e3,
+            confidence,
         )
 
     def _check_request(self, method: str, num_samples: int, num_bootstraps: int) -> None:

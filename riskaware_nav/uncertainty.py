@@ -31,13 +31,15 @@ __all__ = [
     'probabilities',
 ]
 
-MEASURES = ('cost_std', 'entropy', 'mutual_information', 'cost_variance')
+MEASURES = ('cost_std', 'entropy', 'mutual_information', 'cost_variance', 'max_prob')
 """Uncertainty measures V̂; ``cost_std`` (the paper's) is the default everywhere.
 
 - ``cost_std``: mean over classes c of the population std over t of ``cost[c]·O(p, c, t)``.
 - ``cost_variance``: the same with the variance instead of the std (cost units squared).
 - ``entropy``: predictive entropy H[Ô(p, ·)] of the mean softmax (nats).
 - ``mutual_information``: BALD, H[Ô(p, ·)] − mean over t of H[O(p, ·, t)] (nats).
+- ``max_prob``: L(p)·(1 − max over c of Ô(p, c)), the cost weighted by one minus the top
+  probability (cost units; non-zero from a single, deterministic pass).
 """
 
 
@@ -201,6 +203,8 @@ class RunningConfidence:
         class_cost = self._costs[labels.long()]
         if self.measure == 'entropy':
             uncertainty = _entropy(mean_probs, dim=0)
+        elif self.measure == 'max_prob':
+            uncertainty = class_cost * (1 - mean_probs.amax(dim=0))
         elif self.measure == 'mutual_information':
             assert self._mean_entropy is not None
             uncertainty = (_entropy(mean_probs, dim=0) - self._mean_entropy).clamp_(min=0)

@@ -30,6 +30,7 @@ def _reference(probs: np.ndarray, costs: np.ndarray) -> dict[str, np.ndarray]:
     v_hat = np.zeros((height, width))
     entropy = np.zeros((height, width))
     mutual = np.zeros((height, width))
+    max_prob = np.zeros((height, width))
     cost_variance = np.zeros((height, width))
     for i in range(height):
         for j in range(width):
@@ -47,6 +48,7 @@ def _reference(probs: np.ndarray, costs: np.ndarray) -> dict[str, np.ndarray]:
             entropy[i, j] = -sum(m * np.log(m) for m in o_mean if m > 0)
             pass_entropy = [-sum(p * np.log(p) for p in o[t] if p > 0) for t in range(t_count)]
             mutual[i, j] = entropy[i, j] - sum(pass_entropy) / t_count
+            max_prob[i, j] = cost[i, j] * (1 - max(o_mean))
     return {
         'labels': labels,
         'class_cost': cost,
@@ -54,6 +56,7 @@ def _reference(probs: np.ndarray, costs: np.ndarray) -> dict[str, np.ndarray]:
         'cost_variance': cost_variance,
         'entropy': entropy,
         'mutual_information': mutual,
+        'max_prob': max_prob,
     }
 
 
