@@ -1,19 +1,25 @@
-"""The surprise factor on hand-computed paths, and bootstrap confidence intervals."""
+"""The surprise factor on hand-computed paths, bootstrap intervals, AUROC and ECE (checked
+against brute-force and scipy implementations)."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
 import pytest
 
 from riskaware_nav.metrics import (
+    Calibration,
     MetricError,
     PairedDifference,
     Surprise,
+    auroc,
     bootstrap_ci,
+    cluster_bootstrap_ci,
     paired_difference,
     surprise_factor,
+    surprise_value,
 )
 from riskaware_nav.planner import plan
 
@@ -147,3 +153,87 @@ def test_paired_difference_interval_covers_zero_without_a_shift() -> None:
 def test_paired_difference_needs_pairs() -> None:
     with pytest.raises(MetricError, match='must pair up, got 3 and 2'):
         paired_difference([1.0, 2.0, 3.0], [1.0, 2.0])
+
+
+# Surprise definitions, cluster bootstrap, AUROC and ECE
+
+
+def test_surprise_definitions_give_the_hand_computed_values() -> None:
+    assert surprise_value(30.0, 20.0) == pytest.approx(0.5)
+    assert surprise_value(30.0, 20.0, 'expected') == pytest.approx(10 / 30)
+    assert surprise_value(30.0, 20.0, 'log') == pytest.approx(math.log(1.5))
+    assert surprise_value(20.0, 30.0, 'log') == pytest.approx(math.log(1.5))
+    with pytest.raises(MetricError, match="unknown surprise definition 'ratio'"):
+        surprise_value(1.0, 1.0, 'ratio')
+    with pytest.raises(MetricError, match='needs positive costs'):
+        surprise_value(0.0, 1.0, 'log')
+
+
+def test_cluster_bootstrap_is_wider_than_the_path_bootstrap_for_correlated_paths() -> None:
+    rng = np.random.default_rng(0)
+    frame_effect = rng.normal(size=10)
+    clusters = np.repeat(np.arange(10), 20)
+    values = frame_effect[clusters] + 0.1 * rng.normal(size=clusters.size)
+    low, high = cluster_bootstrap_ci(values, clusters)
+    naive_low, naive_high = bootstrap_ci(values)
+    assert low < values.mean() < high
+    assert high - low > 3 * (naive_high - naive_low)
+
+
+def test_cluster_bootstrap_of_singleton_clusters_is_the_plain_bootstrap_distribution() -> None:
+    values = np.random.default_rng(1).normal(size=40)
+    low, high = cluster_bootstrap_ci(values, np.arange(40), resamples=20000)
+    ref_low, ref_high = bootstrap_ci(values, resamples=20000, seed=5)
+    assert low == pytest.approx(ref_low, abs=0.03) and high == pytest.approx(ref_high, abs=0.03)
+
+
+def _brute_force_auroc(scores: np.ndarray, positives: np.ndarray) -> float:
+    """P(score of a positive > score of a negative) + ½ P(tie), over every pair."""
+    pos, neg = scores[positives], scores[~positives]
+    wins = sum(float(p > n) + 0.5 * float(p == n) for p in pos for n in neg)
+    return wins / (len(pos) * len(neg))
+
+
+@pytest.mark.parametrize('seed', [0, 1, 2])
+def test_auroc_equals_the_pairwise_count_and_scipys_mann_whitney_u(seed: int) -> None:
+    from scipy.stats import mannwhitneyu
+
+    rng = np.random.default_rng(seed)
+    positives = rng.random(300) < 0.3
+    scores = np.round(rng.normal(size=300) + positives, 1)  # rounded: many ties
+    expected = _brute_force_auroc(scores, positives)
+    assert auroc(scores, positives) == pytest.approx(expected, abs=1e-12)
+    u = mannwhitneyu(scores[positives], scores[~positives]).statistic
+    assert auroc(scores, positives) == pytest.approx(u / positives.sum() / (~positives).sum())
+    assert auroc(-scores, positives) == pytest.approx(1 - expected)
+    assert math.isnan(auroc(scores, np.zeros(300, bool)))
+
+
+def _loop_ece(confidence: np.ndarray, correct: np.ndarray, bins: int) -> float:
+    """Guo et al.'s ECE with a loop over bins (lower < confidence ≤ upper)."""
+    total = 0.0
+    edges = np.linspace(0, 1, bins + 1)
+    for b, (lower, upper) in enumerate(itertools.pairwise(edges)):
+        inside = (confidence > lower) & (confidence <= upper)
+        if b == 0:
+            inside |= confidence == 0
+        if inside.any():
+            gap = abs(correct[inside].mean() - confidence[inside].mean())
+            total += inside.mean() * gap
+    return total
+
+
+def test_ece_equals_a_loop_over_bins_and_accumulates_frame_by_frame() -> None:
+    rng = np.random.default_rng(3)
+    confidence = np.concatenate([rng.random(2000), [0.0, 1.0, 1 / 15, 2 / 15]])
+    correct = rng.random(confidence.size) < confidence**2
+    calibration = Calibration(15)
+    for part in np.array_split(np.arange(confidence.size), 3):
+        calibration.add(confidence[part], correct[part])
+    assert calibration.ece == pytest.approx(_loop_ece(confidence, correct, 15), abs=1e-12)
+    assert calibration.counts.sum() == confidence.size
+    perfect = Calibration(10)
+    perfect.add(np.full(100, 0.75), np.arange(100) < 75)
+    assert perfect.ece == pytest.approx(0.0, abs=1e-12)
+    with pytest.raises(MetricError, match=r'in \[0, 1\]'):
+        perfect.add([1.5], [True])
