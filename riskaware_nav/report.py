@@ -12,7 +12,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from riskaware_nav.classes import AEROSCAPES_CLASSES, colorize
-from riskaware_nav.evaluation import METHODS, REFERENCE
+from riskaware_nav.evaluation import METHODS, REFERENCE, perception_name
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -20,10 +20,12 @@ if TYPE_CHECKING:
 
     from numpy.typing import NDArray
 
-    from riskaware_nav.evaluation import Evaluation, MethodSummary
+    from riskaware_nav.evaluation import Evaluation, MethodSummary, Perception
 
 __all__ = [
+    'controls_table',
     'headline',
+    'perception_table',
     'report_json',
     'report_markdown',
     'summary_table',
@@ -34,16 +36,31 @@ __all__ = [
 TITLES = {
     'ground_truth': 'Ground Truth',
     'deterministic': 'Deterministic',
+    'max_prob': '1 − max prob',
     'dropout': 'Dropout',
     'bootstrap': 'Bootstraps',
     'combined': 'Combined',
+    'placebo': 'Placebo',
+    'constant': 'Constant',
+    'oracle': 'Oracle',
 }
 COLOURS = {
     'ground_truth': '#2ca02c',
     'deterministic': '#d62728',
+    'max_prob': '#8c564b',
     'dropout': '#1f77b4',
     'bootstrap': '#ff7f0e',
     'combined': '#9467bd',
+    'placebo': '#7f7f7f',
+    'constant': '#bcbd22',
+    'oracle': '#17becf',
+}
+
+
+SURPRISE_TEXT = {
+    'actual': "|E − A| / A (the paper's)",
+    'expected': '|E − A| / E',
+    'log': '|log(E / A)|',
 }
 
 
@@ -55,8 +72,8 @@ def _fmt(value: float, digits: int = 3) -> str:
     return '–' if math.isnan(value) else f'{value:.{digits}f}'
 
 
-def _ci(low: float, high: float) -> str:
-    return '–' if math.isnan(low) else f'[{low:.3f}, {high:.3f}]'
+def _ci(low: float, high: float, digits: int = 3) -> str:
+    return '–' if math.isnan(low) else f'[{low:.{digits}f}, {high:.{digits}f}]'
 
 
 def _nearest_reference(summaries: Sequence[MethodSummary]) -> MethodSummary:
@@ -92,6 +109,10 @@ def report_json(evaluation: Evaluation) -> dict[str, Any]:
             'non_traversable': [AEROSCAPES_CLASSES[c] for c in config.non_traversable],
             'image_topic': config.image_topic,
             'label_topic': config.label_topic,
+            'surprise': config.surprise,
+            'ci': 'cluster bootstrap over frames'
+            if config.ci_unit == 'frame'
+            else 'bootstrap over paths',
         },
         'machine': evaluation.machine,
         'models': evaluation.models,
@@ -104,31 +125,69 @@ def report_json(evaluation: Evaluation) -> dict[str, Any]:
             ],
         },
         'results': [_result_json(s) for s in evaluation.summaries],
+        'perception': [_perception_json(p) for p in evaluation.perception],
     }
 
 
 def _result_json(summary: MethodSummary) -> dict[str, Any]:
-    difference = summary.vs_deterministic
+    setting = summary.setting
+    comparison = summary.vs_deterministic
     return {
-        'method': summary.method,
-        'risk_weight': summary.risk_weight,
+        'method': setting.method,
+        'base': setting.base or None,
+        'measure': setting.measure if setting.method != 'ground_truth' else None,
+        'risk_weight': setting.risk_weight,
         'samples': summary.samples,
-        'num_samples': summary.num_samples,
-        'num_bootstraps': summary.num_bootstraps,
+        'num_samples': setting.num_samples,
+        'num_bootstraps': setting.num_bootstraps,
         'frames': summary.frames,
-        'mean_expected_cost': _number(summary.mean_expected_cost),
-        'mean_actual_cost': _number(summary.mean_actual_cost),
-        'mean_surprise': _number(summary.mean_surprise),
-        'ci95': [_number(v) for v in summary.ci95],
-        'vs_deterministic': None
-        if difference is None
-        else {
-            'mean_difference': difference.mean,
-            'ci95': [difference.low, difference.high],
-        },
         'paths': summary.paths,
         'failed_paths': summary.failed_paths,
+        'mean_expected_cost': _number(summary.mean_expected_cost),
+        'mean_actual_cost': _number(summary.mean_actual_cost),
+        'actual_cost_ci95': [_number(v) for v in summary.actual_cost_ci95],
+        'actual_to_optimal': _number(summary.actual_to_optimal),
+        'mean_signed_error': _number(summary.signed_error),
+        'overestimated_fraction': _number(summary.overestimated),
+        'underestimated_fraction': _number(summary.underestimated),
+        'mean_surprise': _number(summary.mean_surprise),
+        'ci95': [_number(v) for v in summary.ci95],
+        'median_surprise': _number(summary.median_surprise),
+        'vs_deterministic': None
+        if comparison is None
+        else {
+            'surprise_difference': comparison.surprise.mean,
+            'surprise_ci95': [comparison.surprise.low, comparison.surprise.high],
+            'actual_cost_difference': comparison.actual_cost.mean,
+            'actual_cost_ci95': [comparison.actual_cost.low, comparison.actual_cost.high],
+            'win_rate': comparison.win_rate,
+            'pairs': comparison.pairs,
+        },
         'inference_ms': _number(summary.inference_ms),
+    }
+
+
+def _perception_json(perception: Perception) -> dict[str, Any]:
+    calibration = perception.calibration
+    return {
+        'segmentation': perception.name,
+        'pixels': perception.pixels,
+        'pixel_accuracy': _number(perception.pixel_accuracy),
+        'mean_iou': _number(perception.mean_iou),
+        'ece': _number(perception.ece),
+        'reliability': {
+            'bins': calibration.bins,
+            'counts': calibration.counts.tolist(),
+            'confidence': [_number(float(v)) for v in calibration.confidence],
+            'accuracy': [_number(float(v)) for v in calibration.accuracy],
+        },
+        'auroc': {name: _number(value) for name, value in perception.auroc.items()},
+        'cost_error': {
+            'over_fraction': _number(perception.over),
+            'under_fraction': _number(perception.under),
+            'mean_over': _number(perception.mean_over),
+            'mean_under': _number(perception.mean_under),
+        },
     }
 
 
@@ -136,37 +195,104 @@ def _result_json(summary: MethodSummary) -> dict[str, Any]:
 
 
 def summary_table(evaluation: Evaluation) -> str:
-    """Return the paper's Table I for this evaluation, as a Markdown table."""
-    rows = headline(evaluation)
+    """Return the paper's Table I for this evaluation (actual cost first), as Markdown."""
+    return _table(headline(evaluation))
+
+
+def _table(rows: Sequence[MethodSummary]) -> str:
     header = ['Measure', *(title(s) for s in rows)]
+
+    def row(name: str, cell: Callable[[MethodSummary], str]) -> str:
+        return f'| {name} | ' + ' | '.join(cell(s) for s in rows) + ' |'
+
     lines = [
         '| ' + ' | '.join(header) + ' |',
         '|' + '---|' * len(header),
-        '| Expected cost | ' + ' | '.join(_fmt(s.mean_expected_cost) for s in rows) + ' |',
-        '| Actual cost | ' + ' | '.join(_fmt(s.mean_actual_cost) for s in rows) + ' |',
-        '| Surprise factor | ' + ' | '.join(_fmt(s.mean_surprise) for s in rows) + ' |',
-        '| 95% CI | ' + ' | '.join(_ci(*s.ci95) for s in rows) + ' |',
-        '| Δ surprise vs deterministic [95% CI] | '
-        + ' | '.join(_difference(s) for s in rows)
-        + ' |',
-        '| Failed paths | ' + ' | '.join(f'{s.failed_paths}/{s.paths}' for s in rows) + ' |',
+        row('Actual cost', lambda s: _fmt(s.mean_actual_cost, 1)),
+        row('95% CI', lambda s: _ci(*s.actual_cost_ci95, digits=1)),
+        row('Actual / ground-truth optimal', lambda s: _fmt(s.actual_to_optimal)),
+        row('Δ actual cost vs deterministic [95% CI]', lambda s: _difference(s, 'actual_cost')),
+        row('Cheaper than deterministic (win rate)', _win_rate),
+        row('Expected cost', lambda s: _fmt(s.mean_expected_cost, 1)),
+        row('E − A (mean)', lambda s: _fmt(s.signed_error, 1)),
+        row(
+            'E > A / E < A', lambda s: f'{_fmt(s.overestimated, 2)} / {_fmt(s.underestimated, 2)}'
+        ),
+        row('Surprise factor (mean)', lambda s: _fmt(s.mean_surprise)),
+        row('95% CI', lambda s: _ci(*s.ci95)),
+        row('Surprise (median)', lambda s: _fmt(s.median_surprise)),
+        row('Δ surprise vs deterministic [95% CI]', lambda s: _difference(s, 'surprise')),
+        row('Failed paths', lambda s: f'{s.failed_paths}/{s.paths}'),
     ]
     return '\n'.join(lines)
 
 
+def controls_table(evaluation: Evaluation) -> str:
+    """Each headline stochastic setting beside its controls (placebo, constant, oracle, κ = 0)."""
+    lines = []
+    for summary in headline(evaluation):
+        s = summary.setting
+        if s.method not in ('dropout', 'bootstrap', 'combined'):
+            continue
+        related = [
+            other
+            for other in evaluation.summaries
+            if (
+                other.setting.base == s.method
+                and other.setting._replace(method=s.method, base='') == s
+            )
+            or other.setting == s._replace(risk_weight=0.0)
+        ]
+        if related:
+            lines += [_table([summary, *related]), '']
+    return '\n'.join(lines)
+
+
 def title(summary: MethodSummary) -> str:
-    """Return the column title of a summary, e.g. ``Dropout (λ=8 T=5)``."""
-    name = TITLES[summary.method]
-    if summary.method in ('ground_truth', 'deterministic'):
+    """Return the column title of a summary, e.g. ``Dropout (λ=8 T=5)``, ``Dropout κ=0 (T=5)``."""
+    s = summary.setting
+    name = TITLES[s.method]
+    if s.method in ('ground_truth', 'deterministic'):
         return name
-    return f'{name} (' + summary.setting.label().split(' ', 1)[1] + ')'
+    if s.base:
+        name = f'{name} of {TITLES[s.base]}'
+    rest = s.label().split(' ', 1)[1]
+    if s.method in ('dropout', 'bootstrap', 'combined') and s.risk_weight == 0:
+        return f'{name} κ=0 (' + rest.replace('λ=0', '').strip() + ')'
+    return f'{name} ({rest})'
 
 
-def _difference(summary: MethodSummary) -> str:
-    d = summary.vs_deterministic
-    if d is None:
+def _difference(summary: MethodSummary, name: str) -> str:
+    c = summary.vs_deterministic
+    if c is None:
         return '–'
-    return f'{d.mean:+.3f} [{d.low:+.3f}, {d.high:+.3f}]'
+    d = getattr(c, name)
+    digits = 1 if name == 'actual_cost' else 3
+    return f'{d.mean:+.{digits}f} [{d.low:+.{digits}f}, {d.high:+.{digits}f}]'
+
+
+def _win_rate(summary: MethodSummary) -> str:
+    c = summary.vs_deterministic
+    return '–' if c is None else f'{c.win_rate:.2f}'
+
+
+def perception_table(evaluation: Evaluation) -> str:
+    """Pixel-level quality of each segmentation: accuracy, IoU, ECE, AUROC, cost errors."""
+    measures = list(dict.fromkeys(m for p in evaluation.perception for m in p.auroc))
+    lines = [
+        '| Segmentation | Pixel accuracy | Mean IoU | ECE (15 bins) | '
+        + ' | '.join(f'AUROC {m}' for m in measures)
+        + ' | Cost over-predicted (pixels, mean) | Cost under-predicted (pixels, mean) |',
+        '|' + '---|' * (6 + len(measures)),
+    ]
+    for p in evaluation.perception:
+        aurocs = ' | '.join(_fmt(p.auroc.get(m, math.nan)) for m in measures)
+        lines.append(
+            f'| {p.name} | {_fmt(p.pixel_accuracy)} | {_fmt(p.mean_iou)} | {_fmt(p.ece)} | '
+            f'{aurocs} | {_fmt(p.over)}, {_fmt(p.mean_over, 1)} | '
+            f'{_fmt(p.under)}, {_fmt(p.mean_under, 1)} |'
+        )
+    return '\n'.join(lines)
 
 
 def _sweep_table(
@@ -206,10 +332,18 @@ def report_markdown(evaluation: Evaluation, plots: Sequence[Path] = ()) -> str:
         f'{len(frames.skipped)} skipped; {config.pairs} start/goal pairs per frame '
         f'(seed {config.seed}), the same pairs for every method.',
         '',
-        'Surprise = |expected − actual| / actual per path, expected = Σ L(p) (cost of the '
-        'predicted class) and actual = Σ cost of the ground-truth class along the path planned '
-        'on C = L + λ·V̂; the mean is over all paths (a mean of ratios), the 95% CI a bootstrap '
-        'over paths, Δ the paired difference to the deterministic baseline on the same pairs.',
+        'Actual cost A = Σ cost of the ground-truth class along the path planned on '
+        'C = L + λ·V̂, expected E = Σ L(p) (cost of the predicted class); surprise = '
+        + SURPRISE_TEXT[config.surprise]
+        + ' per path, averaged over all paths (a mean of ratios). 95% CIs: '
+        + (
+            'a cluster bootstrap over frames (each frame with all its pairs)'
+            if config.ci_unit == 'frame'
+            else 'a bootstrap over paths'
+        )
+        + '; Δ: paired difference to the deterministic baseline on the same pairs; win rate: '
+        'the fraction of pairs whose path is cheaper in reality than the deterministic one '
+        '(ties half).',
         f'Unlabelled ground-truth pixels (255) count at cost {config.effective_unlabelled_cost:g}'
         + (" (Background's)." if config.unlabelled_cost is None else '.'),
         'Non-traversable classes: '
@@ -221,6 +355,26 @@ def report_markdown(evaluation: Evaluation, plots: Sequence[Path] = ()) -> str:
         summary_table(evaluation),
         '',
     ]
+    controls = controls_table(evaluation)
+    if controls:
+        lines += [
+            '## Controls: how much of the gain comes from the uncertainty itself',
+            '',
+            "Placebo: V̂ of the next frame; constant: the frame's mean V̂ everywhere; oracle: "
+            'V̂ = |L − L_gt|; κ = 0: the averaged labels without the risk term.',
+            '',
+            controls,
+        ]
+    if evaluation.perception:
+        lines += [
+            '## Perception quality',
+            '',
+            'Labelled ground-truth pixels of the evaluated frames. AUROC: how well a score ranks '
+            'misclassified pixels above correct ones (0.5: no better than chance).',
+            '',
+            perception_table(evaluation),
+            '',
+        ]
     table_t = _sweep_table(
         evaluation.summaries, 'dropout', lambda s: s.num_samples, 'Dropout passes T'
     )
@@ -234,17 +388,19 @@ def report_markdown(evaluation: Evaluation, plots: Sequence[Path] = ()) -> str:
     lines += [
         '## Every setting',
         '',
-        '| Method | λ | T | K | Paths | Failed | Expected | Actual | Surprise | 95% CI '
-        '| Δ vs deterministic [95% CI] | Inference ms (median) |',
-        '|---|---|---|---|---|---|---|---|---|---|---|---|',
+        '| Setting | Paths | Failed | Actual | / optimal | Δ actual vs det. [95% CI] | Win rate '
+        '| Expected | E − A | Surprise | 95% CI | Median | Δ surprise vs det. [95% CI] '
+        '| Inference ms (median) |',
+        '|' + '---|' * 14,
     ]
     for s in evaluation.summaries:
         lines.append(
-            f'| {s.method} | {s.risk_weight:g} | {s.num_samples or "–"} | '
-            f'{s.num_bootstraps or "–"} | {s.paths} | {s.failed_paths} | '
-            f'{_fmt(s.mean_expected_cost)} | {_fmt(s.mean_actual_cost)} | '
-            f'{_fmt(s.mean_surprise)} | {_ci(*s.ci95)} | {_difference(s)} | '
-            f'{_fmt(s.inference_ms, 1)} |'
+            f'| {s.setting.label()} | {s.paths} | {s.failed_paths} | '
+            f'{_fmt(s.mean_actual_cost, 1)} | {_fmt(s.actual_to_optimal)} | '
+            f'{_difference(s, "actual_cost")} | {_win_rate(s)} | '
+            f'{_fmt(s.mean_expected_cost, 1)} | {_fmt(s.signed_error, 1)} | '
+            f'{_fmt(s.mean_surprise)} | {_ci(*s.ci95)} | {_fmt(s.median_surprise)} | '
+            f'{_difference(s, "surprise")} | {_fmt(s.inference_ms, 1)} |'
         )
     lines += ['', '## Frames', '']
     if frames.skipped:
@@ -267,6 +423,8 @@ CSV_FIELDS = (
     'frame',
     'stamp_ns',
     'method',
+    'base',
+    'measure',
     'risk_weight',
     'num_samples',
     'num_bootstraps',
@@ -294,6 +452,8 @@ def _write_csv(evaluation: Evaluation, path: Path) -> None:
                     record.frame_index,
                     record.stamp_ns,
                     s.method,
+                    s.base,
+                    s.measure,
                     s.risk_weight,
                     s.num_samples,
                     s.num_bootstraps,
@@ -344,16 +504,17 @@ def _surprise_point(x: float, s: MethodSummary) -> tuple[float, float, float, fl
 def _sweep_plots(evaluation: Evaluation) -> dict[str, Figure]:
     summaries = evaluation.summaries
     by_lambda: dict[str, list[tuple[float, float, float, float]]] = defaultdict(list)
+    actual_by_lambda: dict[str, list[tuple[float, float, float, float]]] = defaultdict(list)
     by_t: dict[str, list[tuple[float, float, float, float]]] = defaultdict(list)
     by_k: dict[str, list[tuple[float, float, float, float]]] = defaultdict(list)
     time_t: dict[str, dict[int, float]] = defaultdict(dict)
     time_k: dict[str, dict[int, float]] = defaultdict(dict)
     for s in summaries:
-        if s.method in ('ground_truth', 'deterministic'):
+        if s.method in ('ground_truth', 'deterministic') or s.setting.base:
             continue
-        t = f' T={s.num_samples}' if s.num_samples else ''
-        k = f' K={s.num_bootstraps}' if s.num_bootstraps else ''
-        by_lambda[f'{s.method}{t}{k}'].append(_surprise_point(s.risk_weight, s))
+        name = perception_name(s.setting)
+        by_lambda[name].append(_surprise_point(s.risk_weight, s))
+        actual_by_lambda[name].append((s.risk_weight, s.mean_actual_cost, *s.actual_cost_ci95))
         if s.method == 'dropout':
             by_t[f'dropout λ={s.risk_weight:g}'].append(_surprise_point(s.num_samples, s))
             time_t['dropout'][s.num_samples] = s.inference_ms
@@ -364,6 +525,9 @@ def _sweep_plots(evaluation: Evaluation) -> dict[str, Figure]:
     plots = {
         'surprise_vs_risk_weight': _line_plot(
             'Surprise factor vs λ', 'risk weight λ', 'mean surprise', by_lambda
+        ),
+        'actual_cost_vs_risk_weight': _line_plot(
+            'Actual path cost vs λ', 'risk weight λ', 'mean actual cost', actual_by_lambda
         ),
         'surprise_vs_samples': _line_plot(
             'Surprise factor vs dropout passes', 'dropout passes T', 'mean surprise', by_t
@@ -385,17 +549,49 @@ def _sweep_plots(evaluation: Evaluation) -> dict[str, Figure]:
         ),
     }
     deterministic = [s for s in summaries if s.method == 'deterministic']
-    lambda_plot = plots['surprise_vs_risk_weight']
-    if lambda_plot is not None and deterministic:
-        axes = lambda_plot.axes[0]
-        axes.axhline(
-            deterministic[0].mean_surprise,
-            color=COLOURS['deterministic'],
-            ls='--',
-            label='deterministic',
-        )
-        axes.legend()
+    for name, value in (
+        ('surprise_vs_risk_weight', 'mean_surprise'),
+        ('actual_cost_vs_risk_weight', 'mean_actual_cost'),
+    ):
+        lambda_plot = plots[name]
+        if lambda_plot is not None and deterministic:
+            axes = lambda_plot.axes[0]
+            axes.axhline(
+                getattr(deterministic[0], value),
+                color=COLOURS['deterministic'],
+                ls='--',
+                label='deterministic',
+            )
+            axes.legend()
+    plots['reliability'] = _reliability(evaluation)
     return {name: figure for name, figure in plots.items() if figure is not None}
+
+
+def _reliability(evaluation: Evaluation) -> Figure | None:
+    """The reliability diagram: accuracy vs confidence per bin, one line per segmentation."""
+    shown = [p for p in evaluation.perception if p.pixels and p.name != 'max_prob']
+    if not shown:
+        return None
+    figure = Figure(figsize=(5, 5), layout='constrained')
+    axes = figure.add_subplot()
+    axes.plot([0, 1], [0, 1], 'k--', lw=1, label='perfect calibration')
+    for p in shown:
+        c = p.calibration
+        filled = c.counts > 0
+        axes.plot(
+            c.confidence[filled],
+            c.accuracy[filled],
+            marker='o',
+            label=f'{p.name} (ECE {p.ece:.3f})',
+        )
+    axes.set_title(f'Reliability ({shown[0].calibration.bins} bins)')
+    axes.set_xlabel('confidence (top mean softmax probability)')
+    axes.set_ylabel('pixel accuracy')
+    axes.set_xlim(0, 1)
+    axes.set_ylim(0, 1)
+    axes.grid(alpha=0.3)
+    axes.legend(fontsize='small')
+    return figure
 
 
 def _qualitative(evaluation: Evaluation) -> Figure | None:

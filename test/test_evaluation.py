@@ -146,26 +146,72 @@ def test_a_pair_without_a_path_is_recorded_as_failed() -> None:
     assert math.isnan(result.surprise) and result.path is None
 
 
-def test_summary_is_a_mean_of_ratios_paired_with_the_baseline() -> None:
-    def record(setting: Setting, frame: int, pair: int, expected: float, actual: float):
-        from riskaware_nav.evaluation import PathResult
+def _record(setting: Setting, frame: int, pair: int, expected: float, actual: float):
+    from riskaware_nav.evaluation import PathResult
 
-        surprise = abs(expected - actual) / actual
-        result = PathResult(pair, (0, 0), (1, 1), expected, actual, surprise, 2, None, None)
-        return PathRecord(setting, frame, 0, result)
+    surprise = abs(expected - actual) / actual
+    result = PathResult(pair, (0, 0), (1, 1), expected, actual, surprise, 2, None, None)
+    return PathRecord(setting, frame, 0, result)
 
+
+def test_summary_is_a_mean_of_ratios_paired_with_the_baseline_and_the_optimum() -> None:
     base = Setting('deterministic', 0.0, 0, 0)
     ours = Setting('dropout', 8.0, 5, 0)
-    baseline = [record(base, 0, 0, 1.0, 2.0), record(base, 0, 1, 10.0, 100.0)]
-    records = [record(ours, 0, 0, 2.0, 2.0), record(ours, 0, 1, 50.0, 100.0)]
-    summary = summarize(ours, records, [12.0, 14.0, 40.0], baseline)
+    best = Setting('ground_truth', 0.0, 0, 0)
+    baseline = [_record(base, 0, 0, 1.0, 2.0), _record(base, 0, 1, 10.0, 100.0)]
+    optimal = [_record(best, 0, 0, 1.0, 1.0), _record(best, 0, 1, 50.0, 50.0)]
+    records = [_record(ours, 0, 0, 2.0, 2.0), _record(ours, 0, 1, 50.0, 100.0)]
+    summary = summarize(ours, records, [12.0, 14.0, 40.0], baseline, optimal)
     assert summary.mean_surprise == pytest.approx((0.0 + 0.5) / 2)  # not |52 − 102| / 102
+    assert summary.median_surprise == pytest.approx(0.25)
     assert summary.mean_expected_cost == 26.0 and summary.mean_actual_cost == 51.0
+    assert summary.actual_to_optimal == pytest.approx(51.0 / 25.5)
+    assert summary.signed_error == pytest.approx(-25.0)
+    assert (summary.overestimated, summary.underestimated) == (0.0, 0.5)
     assert summary.inference_ms == 14.0 and summary.samples == 5  # the median
-    assert summary.vs_deterministic is not None
-    assert summary.vs_deterministic.mean == pytest.approx(((0 - 0.5) + (0.5 - 0.9)) / 2)
+    comparison = summary.vs_deterministic
+    assert comparison is not None and comparison.pairs == 2
+    assert comparison.surprise.mean == pytest.approx(((0 - 0.5) + (0.5 - 0.9)) / 2)
+    assert comparison.actual_cost.mean == pytest.approx(0.0)
+    assert comparison.win_rate == pytest.approx(0.5)  # one tie (2 = 2), one tie (100 = 100)
     low, high = summary.ci95
     assert low <= summary.mean_surprise <= high
+
+
+def test_the_frame_bootstrap_is_wider_than_the_path_bootstrap_when_frames_differ() -> None:
+    ours = Setting('dropout', 8.0, 5, 0)
+    records = [
+        _record(ours, frame, pair, 1.0 + frame + 0.01 * pair, 10.0)
+        for frame in range(6)
+        for pair in range(10)
+    ]
+    by_frame = summarize(ours, records, [])
+    by_path = summarize(ours, records, [], ci_unit='path')
+    assert by_frame.mean_surprise == by_path.mean_surprise
+    width = by_frame.ci95[1] - by_frame.ci95[0]
+    assert width > 2 * (by_path.ci95[1] - by_path.ci95[0])
+
+
+def test_controls_and_the_one_pass_baseline_expand_from_the_risk_aware_settings() -> None:
+    got = settings(
+        ['deterministic', 'max_prob', 'dropout'],
+        [8],
+        [5],
+        [3],
+        controls=['placebo', 'oracle', 'kappa0'],
+    )
+    assert got == [
+        Setting('deterministic', 0.0, 0, 0),
+        Setting('max_prob', 8.0, 0, 0, 'max_prob'),
+        Setting('dropout', 8.0, 5, 0),
+        Setting('dropout', 0.0, 5, 0),
+        Setting('placebo', 8.0, 5, 0, base='dropout'),
+        Setting('oracle', 8.0, 5, 0, base='dropout'),
+    ]
+    assert got[4].request == got[2] and got[4].samples == 5
+    assert got[1].segmentation_key == ('deterministic', 0, 0, 'max_prob')
+    with pytest.raises(EvaluationError, match=r"unknown controls \['sham'\]"):
+        settings(['dropout'], [8], [5], [5], controls=['sham'])
 
 
 def test_settings_expand_the_sweep_once_per_combination() -> None:
@@ -266,7 +312,7 @@ def test_evaluate_cli_writes_the_report(tmp_path: Path) -> None:
     out = tmp_path / 'out'
     result = cli('evaluate', bag, '--methods', 'ground_truth', '--pairs', '3', '--out', out)
     assert result.returncode == 0, result.stderr
-    assert 'Surprise factor | 0.000' in result.stdout
+    assert 'Surprise factor (mean) | 0.000' in result.stdout
     assert {p.name for p in out.iterdir()} >= {'report.json', 'report.md', 'paths.csv'}
 
 

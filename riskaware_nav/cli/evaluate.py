@@ -8,6 +8,8 @@ from pathlib import Path
 from riskaware_nav.bags import IMAGE_TOPIC, LABEL_TOPIC, check_bag
 from riskaware_nav.classes import AEROSCAPES_CLASSES
 from riskaware_nav.evaluation import (
+    CI_UNITS,
+    CONTROLS,
     METHODS,
     EvaluationConfig,
     EvaluationError,
@@ -15,6 +17,8 @@ from riskaware_nav.evaluation import (
     load_segmenter,
     settings,
 )
+from riskaware_nav.metrics import SURPRISE_DEFINITIONS
+from riskaware_nav.uncertainty import MEASURES
 
 
 def add_model_arguments(parser: argparse.ArgumentParser) -> None:
@@ -48,6 +52,29 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         '--bootstraps', nargs='+', type=int, default=[5], metavar='K', help='bootstrap members'
     )
+    parser.add_argument(
+        '--measure', default='cost_std', choices=MEASURES, help='uncertainty measure V̂'
+    )
+    parser.add_argument(
+        '--controls',
+        nargs='*',
+        default=[],
+        choices=CONTROLS,
+        metavar='CONTROL',
+        help=f'controls of each risk-aware setting, from {", ".join(CONTROLS)}',
+    )
+    parser.add_argument(
+        '--surprise',
+        default='actual',
+        choices=SURPRISE_DEFINITIONS,
+        help="actual: |E−A|/A (the paper's), expected: |E−A|/E, log: |log(E/A)|",
+    )
+    parser.add_argument(
+        '--ci-unit',
+        default='frame',
+        choices=CI_UNITS,
+        help='bootstrap resampling unit: frames with their pairs, or single paths',
+    )
     parser.add_argument('--pairs', type=int, default=10, help='start/goal pairs per frame')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument(
@@ -72,13 +99,24 @@ def run(args: argparse.Namespace) -> int:
     from riskaware_nav.report import summary_table, write_report
 
     config = EvaluationConfig(
-        settings=tuple(settings(args.methods, args.risk_weights, args.samples, args.bootstraps)),
+        settings=tuple(
+            settings(
+                args.methods,
+                args.risk_weights,
+                args.samples,
+                args.bootstraps,
+                measure=args.measure,
+                controls=args.controls,
+            )
+        ),
         pairs=args.pairs,
         seed=args.seed,
         unlabelled_cost=args.unlabelled_cost,
         non_traversable=tuple(_class_index(name) for name in args.non_traversable),
         image_topic=args.image_topic,
         label_topic=args.label_topic,
+        surprise=args.surprise,
+        ci_unit=args.ci_unit,
     )
     check_bag(args.bag, image_topic=args.image_topic, label_topic=args.label_topic)
     segmenter = None

@@ -1,10 +1,14 @@
 """evaluator_node: replay a bag through the running graph and score it with the surprise factor.
 
-For every setting (method, λ, T, K) it sets the segmentation node's parameters, publishes each
-frame, waits for that frame's RiskCostMap (matched by stamp; resent after a timeout, reported
-skipped if it never comes), plans every start/goal pair through the planner's /plan_path
-service, and scores the paths against the bag's ground-truth labels. The numbers are those of
-``riskaware-nav evaluate`` for the same seed.
+It runs the evaluation loop of ``riskaware-nav evaluate`` (:func:`run_evaluation`) with the graph
+as the map source: for every requested setting (method, λ, T, K, measure, class costs) it sets
+the segmentation node's parameters, publishes each frame, waits for that frame's RiskCostMap
+(matched by stamp and checked against the settings: a map made with other settings is refused;
+resent after a timeout, reported skipped if it never comes) and its confidence image, and plans
+the setting's pairs through the planner's plan_path service. Ground truth, controls and the
+κ = 0 rows are planned in-process on maps built from those answers; the ground-truth maps go on
+``evaluation/ground_truth_map``, never on the live ``risk_costmap/full``. The report is that of
+``riskaware-nav evaluate`` for the same bag and seed.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import numpy.typing as npt
 import rclpy
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.srv import GetPlan
+from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.srv import SetParameters
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -28,24 +33,22 @@ from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
 from riskaware_nav.bags import IMAGE_TOPIC, LABEL_TOPIC, check_bag
-from riskaware_nav.classes import AEROSCAPES_CLASSES
+from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
 from riskaware_nav.evaluation import (
     Evaluation,
     EvaluationConfig,
-    PathRecord,
+    MapAnswer,
     PreparedFrame,
-    QualitativeFrame,
     Setting,
-    SkippedFrame,
-    evaluate_paths,
-    machine,
+    map_mismatch,
     prepare_frames,
+    run_evaluation,
     settings,
-    summarize_all,
 )
 from riskaware_nav.grid import MapGeometry, cell_centre, point_to_pixel
 from riskaware_nav.msg import EvaluationSummary, MethodResult, RiskCostMap
 from riskaware_nav.nodes._main import run_node
+from riskaware_nav.nodes.cdr import read_image
 from riskaware_nav.nodes.messages import (
     MAP_QOS,
     costmap_layer,
@@ -69,6 +72,10 @@ PARAMETERS: dict[str, Any] = {
     'risk_weights': [8.0],
     'samples': [5],
     'bootstraps': [5],
+    'measure': 'cost_std',
+    'surprise': 'actual',
+    'ci_unit': 'frame',
+    'class_costs': [float(c) for c in DEFAULT_CLASS_COSTS],
     'pairs': 10,
     'seed': 0,
     'unlabelled_cost': -1.0,
@@ -78,6 +85,8 @@ PARAMETERS: dict[str, Any] = {
     'frame_id': 'map',
     'shutdown_when_done': True,
 }
+LIST_PARAMETERS = ('controls', 'non_traversable')
+"""String-list parameters, empty by default: controls and class names planned impassable."""
 
 
 SUMMARY_ACK_TIMEOUT_S = 5.0
@@ -98,35 +107,58 @@ class EvaluatorNode(Node):
         super().__init__('evaluator_node')
         for name, default in PARAMETERS.items():
             self.declare_parameter(name, default)
+        for name in LIST_PARAMETERS:
+            self.declare_parameter(name, [], ParameterDescriptor(dynamic_typing=True))
         p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        p.update({name: list(self.get_parameter(name).value) for name in LIST_PARAMETERS})
         if not p['bag']:
             raise ValueError('the bag parameter is required (-p bag:=PATH)')
         self._bag = Path(p['bag'])
         check_bag(self._bag, image_topic=p['image_topic'], label_topic=p['label_topic'])
+        unknown = sorted(set(p['non_traversable']) - set(AEROSCAPES_CLASSES))
+        if unknown:
+            raise ValueError(f'non_traversable: unknown classes {unknown}')
         self._config = EvaluationConfig(
             settings=tuple(
-                settings(p['methods'], p['risk_weights'], p['samples'], p['bootstraps'])
+                settings(
+                    p['methods'],
+                    p['risk_weights'],
+                    p['samples'],
+                    p['bootstraps'],
+                    measure=p['measure'],
+                    controls=p['controls'],
+                )
             ),
             pairs=p['pairs'],
             seed=p['seed'],
+            class_costs=tuple(float(c) for c in p['class_costs']),
             unlabelled_cost=None if p['unlabelled_cost'] < 0 else p['unlabelled_cost'],
+            non_traversable=tuple(AEROSCAPES_CLASSES.index(n) for n in p['non_traversable']),
             image_topic=p['image_topic'],
             label_topic=p['label_topic'],
+            surprise=p['surprise'],
+            ci_unit=p['ci_unit'],
         )
         self._p = p
         self.exit_code = 0
         self._started = time.monotonic()
         self._maps: dict[int, list[RiskCostMap]] = {}
+        self._confidence: dict[int, npt.NDArray[np.float32]] = {}
         self._arrived = threading.Condition()
+        self._configured: Setting | None = None
         self._image_pub = self.create_publisher(
             Image, 'uav/camera/image_raw', image_qos('reliable')
         )
-        self._gt_pub = self.create_publisher(RiskCostMap, 'risk_costmap/full', MAP_QOS)
+        self._gt_pub = self.create_publisher(RiskCostMap, 'evaluation/ground_truth_map', MAP_QOS)
         self._summary_pub = self.create_publisher(EvaluationSummary, 'evaluation/summary', MAP_QOS)
         self.create_subscription(RiskCostMap, 'risk_costmap/full', self._on_map, MAP_QOS)
+        self.create_subscription(
+            Image, 'segmentation/confidence', self._on_confidence, MAP_QOS, raw=True
+        )
         self._planner = self.create_client(GetPlan, 'plan_path')
+        # Relative: resolved in this node's namespace, and remappable.
         self._parameters = self.create_client(
-            SetParameters, f'/{p["segmentation_node"]}/set_parameters'
+            SetParameters, f'{p["segmentation_node"]}/set_parameters'
         )
         self._worker = threading.Thread(target=self._run, name='evaluation', daemon=True)
         self._worker.start()
@@ -136,6 +168,20 @@ class EvaluatorNode(Node):
     def _on_map(self, msg: RiskCostMap) -> None:
         with self._arrived:
             self._maps.setdefault(stamp_ns(msg.header.stamp), []).append(msg)
+            self._arrived.notify_all()
+
+    def _on_confidence(self, data: bytes) -> None:
+        try:
+            msg = read_image(data)
+            if msg.encoding != '32FC1' or msg.step < 4 * msg.width:
+                raise ValueError(f'{msg.encoding} {msg.width}×{msg.height} step {msg.step}')
+            rows = np.frombuffer(msg.data, dtype='<f4', count=msg.height * msg.step // 4)
+            confidence = rows.reshape(msg.height, msg.step // 4)[:, : msg.width]
+        except ValueError as exc:
+            self.get_logger().warning(f'ignoring an unreadable confidence image: {exc}')
+            return
+        with self._arrived:
+            self._confidence[stamp_ns(msg.header.stamp)] = np.asarray(confidence, np.float32)
             self._arrived.notify_all()
 
     def _call(self, client: Any, request: Any, timeout: float) -> Any:
@@ -156,64 +202,106 @@ class EvaluatorNode(Node):
         if time.monotonic() > deadline:
             raise EvaluationAbortedError(f'no {what} within {deadline:.0f} s')
 
-    def _configure(self, setting: Setting) -> None:
-        """Set the segmentation node's method, T, K and λ."""
+    def _configure(self, request: Setting) -> None:
+        """Set the segmentation node's method, T, K, λ, measure and class costs."""
+        names = [AEROSCAPES_CLASSES[c] for c in self._config.non_traversable]
         values = {
-            'method': setting.method,
-            'num_samples': max(setting.num_samples, 1),
-            'num_bootstraps': max(setting.num_bootstraps, 1),
-            'risk_weight': setting.risk_weight,
+            'method': request.segmenter_method,
+            'num_samples': max(request.num_samples, 1),
+            'num_bootstraps': max(request.num_bootstraps, 1),
+            'risk_weight': request.risk_weight,
+            'uncertainty_measure': request.measure,
+            'class_costs': list(self._config.class_costs),
+            'non_traversable': names or [''],  # [''] is a string array; [] has no type
         }
-        request = SetParameters.Request(
+        request_msg = SetParameters.Request(
             parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
         )
-        response = self._call(self._parameters, request, 60.0)
+        response = self._call(self._parameters, request_msg, 60.0)
         rejected = [r.reason for r in response.results if not r.successful]
         if rejected:
             raise EvaluationAbortedError(f'segmentation node rejected {values}: {rejected}')
+        self._configured = request
 
-    def _costmap(self, setting: Setting, frame: PreparedFrame) -> RiskCostMap | None:
-        """The frame's cost map for the setting (resending the frame), None on timeout."""
+    # -- the map source of the evaluation loop ----------------------------------------------
+
+    def segment(self, frame: PreparedFrame, request: Setting) -> MapAnswer | str:
+        """The graph's map of the frame for ``request`` (resending the frame), or why none."""
+        if request != self._configured:
+            self._configure(request)
         header = Header(frame_id='uav_camera')
         header.stamp.sec, header.stamp.nanosec = divmod(frame.stamp_ns, 1_000_000_000)
-        if setting.method == 'ground_truth':
-            msg = self._ground_truth_map(header, frame)
-            self._gt_pub.publish(msg)
-            return msg
         image = image_msg(header, frame.image, 'rgb8')
         timeout = self._p['result_timeout']
+        refused: list[str] = []
         for _ in range(1 + self._p['max_resends']):
-            self._image_pub.publish(image)
-            deadline = time.monotonic() + timeout
             with self._arrived:
-                while True:
-                    found = [m for m in self._maps.pop(frame.stamp_ns, []) if _made_by(m, setting)]
-                    if found:
-                        return found[-1]
-                    if time.monotonic() > deadline or not rclpy.ok(context=self.context):
-                        break
-                    self._arrived.wait(0.1)
-            self.get_logger().warning(f'no cost map for frame {frame.index} in {timeout} s')
+                self._confidence.pop(frame.stamp_ns, None)
+            self._image_pub.publish(image)
+            found = self._wait_for_map(frame, request, time.monotonic() + timeout, refused)
+            if found is not None:
+                return found
+            self.get_logger().warning(
+                f'no cost map made with {request.label()} for frame {frame.index} in {timeout} s'
+            )
+        reason = f'timeout: no cost map made with {request.label()}'
+        if refused:
+            reason += f' (refused {len(refused)} made with {refused[-1]})'
+        return reason
+
+    def _wait_for_map(
+        self, frame: PreparedFrame, request: Setting, deadline: float, refused: list[str]
+    ) -> MapAnswer | None:
+        """Wait for the frame's map made with ``request`` and its confidence image."""
+        accepted: RiskCostMap | None = None
+        with self._arrived:
+            while rclpy.ok(context=self.context) and time.monotonic() < deadline:
+                for msg in self._maps.pop(frame.stamp_ns, []):
+                    problem = map_mismatch(
+                        request,
+                        self._config,
+                        method=msg.method,
+                        measure=msg.uncertainty_measure,
+                        num_samples=msg.num_samples,
+                        risk_weight=msg.risk_weight,
+                        class_costs=msg.class_costs,
+                    )
+                    if problem is None:
+                        accepted = msg
+                    else:
+                        refused.append(problem)
+                        self.get_logger().warning(
+                            f'refusing the cost map of frame {frame.index}: made with {problem}'
+                        )
+                confidence = self._confidence.get(frame.stamp_ns)
+                if accepted is not None and confidence is not None:
+                    geometry = geometry_of(accepted.info)
+                    plan = self._plan_fn(geometry, accepted.header.frame_id, frame.stamp_ns)
+                    return MapAnswer(_segmentation(accepted, confidence), plan)
+                self._arrived.wait(0.1)
         return None
 
-    def _ground_truth_map(self, header: Header, frame: PreparedFrame) -> RiskCostMap:
+    def ground_truth(self, frame: PreparedFrame, cost: npt.NDArray[np.float32]) -> None:
+        """Publish the frame's ground-truth cost map on evaluation/ground_truth_map."""
         height, width = frame.labels.shape
-        header = Header(stamp=header.stamp, frame_id=self._p['frame_id'])
-        return risk_costmap_msg(
+        header = Header(frame_id=self._p['frame_id'])
+        header.stamp.sec, header.stamp.nanosec = divmod(frame.stamp_ns, 1_000_000_000)
+        msg = risk_costmap_msg(
             header,
             MapGeometry(height, width, 1.0, 0.0, 0.0),
             method='ground_truth',
             measure='none',
             num_samples=0,
             risk_weight=0.0,
-            class_cost=frame.gt_cost,
-            uncertainty=np.zeros_like(frame.gt_cost),
-            cost=frame.gt_cost,
+            class_cost=cost,
+            uncertainty=np.zeros_like(cost),
+            cost=cost,
             labels=frame.labels,
             class_names=AEROSCAPES_CLASSES,
-            class_costs=np.asarray(self._config.class_costs, dtype=np.float32),
+            class_costs=self._config.planned_class_costs,
             inference_ms=0.0,
         )
+        self._gt_pub.publish(msg)
 
     def _plan_fn(self, geometry: MapGeometry, map_frame: str, stamp: int) -> Any:
         """plan_fn(start, goal) -> path for evaluate_paths, through /plan_path."""
@@ -256,51 +344,12 @@ class EvaluatorNode(Node):
 
     def _evaluate(self) -> None:
         log = self.get_logger()
-        account, frames = prepare_frames(self._bag, self._config)
+        account, frames = prepare_frames(self._bag, self._config, progress=False)
         log.info(
             f'{len(frames)} of {account.total} frames usable, '
             f'{len(self._config.settings)} settings'
         )
-        records: list[PathRecord] = []
-        timings: dict[Setting, list[float]] = {s: [] for s in self._config.settings}
-        timed_out: dict[int, SkippedFrame] = {}
-        figure = (
-            QualitativeFrame(frames[0].index, frames[0].image, frames[0].labels)
-            if frames
-            else None
-        )
-        for setting in self._config.settings:
-            if setting.method != 'ground_truth':
-                self._configure(setting)
-            for frame in frames:
-                msg = self._costmap(setting, frame)
-                if msg is None:
-                    reason = f'timeout: no cost map for {setting.label()}'
-                    timed_out.setdefault(
-                        frame.index, SkippedFrame(frame.index, frame.stamp_ns, reason)
-                    )
-                    continue
-                geometry, class_cost = geometry_of(msg.info), costmap_layer(msg, 'class_cost')
-                plan_fn = self._plan_fn(geometry, msg.header.frame_id, frame.stamp_ns)
-                results = evaluate_paths(frame.pairs, plan_fn, class_cost, frame.gt_cost)
-                records.extend(
-                    PathRecord(setting, frame.index, frame.stamp_ns, r._replace(path=None))
-                    for r in results
-                )
-                timings[setting].append(float(msg.inference_ms))
-                if figure is not None and frame.index == figure.index:
-                    if results[0].path is not None:
-                        figure.paths[setting] = results[0].path
-                    if setting.method != 'ground_truth':
-                        figure.segmentations.setdefault(setting.method, _segmentation(msg))
-            log.info(f'{setting.label()}: {len(frames)} frames done')
-        records = [r for r in records if r.frame_index not in timed_out]
-        account.skipped.extend(timed_out.values())
-        account.evaluated = len(frames) - len(timed_out)
-        summaries = summarize_all(self._config, records, timings)
-        evaluation = Evaluation(
-            self._bag, self._config, account, summaries, records, figure, machine()
-        )
+        evaluation = run_evaluation(self._bag, account, frames, self._config, self, progress=False)
         written = write_report(evaluation, Path(self._p['output_dir']))
         self._summary_pub.publish(_summary_msg(evaluation, self.get_clock().now().to_msg()))
         # Delivered before the node shuts down (shutdown_when_done), not lost in flight.
@@ -318,15 +367,8 @@ class EvaluatorNode(Node):
         super().destroy_node()
 
 
-def _made_by(msg: RiskCostMap, setting: Setting) -> bool:
-    """Whether a cost map is the segmentation node's answer for this setting."""
-    return msg.method == setting.method and math.isclose(
-        msg.risk_weight, setting.risk_weight, rel_tol=1e-6, abs_tol=1e-6
-    )
-
-
-def _segmentation(msg: RiskCostMap) -> Segmentation:
-    """The Segmentation a RiskCostMap carries (for the qualitative figure)."""
+def _segmentation(msg: RiskCostMap, confidence: npt.NDArray[np.float32]) -> Segmentation:
+    """The Segmentation a RiskCostMap and its confidence image carry."""
     return Segmentation(
         costmap_layer(msg, 'labels', np.uint8),
         costmap_layer(msg, 'class_cost'),
@@ -334,6 +376,7 @@ def _segmentation(msg: RiskCostMap) -> Segmentation:
         msg.method,
         msg.num_samples,
         msg.inference_ms,
+        confidence,
     )
 
 
@@ -350,7 +393,7 @@ def _summary_msg(evaluation: Evaluation, stamp: Any) -> EvaluationSummary:
     for s in evaluation.summaries:
         msg.results.append(
             MethodResult(
-                method=s.method,
+                method=f'{s.method}/{s.setting.base}' if s.setting.base else s.method,
                 risk_weight=s.risk_weight,
                 num_samples=s.samples,
                 mean_expected_cost=s.mean_expected_cost,

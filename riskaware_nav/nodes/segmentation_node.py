@@ -109,6 +109,8 @@ class SegmentationNode(Node):
             name: self.create_publisher(Image, f'segmentation/{name}', 1)
             for name in ('labels', 'colour', 'uncertainty', 'uncertainty/heat_map', 'overlay')
         }
+        # The top mean softmax probability per cell (32FC1), for calibration (evaluator_node).
+        self._confidence_pub = self.create_publisher(Image, 'segmentation/confidence', MAP_QOS)
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         # DDS keeps a few frames so every one reaches the callback: the node's own depth-1
         # slot does the dropping, and counts it.
@@ -306,6 +308,8 @@ class SegmentationNode(Node):
         )
         values = cost_to_occupancy(cost, p['occupancy_max_cost'])
         self._grid_pub.publish(occupancy_grid_cdr(header, geometry, values))
+        if self._confidence_pub.get_subscription_count() > 0:
+            self._confidence_pub.publish(image_msg(header, seg.confidence, '32FC1'))
         self._publish_debug(header, frame.image, seg.labels, seg.uncertainty)
         self._counts['processed'] += 1
         self._last_inference_ms = seg.inference_ms

@@ -2,21 +2,32 @@
 
 from __future__ import annotations
 
+import csv
 import json
+import math
+import os
 import subprocess
+import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
-from riskaware_nav.msg import EvaluationSummary
+import yaml
+from riskaware_nav.msg import EvaluationSummary, RiskCostMap
 
 from riskaware_nav.bags import LabelledImage, write_bag
-from riskaware_nav.evaluation import EvaluationConfig, evaluate_bag, settings
+from riskaware_nav.classes import AEROSCAPES_CLASSES
 from riskaware_nav.nodes.messages import MAP_QOS
-from riskaware_nav.sampler import Segmenter
 from riskaware_nav.synth import render_scene
 from ros_harness import Probe, Processes, resolve_executable, ros_env
 
-METHODS = ['ground_truth', 'deterministic', 'dropout', 'bootstrap']
+TOOLS = Path(__file__).resolve().parents[1] / 'tools'
+
+METHODS = ['ground_truth', 'deterministic', 'max_prob', 'dropout', 'bootstrap']
+CONTROLS = ['placebo', 'constant', 'oracle', 'kappa0']
+TIMING = ('machine', 'models', 'inference_ms')
+"""What may differ between two runs of one evaluation: the machine's load, the time taken and
+the model description that only the in-process run knows."""
 
 
 @pytest.fixture
@@ -28,61 +39,141 @@ def small_bag(tmp_path: Path) -> Path:
     return bag
 
 
-def test_the_graph_gives_the_offline_numbers_for_the_same_seed(
+def _without_timing(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _without_timing(v) for k, v in value.items() if k not in TIMING}
+    if isinstance(value, list):
+        return [_without_timing(v) for v in value]
+    return value
+
+
+def test_the_node_and_the_command_write_the_same_report_for_the_same_bag_and_seed(
     probe: Probe,
     processes: Processes,
     small_bag: Path,
     segmentation_params: Path,
-    tiny_weights: dict[str, object],
+    tiny_weights: dict[str, Any],
     tmp_path: Path,
 ) -> None:
-    summaries = probe.collect(EvaluationSummary, '/evaluation/summary', MAP_QOS)
+    # The whole graph in a namespace: the evaluator's set_parameters client is relative.
+    namespace = ['-r', '__ns:=/robot1']
+    summaries = probe.collect(EvaluationSummary, '/robot1/evaluation/summary', MAP_QOS)
+    ground_truth = probe.collect(RiskCostMap, '/robot1/evaluation/ground_truth_map', MAP_QOS)
+    live = probe.collect(RiskCostMap, '/robot1/risk_costmap/full', MAP_QOS)
+    params = yaml.safe_load(segmentation_params.read_text())  # keyed by the namespaced name
+    namespaced = tmp_path / 'namespaced.yaml'
+    namespaced.write_text(yaml.safe_dump({'/robot1/segmentation_node': params.popitem()[1]}))
     seg = processes.ros2_run(
-        'segmentation_node', '--ros-args', '--params-file', str(segmentation_params)
+        'segmentation_node', '--ros-args', *namespace, '--params-file', str(namespaced)
     )
-    planner = processes.ros2_run('planner_node')
+    planner = processes.ros2_run('planner_node', '--ros-args', *namespace)
     out = tmp_path / 'graph'
+    common = {'pairs': '3', 'samples': '[2]', 'bootstraps': '[2]', 'seed': '4'}
+    parameters = {
+        **common,
+        'bag': str(small_bag),
+        'output_dir': str(out),
+        'methods': json.dumps(METHODS),
+        'controls': json.dumps(CONTROLS),
+        'non_traversable': '[Car]',
+        'result_timeout': '20.0',
+    }
     evaluator = processes.ros2_run(
         'evaluator_node',
         '--ros-args',
-        '-p',
-        f'bag:={small_bag}',
-        '-p',
-        f'output_dir:={out}',
-        '-p',
-        'pairs:=3',
-        '-p',
-        'samples:=[2]',
-        '-p',
-        'bootstraps:=[2]',
-        '-p',
-        f'methods:={json.dumps(METHODS)}',
+        *namespace,
+        *(arg for k, v in parameters.items() for arg in ('-p', f'{k}:={v}')),
     )
     probe.wait_for_messages(summaries, 1, seg, planner, evaluator, timeout=240)
     evaluator.process.wait(timeout=30)
     assert evaluator.process.returncode == 0, evaluator.output
+    assert 'refusing' not in evaluator.output
     graph = json.loads((out / 'report.json').read_text())
     assert graph['frames']['total'] == 3 and graph['frames']['evaluated'] == 3
+    probe.spin_until(lambda: bool(ground_truth), 10.0, 'a ground-truth map')
+    assert {m.method for m in ground_truth} == {'ground_truth'}
+    assert all(m.method != 'ground_truth' for m in live)  # never on the live topic
+    assert all(math.isinf(m.class_costs[AEROSCAPES_CLASSES.index('Car')]) for m in live)
 
-    segmenter = Segmenter.from_checkpoints(
-        tiny_weights['dropout_checkpoint'], tiny_weights['bootstrap_checkpoints']
+    offline = tmp_path / 'offline'
+    command = [
+        *('evaluate', str(small_bag), '--out', str(offline), '--device', 'cpu'),
+        *('--pairs', common['pairs'], '--samples', '2', '--bootstraps', '2', '--seed', '4'),
+        *('--methods', *METHODS, '--controls', *CONTROLS, '--non-traversable', 'Car'),
+        '--checkpoints',
+        tiny_weights['dropout_checkpoint'],
+        *tiny_weights['bootstrap_checkpoints'],
+    ]
+    code = 'import sys; from riskaware_nav.cli import main; sys.exit(main())'
+    result = subprocess.run(
+        [sys.executable, '-c', code, *command],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, 'OMP_NUM_THREADS': '1'},  # one torch thread, as in the node
     )
-    config = EvaluationConfig(settings=tuple(settings(METHODS, [8.0], [2], [2])), pairs=3)
-    offline = evaluate_bag(small_bag, segmenter, config, progress=False)
-    assert len(graph['results']) == len(offline.summaries) == 4
-    for node_result, summary in zip(graph['results'], offline.summaries, strict=True):
-        assert node_result['method'] == summary.method
-        assert node_result['paths'] == summary.paths == 9
-        assert node_result['mean_surprise'] == pytest.approx(summary.mean_surprise, rel=1e-9)
-        assert node_result['mean_expected_cost'] == pytest.approx(
-            summary.mean_expected_cost, rel=1e-9
-        )
-        assert node_result['mean_actual_cost'] == pytest.approx(summary.mean_actual_cost, rel=1e-9)
-    ground_truth = graph['results'][0]
-    assert ground_truth['mean_surprise'] == 0.0
+    assert result.returncode == 0, result.stderr
+    cli = json.loads((offline / 'report.json').read_text())
+    assert _without_timing(graph) == _without_timing(cli)
+    # Path by path too; a failed pair's message names the planner that failed.
+    graph_paths, cli_paths = (
+        [[*row[:-1], bool(row[-1])] for row in csv.reader((folder / 'paths.csv').open())]
+        for folder in (out, offline)
+    )
+    assert graph_paths == cli_paths
+    methods = {r['method'] for r in graph['results']}
+    assert set(METHODS) | {'placebo', 'constant', 'oracle'} <= methods
+    assert {p['segmentation'] for p in graph['perception']} == {
+        'deterministic',
+        'max_prob',
+        'dropout T=2',
+        'bootstrap K=2',
+    }
     summary = summaries[0]
-    assert summary.frames_evaluated == 3 and len(summary.results) == 4
-    assert (out / 'report.md').exists()
+    assert summary.frames_evaluated == 3 and len(summary.results) == len(graph['results'])
+
+
+def test_the_node_refuses_maps_made_with_other_settings(
+    probe: Probe,
+    processes: Processes,
+    small_bag: Path,
+    segmentation_params: Path,
+    tmp_path: Path,
+) -> None:
+    # The evaluator sets the parameters of an impostor that accepts them and changes nothing;
+    # the real segmentation node keeps making its maps with T = 3.
+    seg = processes.ros2_run(
+        'segmentation_node',
+        '--ros-args',
+        '--params-file',
+        str(segmentation_params),
+        '-p',
+        'num_samples:=3',
+    )
+    planner = processes.ros2_run('planner_node')
+    probe.wait_for_node('segmentation_node', seg, planner)
+    out = tmp_path / 'graph'
+    evaluator = processes.ros2_run(
+        'evaluator_node',
+        '--ros-args',
+        *('-p', f'bag:={small_bag}', '-p', f'output_dir:={out}', '-p', 'pairs:=2'),
+        *('-p', 'methods:=[dropout]', '-p', 'samples:=[2]', '-p', 'risk_weights:=[8.0]'),
+        *('-p', 'segmentation_node:=impostor', '-p', 'result_timeout:=3.0'),
+        *('-p', 'max_resends:=1'),
+    )
+    impostor = processes.python(TOOLS / 'accept_parameters.py', 'impostor')
+    evaluator.process.wait(timeout=120)
+    assert evaluator.process.returncode == 0, evaluator.output
+    assert 'refusing the cost map of frame 1: made with T/K 3 (wanted 2)' in evaluator.output
+    report = json.loads((out / 'report.json').read_text())
+    assert report['frames']['evaluated'] == 0
+    reasons = [s['reason'] for s in report['frames']['skipped']]
+    assert len(reasons) == 3
+    assert all('no cost map made with dropout λ=8 T=2' in r for r in reasons)
+    assert 'refused 2 made with T/K 3 (wanted 2)' in reasons[1]  # sent twice
+    assert report['results'][0]['paths'] == 0
+    for node in (seg, planner, impostor):
+        assert node.alive, node.output
 
 
 def test_a_bag_without_images_is_a_clear_error(tmp_path: Path) -> None:
