@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -14,8 +15,10 @@ from riskaware_nav.experiments import (
     BOOTSTRAPS,
     RISK_WEIGHTS,
     SAMPLES,
+    choose_risk_weights,
     experiment_settings,
     run_experiments,
+    split_summaries,
 )
 from test_evaluation import checkpoints, cli, scene  # noqa: F401 - checkpoints is a fixture
 
@@ -33,6 +36,10 @@ def test_the_settings_cover_every_table_and_figure_of_the_paper() -> None:
     assert {Setting('bootstrap', w, 0, 5) for w in RISK_WEIGHTS} <= chosen
     assert {Setting('bootstrap', 8.0, 0, k) for k in BOOTSTRAPS} <= chosen
     assert {Setting('dropout', 8.0, t, 0) for t in SAMPLES} <= chosen
+    assert {Setting('max_prob', w, 0, 0, 'max_prob') for w in RISK_WEIGHTS} <= chosen
+    for base in (Setting('dropout', 8.0, 5, 0), Setting('bootstrap', 8.0, 0, 5)):
+        controls = {base._replace(method=c, base=base.method) for c in ('placebo', 'oracle')}
+        assert controls | {base._replace(risk_weight=0.0)} <= chosen  # κ = 0 too
     assert RISK_WEIGHTS[0] == 0 and RISK_WEIGHTS[-1] == 20
     assert len(chosen) == len(experiment_settings())
 
@@ -51,14 +58,24 @@ def test_experiments_write_each_bags_report_and_the_summary(
     bags = []
     for name, seed in (('in_domain', 0), ('shifted', 10)):
         bags.append(tmp_path / name)
-        write_bag(bags[-1], [scene(seed + k, 24, 32) for k in range(2)])
+        write_bag(bags[-1], [scene(seed + k, 24, 32) for k in range(4)])
     segmenter = load_segmenter(checkpoints, 'cpu')
     config = EvaluationConfig(
         settings=experiment_settings(segmenter.num_bootstrap_models), pairs=2
     )
     out = tmp_path / 'out'
     evaluations = run_experiments(bags, segmenter, out, config, progress=False)
-    assert [e.frames.evaluated for e in evaluations] == [2, 2]
+    assert [e.frames.evaluated for e in evaluations] == [4, 4]
+    choices = choose_risk_weights(evaluations[0])
+    assert [c.setting.method for c in choices] == ['max_prob', 'dropout', 'bootstrap']
+    validation = split_summaries(evaluations[0], validation=True)
+    for choice in choices:
+        costs = choice.validation_actual_cost
+        assert set(costs) == set(RISK_WEIGHTS)
+        assert costs[choice.setting.risk_weight] == min(costs.values())
+        chosen = next(s for s in validation if s.setting == choice.setting)
+        assert chosen.mean_actual_cost == min(costs.values())
+        assert chosen.frames == 2  # frames 0 and 2
     for bag in bags:
         report = json.loads((out / bag.name / 'report.json').read_text())
         assert len(report['results']) == len(config.settings)
@@ -66,7 +83,9 @@ def test_experiments_write_each_bags_report_and_the_summary(
         assert (out / bag.name / 'runtime_vs_samples.png').is_file()
     summary = (out / 'report.md').read_text()
     for heading in (
-        '## Headline: does taking uncertainty into account lower the surprise?',
+        '## Headline: are the risk-aware paths cheaper, and less surprising?',
+        '## λ chosen on a validation split (`in_domain`, even frames) by actual cost',
+        '| `shifted` (all) | dropout λ=',
         '## Table I: `in_domain`',
         '## Table I: `shifted`',
         '## Table II: surprise vs the number of bootstraps K (λ = 8)',
@@ -87,10 +106,25 @@ def test_experiments_cli_errors_are_one_line_and_exit_status_2(tmp_path: Path) -
     assert 'does not exist' in result.stderr
 
 
-@pytest.mark.parametrize('bag', ['aeroscapes_synth_val', 'shifted_synth'])
+@pytest.mark.parametrize('bag', ['aeroscapes_synth_val', 'mild_shift_synth', 'shifted_synth'])
 def test_the_bundled_bags_hold_the_papers_frame_counts_all_usable(bag: str) -> None:
     path = Path(__file__).resolve().parents[1] / 'bags' / bag
-    assert check_bag(path) == {'aeroscapes_synth_val': 20, 'shifted_synth': 16}[bag]
+    counts = {'aeroscapes_synth_val': 20, 'mild_shift_synth': 20, 'shifted_synth': 16}
+    assert check_bag(path) == counts[bag]
     frames = list(read_frames(path))
     assert [f.skip_reason for f in frames] == [None] * len(frames)
     assert {f.image.shape for f in frames} == {(180, 240, 3)}
+
+
+def test_the_mild_shift_keeps_the_scenes_and_labels_and_changes_the_pixels() -> None:
+    bags = Path(__file__).resolve().parents[1] / 'bags'
+    source = list(read_frames(bags / 'aeroscapes_synth_val'))
+    shifted = list(read_frames(bags / 'mild_shift_synth'))
+    assert [f.stamp_ns for f in shifted] == [f.stamp_ns for f in source]
+    for a, b in zip(source, shifted, strict=True):
+        assert a.labels is not None and b.labels is not None
+        assert a.image is not None and b.image is not None
+        np.testing.assert_array_equal(a.labels, b.labels)
+        difference = np.abs(a.image.astype(int) - b.image.astype(int)).mean()
+        assert 5 < difference < 60
+        assert np.corrcoef(a.image.ravel(), b.image.ravel())[0, 1] > 0.6  # the same scene

@@ -21,6 +21,9 @@ COMMANDS: dict[str, Command] = {
     ),
     'train': Command('riskaware_nav.cli.train', 'train a Bayesian SegNet or bootstrap SegNets'),
     'make-bag': Command('riskaware_nav.cli.make_bag', 'write a rosbag2 bag of images and labels'),
+    'shift-bag': Command(
+        'riskaware_nav.cli.shift_bag', "a bag's scenes through another sensor and light"
+    ),
     'evaluate': Command('riskaware_nav.cli.evaluate', 'surprise factor of a bag, in one process'),
     'experiments': Command(
         'riskaware_nav.cli.experiments', "reproduce the paper's results section"

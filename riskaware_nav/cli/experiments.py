@@ -8,7 +8,13 @@ from pathlib import Path
 from riskaware_nav.bags import check_bag
 from riskaware_nav.cli.evaluate import add_model_arguments
 from riskaware_nav.evaluation import EvaluationConfig, EvaluationError, load_segmenter
-from riskaware_nav.experiments import BUNDLED_BAGS, experiment_settings, run_experiments
+from riskaware_nav.experiments import (
+    BUNDLED_BAGS,
+    DEFAULT_PAIRS,
+    choose_risk_weights,
+    experiment_settings,
+    run_experiments,
+)
 from riskaware_nav.report import summary_table
 
 
@@ -24,7 +30,9 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Add the ``experiments`` options."""
     parser.add_argument('--out', type=Path, required=True, help='output folder')
     parser.add_argument('--bags', nargs='+', type=Path, help='bags (default: the bundled ones)')
-    parser.add_argument('--pairs', type=int, default=10, help='start/goal pairs per frame')
+    parser.add_argument(
+        '--pairs', type=int, default=DEFAULT_PAIRS, help='start/goal pairs per frame'
+    )
     parser.add_argument('--seed', type=int, default=0)
     add_model_arguments(parser)
 
@@ -44,5 +52,10 @@ def run(args: argparse.Namespace) -> int:
     for evaluation in evaluations:
         print(f'{evaluation.bag.name}:')
         print(summary_table(evaluation))
+    for choice in choose_risk_weights(evaluations[0]):
+        print(
+            f'λ chosen on the validation frames of {evaluations[0].bag.name} by actual cost: '
+            f'{choice.setting.label()}'
+        )
     print(f'report: {args.out / "report.md"}')
     return 0
