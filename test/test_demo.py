@@ -27,7 +27,12 @@ def test_demo_replays_the_bundled_bag_through_the_graph_and_prints_table_one(
     assert {r['method'] for r in report['results']} == {
         'ground_truth',
         'deterministic',
+        'max_prob',
         'dropout',
         'bootstrap',
+        'placebo',
+        'constant',
+        'oracle',
     }
+    assert len(report['perception']) == 4
     assert 'Traceback' not in result.stderr
