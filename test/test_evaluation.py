@@ -19,19 +19,24 @@ from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
 from riskaware_nav.evaluation import (
     EvaluationConfig,
     EvaluationError,
+    MapAnswer,
     PathRecord,
+    PreparedFrame,
     Setting,
     draw_pairs,
     evaluate_bag,
     evaluate_paths,
     gt_cost_map,
     load_segmenter,
+    map_mismatch,
     prepare_frames,
+    run_evaluation,
     settings,
     summarize,
 )
 from riskaware_nav.planner import NoPathError, plan
 from riskaware_nav.report import write_report
+from riskaware_nav.sampler import Segmentation
 from test_bags import FIXTURES, raw_image, write_raw
 
 REPO = Path(__file__).resolve().parents[1]
@@ -441,3 +446,108 @@ def test_bad_evaluation_options_are_one_line_and_exit_status_2(tmp_path: Path) -
         assert result.returncode == 2, result.stderr
         assert result.stderr.count('\n') == 1 and 'Traceback' not in result.stderr
         assert message in result.stderr
+
+
+# The loop with an injected map source and planner
+
+
+class _HandMadeSource:
+    """Frame k's segmentation: the ground truth's labels, V̂ = k + 1 everywhere."""
+
+    def __init__(self) -> None:
+        self.requests: list[tuple[int, Setting]] = []
+        self.ground_truth_frames: list[int] = []
+
+    def segment(self, frame: PreparedFrame, request: Setting) -> MapAnswer | str:
+        self.requests.append((frame.index, request))
+        if frame.index == 2:
+            return 'no answer for frame 2'
+        labels = np.where(frame.labels == 255, VEGETATION, frame.labels).astype(np.uint8)
+        class_cost = DEFAULT_CLASS_COSTS[labels].astype(np.float32)
+        uncertainty = np.full(labels.shape, frame.index + 1.0, np.float32)
+        seg = Segmentation(labels, class_cost, uncertainty, request.method, 2, 1.0, uncertainty)
+        return MapAnswer(seg, self._own_plan)
+
+    @staticmethod
+    def _own_plan(start: tuple[int, int], goal: tuple[int, int]) -> np.ndarray:
+        return np.array([start, goal])  # the "graph's" planner: a straight hop
+
+    def ground_truth(self, frame: PreparedFrame, cost: np.ndarray) -> None:
+        self.ground_truth_frames.append(frame.index)
+
+
+def test_the_loop_plans_controls_on_their_own_uncertainty_with_the_injected_planner(
+    tmp_path: Path,
+) -> None:
+    bag = tmp_path / 'bag'
+    write_bag(bag, [scene(k) for k in range(3)])
+    sweep = settings(
+        ['ground_truth', 'dropout'], [2.0], [2], [1], controls=['placebo', 'constant', 'oracle']
+    )
+    config = EvaluationConfig(settings=tuple(sweep), pairs=2)
+    account, frames = prepare_frames(bag, config)
+    planned: list[np.ndarray] = []
+
+    def planner(cost: np.ndarray):
+        planned.append(cost)
+        return lambda start, goal: plan(cost, start, goal).path
+
+    source = _HandMadeSource()
+    evaluation = run_evaluation(bag, account, frames, config, source, planner)
+    assert source.ground_truth_frames == [0, 1, 2]
+    assert [i for i, _ in source.requests] == [0, 1, 2]  # one request: dropout λ=2 T=2
+    assert [s.reason for s in evaluation.frames.skipped] == ['no answer for frame 2']
+    assert evaluation.frames.evaluated == 2
+    assert {r.frame_index for r in evaluation.records} == {0, 1}
+    # ground truth: 3 frames; placebo, constant, oracle: 2 frames each (dropout: its own plan)
+    assert len(planned) == 3 + 3 * 2
+    gt0, (placebo0, placebo1), (constant0, _), (oracle0, _) = (
+        planned[0],
+        planned[3:5],
+        planned[5:7],
+        planned[7:9],
+    )
+    l0 = frames[0].gt_cost  # predicted = ground truth except the unlabelled corner
+    known = frames[0].labels != 255
+    np.testing.assert_allclose(placebo0[known], l0[known] + 2.0 * 2)  # V̂ of frame 1
+    np.testing.assert_allclose(placebo1[known], frames[1].gt_cost[known] + 2.0 * 1)  # frame 0
+    np.testing.assert_allclose(constant0[known], l0[known] + 2.0 * 1)
+    np.testing.assert_allclose(oracle0[known], l0[known])  # |L − L_gt| = 0 where labelled
+    np.testing.assert_allclose(gt0, frames[0].gt_cost)
+    own = [r for r in evaluation.records if r.setting.method == 'dropout']
+    assert all(r.result.cells == 2 for r in own)  # planned by the source's own planner
+
+
+def test_a_map_made_with_other_settings_is_named_for_what_differs() -> None:
+    request = Setting('combined', 8.0, 5, 3)
+    config = EvaluationConfig(settings=(request,), non_traversable=(CAR,))
+    good = {
+        'method': 'combined',
+        'measure': 'cost_std',
+        'num_samples': 8,
+        'risk_weight': 8.0,
+        'class_costs': config.planned_class_costs.tolist(),
+    }
+    assert math.isinf(good['class_costs'][CAR])
+    assert map_mismatch(request, config, **good) is None
+    assert map_mismatch(request, config, **{**good, 'num_samples': 10}) == 'T/K 10 (wanted 8)'
+    bad = {**good, 'method': 'dropout', 'measure': 'entropy', 'risk_weight': 4.0}
+    assert map_mismatch(request, config, **bad) == (
+        "method 'dropout' (wanted 'combined'); measure 'entropy' (wanted 'cost_std'); "
+        'λ 4 (wanted 8)'
+    )
+    costs = list(DEFAULT_CLASS_COSTS)  # Car traversable: the node was not told
+    assert 'class costs' in str(map_mismatch(request, config, **{**good, 'class_costs': costs}))
+    max_prob = Setting('max_prob', 8.0, 0, 0, 'max_prob')
+    one_pass = {**good, 'method': 'deterministic', 'measure': 'max_prob', 'num_samples': 1}
+    assert (
+        map_mismatch(
+            max_prob,
+            EvaluationConfig(settings=(max_prob,)),
+            **{
+                **one_pass,
+                'class_costs': list(DEFAULT_CLASS_COSTS),
+            },
+        )
+        is None
+    )
