@@ -4,7 +4,7 @@ Usage (from the repository root, after generating the held-out sets as the card 
 
     scripts/with_env.sh python scripts/model_card_figures.py \
         --in-domain data/synth_aeroscapes_test --shifted data/synth_shifted \
-        --frame ../shared/fixtures/aeroscapes/frame_852x480.jpg
+        --frame test/fixtures/aeroscapes/frame_852x480.jpg
 
 For each held-out set it prints pixel accuracy and mean IoU of the deterministic Bayesian SegNet,
 of MC dropout (T passes) and of the bootstrap ensemble (K members), and the mean V̂ (the paper's

@@ -30,7 +30,7 @@ from riskaware_nav.bags import (
 )
 
 REPO = Path(__file__).resolve().parents[1]
-FIXTURES = sorted(p for p in (REPO.parent / 'shared' / 'fixtures' / 'rosbag2').iterdir())
+FIXTURES = sorted(p for p in (REPO / 'test' / 'fixtures' / 'rosbag2').iterdir())
 CLI = ('-c', 'import sys; from riskaware_nav.cli import main; sys.exit(main())')
 
 

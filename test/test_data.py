@@ -18,7 +18,7 @@ from riskaware_nav.data import (
     read_ids,
 )
 
-FIXTURES = Path(__file__).resolve().parents[2] / 'shared' / 'fixtures' / 'aeroscapes'
+FIXTURES = Path(__file__).resolve().parent / 'fixtures' / 'aeroscapes'
 META = ModelMeta(arch='segnet', width=1 / 16, input_size=(32, 48))
 
 

@@ -86,7 +86,7 @@ def test_the_graph_gives_the_offline_numbers_for_the_same_seed(
 
 
 def test_a_bag_without_images_is_a_clear_error(tmp_path: Path) -> None:
-    fixture = Path(__file__).resolve().parents[3] / 'shared/fixtures/rosbag2/sqlite3_talker'
+    fixture = Path(__file__).resolve().parents[1] / 'fixtures/rosbag2/sqlite3_talker'
     result = subprocess.run(
         [str(resolve_executable('evaluator_node')), '--ros-args', '-p', f'bag:={fixture}'],
         env=ros_env(),

@@ -24,9 +24,7 @@ from riskaware_nav.grid import grid_to_image
 from riskaware_nav.nodes.messages import MAP_QOS, image_qos
 from ros_harness import NodeProcess, Probe, Processes, resolve_executable, ros_env
 
-FIXTURE_FRAME = (
-    Path(__file__).resolve().parents[3] / 'shared/fixtures/aeroscapes/frame_852x480.jpg'
-)
+FIXTURE_FRAME = Path(__file__).resolve().parents[1] / 'fixtures/aeroscapes/frame_852x480.jpg'
 
 
 def scene(height: int = 48, width: int = 64, seed: int = 0) -> np.ndarray:
