@@ -13,6 +13,8 @@ class Command(NamedTuple):
 
     module: str
     help: str
+    needs_ros: bool = False
+    """The module imports ROS 2 (rclpy, the generated messages): not on a ``pip install``."""
 
 
 COMMANDS: dict[str, Command] = {
@@ -25,7 +27,9 @@ COMMANDS: dict[str, Command] = {
     'experiments': Command(
         'riskaware_nav.cli.experiments', "reproduce the paper's results section"
     ),
-    'graph': Command('riskaware_nav.nodes.graph', 'run the three nodes in one process'),
+    'graph': Command(
+        'riskaware_nav.nodes.graph', 'run the three nodes in one process', needs_ros=True
+    ),
 }
 
 
@@ -60,7 +64,17 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     name, rest = argv[0], argv[1:]
     command = COMMANDS[name]
-    module = importlib.import_module(command.module)
+    try:
+        module = importlib.import_module(command.module)
+    except ModuleNotFoundError as exc:
+        if not command.needs_ros:
+            raise
+        print(
+            f'riskaware-nav {name}: error: needs ROS 2 Jazzy ({exc.name} is not installed): '
+            'build the package with colcon in a ROS 2 environment (see the README)',
+            file=sys.stderr,
+        )
+        return 2
     parser = argparse.ArgumentParser(prog=f'riskaware-nav {name}', description=command.help)
     module.configure_parser(parser)
     args = parser.parse_args(rest)
