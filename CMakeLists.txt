@@ -78,6 +78,27 @@ install(PROGRAMS
   DESTINATION lib/${PROJECT_NAME}
 )
 install(PROGRAMS scripts/riskaware-nav DESTINATION bin)
-install(DIRECTORY config launch DESTINATION share/${PROJECT_NAME})
+install(DIRECTORY config launch bags DESTINATION share/${PROJECT_NAME})
+
+# `colcon test`: every test file of the suite is a CTest test (pytest, results in
+# `colcon test-result`), run from the source folder against this package's install.
+# Select some with `colcon test --ctest-args -R 'test_costmap|test_grid'`.
+if(BUILD_TESTING)
+  find_package(ament_cmake_pytest REQUIRED)
+  file(GLOB _test_files CONFIGURE_DEPENDS
+    "${CMAKE_CURRENT_SOURCE_DIR}/test/test_*.py"
+    "${CMAKE_CURRENT_SOURCE_DIR}/test/nodes/test_*.py")
+  foreach(_test_file IN LISTS _test_files)
+    get_filename_component(_test_name "${_test_file}" NAME_WE)
+    ament_add_pytest_test(${_test_name} "${_test_file}"
+      TIMEOUT 1200
+      WORKING_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}"
+      APPEND_ENV
+        "AMENT_PREFIX_PATH=${CMAKE_INSTALL_PREFIX}"
+        "PYTHONPATH=${CMAKE_INSTALL_PREFIX}/${PYTHON_INSTALL_DIR}"
+        "PATH=${CMAKE_INSTALL_PREFIX}/bin"
+    )
+  endforeach()
+endif()
 
 ament_package()

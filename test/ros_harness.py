@@ -28,11 +28,20 @@ def resolve_executable(executable: str, package: str = PACKAGE) -> Path:
     return path
 
 
+LARGE_DATA_PROFILE = Path(__file__).resolve().parents[1] / 'config/fastdds_large_data_localhost.xml'
+
+
 def ros_env() -> dict[str, str]:
-    """The environment for node processes: loopback-only DDS on this test run's domain."""
+    """The environment for node processes: loopback-only DDS on this test run's domain.
+
+    Unless the caller chose a Fast DDS profile, the loopback large-data one (camera frames of
+    over 512 KiB between processes), so the tests need no environment of their own
+    (``make test`` and ``colcon test`` alike).
+    """
     env = dict(os.environ)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env.setdefault('ROS_DOMAIN_ID', str(10 + os.getpid() % 90))
+    env.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', str(LARGE_DATA_PROFILE))
     env['PYTHONUNBUFFERED'] = '1'
     return env
 
