@@ -28,7 +28,9 @@ def resolve_executable(executable: str, package: str = PACKAGE) -> Path:
     return path
 
 
-LARGE_DATA_PROFILE = Path(__file__).resolve().parents[1] / 'config/fastdds_large_data_localhost.xml'
+LARGE_DATA_PROFILE = (
+    Path(__file__).resolve().parents[1] / 'config' / 'fastdds_large_data_localhost.xml'
+)
 
 
 def ros_env() -> dict[str, str]:
