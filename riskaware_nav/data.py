@@ -109,18 +109,12 @@ def dataset_split(root: Path, split: str = 'dataset', seed: int = 0) -> Split:
     )
 
 
-def load_sample(root: Path, sample_id: str, size: tuple[int, int] | None = None) -> Sample:
-    """Read one image and its label, checked, and resized to ``size`` (H, W) if given."""
-    image_path = root / 'JPEGImages' / f'{sample_id}.jpg'
+def _load_label(root: Path, sample_id: str) -> NDArray[np.uint8]:
+    """Read and check the label of ``sample_id`` (H×W uint8 class indices or 255)."""
     label_path = root / 'SegmentationClass' / f'{sample_id}.png'
     if not label_path.is_file():
         raise DatasetError(
             f'{root}: id {sample_id!r} has no label SegmentationClass/{sample_id}.png'
-        )
-    bgr = cv2.imread(str(image_path), cv2.IMREAD_COLOR)
-    if bgr is None:
-        raise DatasetError(
-            f'{root}: id {sample_id!r}: missing or unreadable JPEGImages/{sample_id}.jpg'
         )
     label = cv2.imread(str(label_path), cv2.IMREAD_UNCHANGED)
     if label is None or label.ndim != 2 or label.dtype != np.uint8:
@@ -128,22 +122,41 @@ def load_sample(root: Path, sample_id: str, size: tuple[int, int] | None = None)
         raise DatasetError(
             f'{label_path}: expected a single-channel 8-bit label image, got {what}'
         )
-    if bgr.shape[:2] != label.shape:
-        raise DatasetError(
-            f'{root}: id {sample_id!r}: image is {bgr.shape[0]}x{bgr.shape[1]} but label is '
-            f'{label.shape[0]}x{label.shape[1]}'
-        )
     bad = (label >= NUM_CLASSES) & (label != IGNORE_LABEL)
     if bad.any():
         raise DatasetError(
             f'{label_path}: label value {int(label[bad].max())} is not a class index '
             f'(0-{NUM_CLASSES - 1}) or {IGNORE_LABEL}'
         )
+    return np.asarray(label, np.uint8)
+
+
+def _resize_label(label: NDArray[np.uint8], size: tuple[int, int]) -> NDArray[np.uint8]:
+    """``label`` at ``size`` (H, W), nearest neighbour."""
+    if label.shape == tuple(size):
+        return label
+    h, w = size
+    return np.asarray(cv2.resize(label, (w, h), interpolation=cv2.INTER_NEAREST), np.uint8)
+
+
+def load_sample(root: Path, sample_id: str, size: tuple[int, int] | None = None) -> Sample:
+    """Read one image and its label, checked, and resized to ``size`` (H, W) if given."""
+    label = _load_label(root, sample_id)
+    bgr = cv2.imread(str(root / 'JPEGImages' / f'{sample_id}.jpg'), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise DatasetError(
+            f'{root}: id {sample_id!r}: missing or unreadable JPEGImages/{sample_id}.jpg'
+        )
+    if bgr.shape[:2] != label.shape:
+        raise DatasetError(
+            f'{root}: id {sample_id!r}: image is {bgr.shape[0]}x{bgr.shape[1]} but label is '
+            f'{label.shape[0]}x{label.shape[1]}'
+        )
     image = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
     if size is not None and image.shape[:2] != tuple(size):
         h, w = size
         image = cv2.resize(image, (w, h), interpolation=cv2.INTER_LINEAR)
-        label = cv2.resize(label, (w, h), interpolation=cv2.INTER_NEAREST)
+        label = _resize_label(label, size)
     return Sample(np.ascontiguousarray(image), np.ascontiguousarray(label))
 
 
@@ -174,9 +187,12 @@ def _augment(rng: np.random.Generator, sample: Sample, crop: tuple[int, int]) ->
 class AeroscapesDataset(Dataset[tuple[torch.Tensor, torch.Tensor]]):
     """Image/label pairs resized to the model input, as (normalised 3×H×W float, H×W long).
 
-    All samples are read and checked when the data set is built (so a bad file fails at once)
-    and kept in memory at the model input size. With ``crop`` set, each access returns a randomly
-    zoomed, cropped, flipped and colour-jittered sample of that size (training augmentation).
+    Every label is read and checked when the data set is built (so a bad file fails at once).
+    With ``preload`` the images are too, and all samples are kept in memory at the model input
+    size; without it each access decodes its image (in the DataLoader's worker processes). With
+    ``crop`` set, each access returns a randomly zoomed, cropped, flipped and colour-jittered
+    sample of that size (training augmentation), drawn from a generator seeded by the
+    :meth:`reseed` seed and the index, so the samples do not depend on the worker or the order.
     """
 
     def __init__(
@@ -187,39 +203,55 @@ class AeroscapesDataset(Dataset[tuple[torch.Tensor, torch.Tensor]]):
         *,
         crop: tuple[int, int] | None = None,
         seed: int = 0,
+        preload: bool = True,
     ) -> None:
         check_layout(root)
         if not ids:
             raise DatasetError(f'{root}: no ids to load')
-        self.meta = meta
-        self.ids = tuple(ids)
-        unique = {i: load_sample(root, i, meta.input_size) for i in dict.fromkeys(self.ids)}
-        self.samples = [unique[i] for i in self.ids]
         if crop is not None and (crop[0] > meta.input_size[0] or crop[1] > meta.input_size[1]):
             raise DatasetError(f'crop {crop} is larger than the input size {meta.input_size}')
+        self.root = root
+        self.meta = meta
+        self.ids = tuple(ids)
+        unique = dict.fromkeys(self.ids)
+        self.samples: list[Sample] | None = None
+        if preload:
+            loaded = {i: load_sample(root, i, meta.input_size) for i in unique}
+            self.samples = [loaded[i] for i in self.ids]
+            labels = {i: s.label for i, s in loaded.items()}
+        else:
+            for i in unique:
+                if not (root / 'JPEGImages' / f'{i}.jpg').is_file():
+                    raise DatasetError(f'{root}: id {i!r}: missing JPEGImages/{i}.jpg')
+            labels = {i: _resize_label(_load_label(root, i), meta.input_size) for i in unique}
+        self.pixels = np.stack(
+            [np.bincount(labels[i].ravel(), minlength=256)[:NUM_CLASSES] for i in self.ids]
+        )
         self.crop = crop
         self.crop_meta = dataclasses.replace(meta, input_size=crop) if crop else meta
-        self.rng = np.random.default_rng(seed)
+        self.seed: tuple[int, ...] = (seed,)
 
     def reseed(self, *seed: int) -> None:
-        """Restart the augmentation's random stream (e.g. at each epoch, for resumable runs)."""
-        self.rng = np.random.default_rng(list(seed))
+        """Set the seed of the augmentation (e.g. ``(seed, epoch)``, for resumable runs)."""
+        self.seed = seed
 
     def __len__(self) -> int:
         """Number of samples (repeated ids count each time)."""
-        return len(self.samples)
+        return len(self.ids)
 
     def __getitem__(self, index: int) -> tuple[torch.Tensor, torch.Tensor]:
         """Sample ``index`` as (image tensor, label tensor)."""
-        sample = self.samples[index]
+        if self.samples is None:
+            sample = load_sample(self.root, self.ids[index], self.meta.input_size)
+        else:
+            sample = self.samples[index]
         if self.crop is not None:
-            sample = _augment(self.rng, sample, self.crop)
+            rng = np.random.default_rng([*self.seed, index])
+            sample = _augment(rng, sample, self.crop)
         return preprocess(sample.image, self.crop_meta)[0].contiguous(), torch.from_numpy(
             sample.label.astype(np.int64)
         )
 
     def class_pixels(self) -> NDArray[np.int64]:
         """Samples × classes pixel counts (unlabelled pixels not counted)."""
-        return np.stack(
-            [np.bincount(s.label.ravel(), minlength=256)[:NUM_CLASSES] for s in self.samples]
-        )
+        return self.pixels

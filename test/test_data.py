@@ -128,11 +128,28 @@ def test_the_dataset_yields_normalised_tensors_at_the_model_input_size(root):
 
 
 def test_augmented_samples_are_random_crops_that_keep_the_label_values(root):
-    dataset = AeroscapesDataset(root, ['a'], META, crop=(24, 32), seed=3)
-    crops = [dataset[0] for _ in range(4)]
+    dataset = AeroscapesDataset(root, ['a', 'a'], META, crop=(24, 32), seed=3)
+    crops = [dataset[0], dataset[1]]
+    for epoch in (1, 2):
+        dataset.reseed(3, epoch)
+        crops.append(dataset[0])
     assert all(image.shape == (3, 24, 32) and label.shape == (24, 32) for image, label in crops)
     assert all(set(label.unique().tolist()) <= {0, 10, IGNORE_LABEL} for _, label in crops)
-    assert not all(torch.equal(crops[0][0], image) for image, _ in crops[1:])
+    assert not any(torch.equal(crops[0][0], image) for image, _ in crops[1:])
+    dataset.reseed(3, 2)
+    assert torch.equal(dataset[0][0], crops[-1][0])  # the same seed and index, the same sample
+
+
+def test_without_preload_samples_are_decoded_on_access_and_equal_the_preloaded(root):
+    lazy = AeroscapesDataset(root, ['a', 'b'], META, crop=(24, 32), preload=False)
+    loaded = AeroscapesDataset(root, ['a', 'b'], META, crop=(24, 32))
+    assert lazy.samples is None
+    assert np.array_equal(lazy.class_pixels(), loaded.class_pixels())
+    for index in range(2):
+        assert all(torch.equal(a, b) for a, b in zip(lazy[index], loaded[index], strict=True))
+    (root / 'JPEGImages' / 'b.jpg').unlink()
+    with pytest.raises(DatasetError, match=r"id 'b': missing JPEGImages/b\.jpg"):
+        AeroscapesDataset(root, ['a', 'b'], META, preload=False)
 
 
 def test_a_crop_larger_than_the_input_is_an_error(root):
