@@ -5,12 +5,18 @@ excluded; augmentation by zoom, crop, flip and colour jitter; validation after e
 keeping the checkpoint of the best validation pixel accuracy; resumable from the state saved
 after each epoch. ``--bootstrap K`` trains K members, member k on its own resample with
 replacement of the training ids (seeded by ``(seed, k)``).
+
+On GPUs: automatic mixed precision (bf16, or fp16 with a gradient scaler), channels_last,
+DataLoader worker processes that decode and augment, pinned memory. Under ``torchrun`` one model
+trains with ``DistributedDataParallel`` and a ``DistributedSampler`` (:mod:`.distributed`); only
+rank 0 writes checkpoints and logs.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import shlex
 import time
 from dataclasses import dataclass
@@ -20,7 +26,9 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 import torch
 import torch.nn.functional as F  # noqa: N812
-from torch.utils.data import DataLoader
+from torch import nn
+from torch.nn.parallel import DistributedDataParallel
+from torch.utils.data import DataLoader, DistributedSampler, Subset
 from tqdm import tqdm
 
 from riskaware_nav.checkpoint import (
@@ -29,17 +37,18 @@ from riskaware_nav.checkpoint import (
     save_checkpoint,
 )
 from riskaware_nav.classes import AEROSCAPES_CLASSES, IGNORE_LABEL
-from riskaware_nav.data import SPLITS, AeroscapesDataset
-from riskaware_nav.model import ARCHITECTURES
+from riskaware_nav.data import SPLITS, AeroscapesDataset, DatasetError
+from riskaware_nav.distributed import SINGLE_PROCESS, Ranks, all_sum, broadcast, ranks_from_env
+from riskaware_nav.encoder_weights import load_encoder_weights
+from riskaware_nav.model import ARCHITECTURES, SegNet
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
     from numpy.typing import NDArray
 
-    from riskaware_nav.model import SegNet
-
 __all__ = [
+    'PRECISIONS',
     'Evaluation',
     'TrainConfig',
     'Trained',
@@ -48,10 +57,15 @@ __all__ = [
     'evaluate',
     'median_frequency_weights',
     'resolve_device',
+    'resolve_precision',
     'scores',
     'state_path',
     'train',
 ]
+
+
+PRECISIONS = ('auto', 'fp32', 'bf16', 'fp16')
+"""``--precision`` values; ``auto``: bf16 on GPUs that have it, else fp16 on GPUs; fp32 on CPUs."""
 
 
 class TrainingError(ValueError):
@@ -80,6 +94,9 @@ class TrainConfig:
     seed: int = 0
     device: str = 'auto'
     threads: int | None = None
+    encoder_weights: Path | None = None
+    precision: str = 'auto'
+    workers: int | None = None
 
     def __post_init__(self) -> None:
         """Reject arguments that cannot work."""
@@ -89,6 +106,12 @@ class TrainConfig:
             )
         if self.epochs < 1 or self.batch_size < 1 or self.bootstrap < 0:
             raise TrainingError('epochs and batch size must be positive, bootstrap K >= 0')
+        if self.precision not in PRECISIONS:
+            raise TrainingError(
+                f'unknown precision {self.precision!r}; expected one of {", ".join(PRECISIONS)}'
+            )
+        if self.workers is not None and self.workers < 0:
+            raise TrainingError(f'workers must be >= 0, got {self.workers}')
         if self.split not in SPLITS:
             raise TrainingError(
                 f'unknown split {self.split!r}; expected one of {", ".join(SPLITS)}'
@@ -98,6 +121,8 @@ class TrainConfig:
         """The ``riskaware-nav train`` command line that reproduces this run."""
         words = ['riskaware-nav', 'train', '--data', str(self.data), '--out', str(self.out)]
         words += ['--model', self.arch, '--width', f'{self.width:g}']
+        if self.encoder_weights is not None:
+            words += ['--encoder-weights', str(self.encoder_weights)]
         if self.dropout is not None:
             words += ['--dropout', f'{self.dropout:g}']
         words += ['--input-size', f'{self.input_size[0]}x{self.input_size[1]}']
@@ -110,18 +135,22 @@ class TrainConfig:
         if self.bootstrap:
             words += ['--bootstrap', str(self.bootstrap)]
         words += ['--seed', str(self.seed)]
+        if self.precision != 'auto':
+            words += ['--precision', self.precision]
         return shlex.join(words)
 
 
 class Trained(NamedTuple):
     """A finished run: the best checkpoint, its metadata, and every epoch's figures.
 
-    ``history`` rows are [epoch, train loss, train pixel accuracy, val pixel accuracy, val mIoU].
+    ``history`` rows are [epoch, train loss, train pixel accuracy, val pixel accuracy, val mIoU];
+    ``model`` is the model after the last epoch (on every rank of a distributed run).
     """
 
     path: Path
     meta: ModelMeta
     history: list[list[float]]
+    model: SegNet
 
 
 class Evaluation(NamedTuple):
@@ -133,11 +162,23 @@ class Evaluation(NamedTuple):
     confusion: NDArray[np.int64]
 
 
-def resolve_device(device: str) -> torch.device:
-    """``auto`` is CUDA when present, else the CPU; anything else is passed to torch."""
+def resolve_device(device: str, local_rank: int = 0) -> torch.device:
+    """``auto`` is CUDA when present, else the CPU; ``cuda`` is the local rank's GPU."""
     if device == 'auto':
-        return torch.device('cuda' if torch.cuda.is_available() else 'cpu')
-    return torch.device(device)
+        device = 'cuda' if torch.cuda.is_available() else 'cpu'
+    resolved = torch.device(device)
+    if resolved.type == 'cuda' and resolved.index is None:
+        return torch.device('cuda', local_rank)
+    return resolved
+
+
+def resolve_precision(precision: str, device: torch.device) -> torch.dtype | None:
+    """The autocast dtype of a ``--precision`` on ``device``; None is plain float32."""
+    if precision == 'auto':
+        if device.type != 'cuda':
+            return None
+        return torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float16
+    return {'fp32': None, 'bf16': torch.bfloat16, 'fp16': torch.float16}[precision]
 
 
 def bootstrap_ids(ids: Sequence[str], member: int, seed: int = 0) -> tuple[str, ...]:
@@ -170,17 +211,28 @@ def median_frequency_weights(
 
 
 @torch.no_grad()
-def evaluate(model: SegNet, loader: DataLoader[Any], device: torch.device) -> Evaluation:
-    """Deterministic (eval-mode) pixel accuracy and IoU of ``model`` on ``loader``."""
+def evaluate(
+    model: SegNet,
+    loader: DataLoader[Any],
+    device: torch.device,
+    *,
+    precision: torch.dtype | None = None,
+    ranks: Ranks = SINGLE_PROCESS,
+) -> Evaluation:
+    """Deterministic (eval-mode) pixel accuracy and IoU of ``model`` on ``loader``.
+
+    In a distributed run each rank passes its share of the data; the counts are summed.
+    """
     model.eval()
     n = model.num_classes
     confusion = torch.zeros(n * n, dtype=torch.int64, device=device)
     for images, labels in loader:
-        labels = labels.to(device)
-        predicted = model(images.to(device)).argmax(dim=1)
+        labels = labels.to(device, non_blocking=True)
+        with torch.autocast(device.type, dtype=precision, enabled=precision is not None):
+            predicted = model(images.to(device, non_blocking=True)).argmax(dim=1)
         keep = labels != IGNORE_LABEL
         confusion += torch.bincount(labels[keep] * n + predicted[keep], minlength=n * n)
-    return scores(confusion.view(n, n).cpu().numpy())
+    return scores(all_sum(confusion, ranks).view(n, n).cpu().numpy())
 
 
 def scores(matrix: NDArray[np.int64]) -> Evaluation:
@@ -208,32 +260,71 @@ class _Run(NamedTuple):
     """The objects of one training run."""
 
     model: SegNet
+    net: nn.Module  # ``model``, or its DistributedDataParallel wrapper
     optimizer: torch.optim.Optimizer
     schedule: torch.optim.lr_scheduler.LRScheduler
+    scaler: torch.amp.GradScaler
     weights: torch.Tensor
+    device: torch.device
+    precision: torch.dtype | None
+    ranks: Ranks
 
 
-def _train_epoch(run: _Run, *, device: torch.device, bar: tqdm[Any]) -> tuple[float, float]:
-    """One pass over ``loader``; return the mean loss and the pixel accuracy."""
-    run.model.train()
-    total_loss, samples, correct, labelled = 0.0, 0, 0, 0
-    for images, labels in bar:
-        images, labels = images.to(device), labels.to(device)
-        logits = run.model(images)
-        loss = F.cross_entropy(logits, labels, weight=run.weights, ignore_index=IGNORE_LABEL)
-        run.optimizer.zero_grad(set_to_none=True)
-        loss.backward()  # type: ignore[no-untyped-call]
-        run.optimizer.step()
-        keep = labels != IGNORE_LABEL
-        correct += int((logits.argmax(dim=1)[keep] == labels[keep]).sum())
-        labelled += int(keep.sum())
-        total_loss += float(loss.detach()) * len(images)
-        samples += len(images)
-        bar.set_postfix(
-            loss=f'{float(loss.detach()):.3f}', acc=f'{correct / max(1, labelled):.3f}'
+def _train_epoch(run: _Run, bar: tqdm[Any]) -> tuple[float, float]:
+    """One pass over the loader of ``bar``; return the mean loss and the pixel accuracy."""
+    run.net.train()
+    memory_format = torch.channels_last if run.device.type == 'cuda' else torch.preserve_format
+    totals = torch.zeros(4, dtype=torch.float64, device=run.device)  # loss·n, n, correct, labelled
+    for step, (images, labels) in enumerate(bar):
+        images = images.to(run.device, non_blocking=True, memory_format=memory_format)
+        labels = labels.to(run.device, non_blocking=True)
+        autocast = run.precision is not None
+        with torch.autocast(run.device.type, dtype=run.precision, enabled=autocast):
+            logits = run.net(images)
+        loss = F.cross_entropy(
+            logits.float(), labels, weight=run.weights, ignore_index=IGNORE_LABEL
         )
+        run.optimizer.zero_grad(set_to_none=True)
+        run.scaler.scale(loss).backward()  # type: ignore[no-untyped-call]
+        run.scaler.step(run.optimizer)
+        run.scaler.update()
+        with torch.no_grad():
+            keep = labels != IGNORE_LABEL
+            correct = ((logits.argmax(dim=1) == labels) & keep).sum()
+            totals += torch.stack(
+                [loss.detach() * len(images), torch.tensor(len(images)), correct, keep.sum()]
+            ).to(totals)
+        if not bar.disable and step % 10 == 0:  # each update waits for the device
+            bar.set_postfix(loss=f'{float(loss):.3f}', acc=f'{float(totals[2] / totals[3]):.3f}')
     run.schedule.step()
-    return total_loss / max(1, samples), correct / max(1, labelled)
+    loss_sum, samples, correct_sum, labelled = all_sum(totals, run.ranks).tolist()
+    return loss_sum / max(1, samples), correct_sum / max(1, labelled)
+
+
+def _worker_count(config: TrainConfig, device: torch.device, ranks: Ranks) -> int:
+    """``--workers``, or by default 0 on CPUs (they train) and up to 8 per GPU."""
+    if config.workers is not None:
+        return config.workers
+    if device.type != 'cuda':
+        return 0
+    local_processes = int(os.environ.get('LOCAL_WORLD_SIZE', ranks.world_size))
+    return max(1, min(8, (os.cpu_count() or 1) // max(1, local_processes) - 1))
+
+
+def _build(
+    config: TrainConfig, meta: ModelMeta, device: torch.device, ranks: Ranks
+) -> tuple[SegNet, dict[str, str] | None]:
+    """The model on ``device`` and the record of its encoder weights (if any)."""
+    model = meta.build()
+    encoder = None
+    if config.encoder_weights is not None:
+        encoder = load_encoder_weights(model, config.encoder_weights)._asdict()
+    if device.type != 'cuda':
+        return model.to(device), encoder
+    if ranks.world_size > 1:
+        nn.SyncBatchNorm.convert_sync_batchnorm(model)  # type: ignore[no-untyped-call]
+    model.to(device).to(memory_format=torch.channels_last)  # type: ignore[call-overload]
+    return model, encoder
 
 
 def train(
@@ -245,58 +336,107 @@ def train(
     member: int | None = None,
     resume: bool = False,
     progress: bool = True,
+    ranks: Ranks = SINGLE_PROCESS,
 ) -> Trained:
     """Train one model on ``train_ids``, keep the best checkpoint at ``out``.
 
     After every epoch the full training state goes to ``<out>.resume`` (removed at the end), so
-    an interrupted run continues from its last finished epoch with ``resume=True``.
+    an interrupted run continues from its last finished epoch with ``resume=True``. With
+    ``ranks`` of several processes (in their process group) the model trains data-parallel, each
+    rank on its share of every epoch; rank 0 writes the files and prints.
     """
-    device = resolve_device(config.device)
+    device = resolve_device(config.device, ranks_from_env().local_rank)
+    precision = resolve_precision(config.precision, device)
+    if device.type == 'cuda':
+        torch.backends.cudnn.benchmark = True
     seed = config.seed if member is None else config.seed * 1000 + member
     torch.manual_seed(seed)
     meta = ModelMeta(
         arch=config.arch, width=config.width, input_size=config.input_size, dropout=config.dropout
     )
+    model, encoder = _build(config, meta, device, ranks)
+    workers = _worker_count(config, device, ranks)
     crop = config.crop or config.input_size
-    train_set = AeroscapesDataset(config.data, train_ids, meta, crop=crop, seed=seed)
+    preload = workers == 0
+    train_set = AeroscapesDataset(
+        config.data, train_ids, meta, crop=crop, seed=seed, preload=preload
+    )
+    val_set = AeroscapesDataset(config.data, val_ids, meta, preload=preload)
+    sampler: DistributedSampler[Any] = DistributedSampler(
+        train_set, num_replicas=ranks.world_size, rank=ranks.rank, shuffle=True, seed=seed
+    )
+    loader_args: dict[str, Any] = {
+        'batch_size': config.batch_size,
+        'num_workers': workers,
+        'pin_memory': device.type == 'cuda',
+    }
+    loader = DataLoader(
+        train_set,
+        sampler=sampler,
+        drop_last=len(sampler) > config.batch_size,
+        **loader_args,
+    )
     val_loader = DataLoader(
-        AeroscapesDataset(config.data, val_ids, meta), batch_size=config.batch_size
+        Subset(val_set, range(ranks.rank, len(val_set), ranks.world_size)), **loader_args
     )
     counts = train_set.class_pixels()
     weights = median_frequency_weights(counts, config.balance_power, config.max_class_weight)
-    model = meta.build().to(device)
     optimizer = torch.optim.AdamW(
         model.parameters(), lr=config.lr, weight_decay=config.weight_decay
     )
     run = _Run(
         model,
+        model,
         optimizer,
         torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, config.epochs, config.lr * 0.05),
+        torch.amp.GradScaler(device.type, enabled=precision == torch.float16),
         torch.from_numpy(weights).to(device),
+        device,
+        precision,
+        ranks,
     )
     history: list[list[float]] = []
     start, best, state_file = 0, -1.0, state_path(out)
-    if resume and state_file.is_file():
-        state = torch.load(state_file, map_location='cpu', weights_only=True)
+    state = broadcast(
+        torch.load(state_file, map_location='cpu', weights_only=True)
+        if resume and ranks.is_main and state_file.is_file()
+        else None,
+        ranks,
+    )
+    if state is not None:
         model.load_state_dict(state['model'])
         optimizer.load_state_dict(state['optimizer'])
         run.schedule.load_state_dict(state['schedule'])
+        run.scaler.load_state_dict(state['scaler'])
         start, best, history = state['epoch'], state['best'], list(state['history'])
+    if ranks.world_size > 1:
+        torch.manual_seed(seed * 1000 + ranks.rank)  # own dropout masks on each rank
+        run = run._replace(
+            net=DistributedDataParallel(
+                model, device_ids=[device.index] if device.type == 'cuda' else None
+            )
+        )
     started = time.monotonic()
+    name = '' if member is None else f'bootstrap {member}, '
     for epoch in range(start, config.epochs):
         train_set.reseed(seed, epoch)
-        loader = DataLoader(
-            train_set,
-            batch_size=config.batch_size,
-            shuffle=True,
-            generator=torch.Generator().manual_seed(seed * 7919 + epoch),
-            drop_last=len(train_set) > config.batch_size,
+        sampler.set_epoch(epoch)
+        desc = f'{name}epoch {epoch + 1}/{config.epochs}'
+        bar = tqdm(
+            loader,
+            desc=desc,
+            disable=not (progress and ranks.is_main),
+            mininterval=1.0,
+            leave=False,
         )
-        desc = f'epoch {epoch + 1}/{config.epochs}'
-        bar = tqdm(loader, desc=desc, disable=not progress, mininterval=1.0, leave=False)
-        loss, accuracy = _train_epoch(run, device=device, bar=bar)
-        result = evaluate(model, val_loader, device)
+        try:
+            loss, accuracy = _train_epoch(run, bar)
+            result = evaluate(model, val_loader, device, precision=precision, ranks=ranks)
+        except DatasetError as exc:  # from a worker: the original message, not its traceback
+            raise DatasetError(_last_line(exc)) from None
         history.append([epoch + 1, loss, accuracy, result.pixel_accuracy, result.mean_iou])
+        if not ranks.is_main:
+            continue
         print(
             f'{desc}: loss {loss:.4f}, train acc {accuracy:.4f}, '
             f'val acc {result.pixel_accuracy:.4f}, val mIoU {result.mean_iou:.4f}',
@@ -310,6 +450,9 @@ def train(
                 best_epoch=epoch + 1,
                 history=history,
                 device=str(device),
+                precision=str(precision or torch.float32).removeprefix('torch.'),
+                processes=ranks.world_size,
+                encoder_weights=encoder,
                 seconds=round(time.monotonic() - started, 1),
             )
             save_checkpoint(out, model, _with_results(meta, summary, result))
@@ -319,6 +462,7 @@ def train(
                 'model': model.state_dict(),
                 'optimizer': optimizer.state_dict(),
                 'schedule': run.schedule.state_dict(),
+                'scaler': run.scaler.state_dict(),
                 'epoch': epoch + 1,
                 'best': best,
                 'history': history,
@@ -326,8 +470,16 @@ def train(
             tmp,
         )
         tmp.replace(state_file)
-    state_file.unlink(missing_ok=True)
-    return Trained(out, load_checkpoint(out).meta, history)
+    if ranks.is_main:
+        state_file.unlink(missing_ok=True)
+    saved = broadcast(load_checkpoint(out).meta if ranks.is_main else None, ranks)
+    return Trained(out, saved, history, model.eval())
+
+
+def _last_line(error: Exception) -> str:
+    """The message of an error re-raised by a DataLoader worker, without the traceback."""
+    line = str(error).strip().splitlines()[-1]
+    return line.split(': ', 1)[1] if line.startswith(type(error).__module__) else line
 
 
 def _data_summary(

@@ -1,4 +1,8 @@
-"""``riskaware-nav train``: train a Bayesian SegNet, or K bootstrap SegNets."""
+"""``riskaware-nav train``: train a Bayesian SegNet, or K bootstrap SegNets.
+
+Under ``torchrun --nproc_per_node N -m riskaware_nav train ...`` a plain run trains one model
+data-parallel on N processes; ``--bootstrap K`` trains member k on rank k mod N.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +10,7 @@ import argparse
 import dataclasses
 import sys
 from pathlib import Path
+from typing import Any
 
 import torch
 
@@ -13,8 +18,16 @@ from riskaware_nav.checkpoint import bootstrap_checkpoint
 from riskaware_nav.classes import AEROSCAPES_CLASSES
 from riskaware_nav.cli import image_size
 from riskaware_nav.data import SPLITS, dataset_split
+from riskaware_nav.distributed import broadcast, process_group, ranks_from_env
 from riskaware_nav.model import ARCHITECTURES
-from riskaware_nav.training import TrainConfig, bootstrap_ids, state_path, train
+from riskaware_nav.training import (
+    PRECISIONS,
+    TrainConfig,
+    bootstrap_ids,
+    resolve_device,
+    state_path,
+    train,
+)
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
@@ -33,6 +46,13 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument('--width', type=float, default=1.0, help='channel multiplier (1 = VGG16)')
     parser.add_argument(
+        '--encoder-weights',
+        type=Path,
+        default=None,
+        metavar='FILE',
+        help='start the encoder from a torchvision vgg16 or vgg16_bn state-dict file (width 1)',
+    )
+    parser.add_argument(
         '--dropout', type=float, default=None, help='dropout of a bayesian_segnet (default 0.5)'
     )
     parser.add_argument(
@@ -48,7 +68,9 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
         help='train on random crops HxW of the input (default: whole input)',
     )
     parser.add_argument('--epochs', type=int, default=30)
-    parser.add_argument('--batch-size', type=int, default=4)
+    parser.add_argument(
+        '--batch-size', type=int, default=4, help='images per step on each device (default 4)'
+    )
     parser.add_argument(
         '--lr', type=float, default=2e-3, help='AdamW learning rate, cosine-annealed'
     )
@@ -83,6 +105,18 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
         '--device', default='auto', help='auto (CUDA when present), cpu, cuda, cuda:1, ...'
     )
     parser.add_argument(
+        '--precision',
+        choices=PRECISIONS,
+        default='auto',
+        help='mixed precision; auto: bf16 (else fp16) on GPUs, fp32 on CPUs',
+    )
+    parser.add_argument(
+        '--workers',
+        type=int,
+        default=None,
+        help='DataLoader processes that decode and augment (default: 0 on CPUs, up to 8 a GPU)',
+    )
+    parser.add_argument(
         '--threads',
         type=int,
         default=None,
@@ -100,35 +134,51 @@ def run(args: argparse.Namespace) -> int:
     config = TrainConfig(**{k: v for k, v in vars(args).items() if k in fields})
     if config.threads:
         torch.set_num_threads(config.threads)
+    ranks = ranks_from_env()
     split = dataset_split(config.data, config.split, config.seed)
-    jobs: list[tuple[Path, tuple[str, ...], int | None]]
-    if config.bootstrap:
+    progress = not args.quiet and sys.stderr.isatty()
+    if config.bootstrap:  # member k on rank k mod N, each alone: no process group needed
         config.out.mkdir(parents=True, exist_ok=True)
-        jobs = [
-            (config.out / bootstrap_checkpoint(k), bootstrap_ids(split.train, k, config.seed), k)
-            for k in range(config.bootstrap)
-        ]
-    else:
-        config.out.parent.mkdir(parents=True, exist_ok=True)
-        jobs = [(config.out, split.train, None)]
-    for out, ids, member in jobs:
-        if args.resume and out.is_file() and not state_path(out).is_file():
-            print(f'{out}: already trained, skipped')
-            continue
-        meta = train(
+        for k in range(ranks.rank, config.bootstrap, ranks.world_size):
+            out = config.out / bootstrap_checkpoint(k)
+            if args.resume and out.is_file() and not state_path(out).is_file():
+                print(f'{out}: already trained, skipped')
+                continue
+            ids = bootstrap_ids(split.train, k, config.seed)
+            trained = train(
+                config, out, ids, split.val, member=k, resume=args.resume, progress=progress
+            )
+            _report(out, trained.meta.metrics)
+        return 0
+    device = resolve_device(config.device, ranks.local_rank)
+    with process_group(ranks, device):
+        if ranks.is_main:
+            config.out.parent.mkdir(parents=True, exist_ok=True)
+        done = args.resume and config.out.is_file() and not state_path(config.out).is_file()
+        if broadcast(done, ranks):
+            if ranks.is_main:
+                print(f'{config.out}: already trained, skipped')
+            return 0
+        trained = train(
             config,
-            out,
-            ids,
+            config.out,
+            split.train,
             split.val,
-            member=member,
             resume=args.resume,
-            progress=not args.quiet and sys.stderr.isatty(),
-        ).meta
-        print(
-            f'{out}: val pixel accuracy {meta.metrics["val_pixel_accuracy"]:.4f}, '
-            f'mean IoU {meta.metrics["val_mean_iou"]:.4f}'
+            progress=progress,
+            ranks=ranks,
         )
-        for name in AEROSCAPES_CLASSES:
-            iou = meta.metrics['val_class_iou'][name]
-            print(f'  {name:<13}' + ('   absent' if iou is None else f'{iou:9.4f}'))
+    if ranks.is_main:
+        _report(config.out, trained.meta.metrics)
     return 0
+
+
+def _report(out: Path, metrics: dict[str, Any]) -> None:
+    """Print the validation figures of the checkpoint ``out``."""
+    print(
+        f'{out}: val pixel accuracy {metrics["val_pixel_accuracy"]:.4f}, '
+        f'mean IoU {metrics["val_mean_iou"]:.4f}'
+    )
+    for name in AEROSCAPES_CLASSES:
+        iou = metrics['val_class_iou'][name]
+        print(f'  {name:<13}' + ('   absent' if iou is None else f'{iou:9.4f}'))
