@@ -19,7 +19,17 @@ import torch.distributed as dist
 if TYPE_CHECKING:
     from collections.abc import Iterator
 
-__all__ = ['SINGLE_PROCESS', 'Ranks', 'all_sum', 'broadcast', 'process_group', 'ranks_from_env']
+    from torch import nn
+
+__all__ = [
+    'SINGLE_PROCESS',
+    'Ranks',
+    'all_sum',
+    'average_buffers',
+    'broadcast',
+    'process_group',
+    'ranks_from_env',
+]
 
 
 class Ranks(NamedTuple):
@@ -78,3 +88,17 @@ def all_sum(tensor: torch.Tensor, ranks: Ranks) -> torch.Tensor:
     if ranks.world_size > 1:
         dist.all_reduce(tensor, op=dist.ReduceOp.SUM)
     return tensor
+
+
+@torch.no_grad()
+def average_buffers(module: nn.Module, ranks: Ranks) -> None:
+    """Replace ``module``'s float buffers (BatchNorm running statistics) by their rank average.
+
+    DistributedDataParallel keeps the parameters equal; each rank's last forward pass updates
+    its own running statistics, so without this the ranks would validate different models.
+    """
+    if ranks.world_size == 1:
+        return
+    for buffer in module.buffers():
+        if buffer.is_floating_point():
+            all_sum(buffer, ranks).div_(ranks.world_size)

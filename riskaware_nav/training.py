@@ -38,7 +38,14 @@ from riskaware_nav.checkpoint import (
 )
 from riskaware_nav.classes import AEROSCAPES_CLASSES, IGNORE_LABEL
 from riskaware_nav.data import SPLITS, AeroscapesDataset, DatasetError
-from riskaware_nav.distributed import SINGLE_PROCESS, Ranks, all_sum, broadcast, ranks_from_env
+from riskaware_nav.distributed import (
+    SINGLE_PROCESS,
+    Ranks,
+    all_sum,
+    average_buffers,
+    broadcast,
+    ranks_from_env,
+)
 from riskaware_nav.encoder_weights import load_encoder_weights
 from riskaware_nav.model import ARCHITECTURES, SegNet
 
@@ -297,6 +304,7 @@ def _train_epoch(run: _Run, bar: tqdm[Any]) -> tuple[float, float]:
         if not bar.disable and step % 10 == 0:  # each update waits for the device
             bar.set_postfix(loss=f'{float(loss):.3f}', acc=f'{float(totals[2] / totals[3]):.3f}')
     run.schedule.step()
+    average_buffers(run.model, run.ranks)
     loss_sum, samples, correct_sum, labelled = all_sum(totals, run.ranks).tolist()
     return loss_sum / max(1, samples), correct_sum / max(1, labelled)
 
