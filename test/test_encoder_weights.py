@@ -9,57 +9,9 @@ import torch.nn.functional as F  # noqa: N812
 
 from riskaware_nav.encoder_weights import EncoderWeightsError, load_encoder_weights
 from riskaware_nav.model import segnet
+from torchvision_vgg import VGG16_CFG, VGG19_CFG, vgg_state
 
 pytestmark = pytest.mark.usefixtures('one_torch_thread', 'torch_seed')
-
-# torchvision.models.vgg: cfgs['D'] and make_layers(cfg, batch_norm), written out here.
-VGG16_CFG = [
-    64,
-    64,
-    'M',
-    128,
-    128,
-    'M',
-    256,
-    256,
-    256,
-    'M',
-    512,
-    512,
-    512,
-    'M',
-    512,
-    512,
-    512,
-    'M',
-]
-VGG19_CFG = [64, 64, 'M', 128, 128, 'M', 256, 256, 256, 256, 'M']
-CLASSIFIER = {'0': (4096, 512 * 7 * 7), '3': (4096, 4096), '6': (1000, 4096)}
-
-
-def _torchvision_state(cfg: list, batch_norm: bool) -> dict[str, torch.Tensor]:
-    """A state dict with torchvision's VGG key names and shapes, random values."""
-    state: dict[str, torch.Tensor] = {}
-    index, c_in = 0, 3
-    for v in cfg:
-        if v == 'M':
-            index += 1
-            continue
-        state[f'features.{index}.weight'] = torch.randn(v, c_in, 3, 3) * 0.05
-        state[f'features.{index}.bias'] = torch.randn(v) * 0.1
-        if batch_norm:
-            state[f'features.{index + 1}.weight'] = torch.rand(v) + 0.5
-            state[f'features.{index + 1}.bias'] = torch.randn(v) * 0.1
-            state[f'features.{index + 1}.running_mean'] = torch.randn(v) * 0.1
-            state[f'features.{index + 1}.running_var'] = torch.rand(v) + 0.5
-            state[f'features.{index + 1}.num_batches_tracked'] = torch.tensor(12345)
-        index += 3 if batch_norm else 2
-        c_in = v
-    for name, (rows, cols) in CLASSIFIER.items():
-        # The classifier is not used: one stored value broadcast to its shape keeps the file small.
-        state[f'classifier.{name}.weight'] = torch.zeros(1, 1).expand(rows, cols)
-        state[f'classifier.{name}.bias'] = torch.zeros(1).expand(rows)
-    return state
 
 
 def _vgg_features(state: dict[str, torch.Tensor], x: torch.Tensor, batch_norm: bool):
@@ -95,7 +47,7 @@ def _encoder(model, x: torch.Tensor) -> torch.Tensor:
 
 @pytest.mark.parametrize('batch_norm', [False, True], ids=['vgg16', 'vgg16_bn'])
 def test_a_torchvision_vgg16_file_starts_the_encoder_as_vgg16_features(tmp_path, batch_norm):
-    state = _torchvision_state(VGG16_CFG, batch_norm)
+    state = vgg_state(VGG16_CFG, batch_norm)
     path = tmp_path / 'vgg16_features.pth'
     torch.save(state, path)
     model = segnet(width=1.0)
@@ -129,14 +81,14 @@ def test_the_width_must_be_one(tmp_path):
 def test_another_architecture_is_refused_naming_the_first_mismatching_key(tmp_path):
     model = segnet(width=1.0)
     path = tmp_path / 'vgg19.pth'
-    torch.save(_torchvision_state(VGG19_CFG, batch_norm=False), path)
+    torch.save(vgg_state(VGG19_CFG, batch_norm=False), path)
     # vgg19's fourth 256-channel conv is features.16; vgg16's next conv is features.17.
     with pytest.raises(
         EncoderWeightsError,
         match=r'vgg16 state dict: no features\.17\.weight \(expected \(512, 256',
     ):
         load_encoder_weights(model, path)
-    state = _torchvision_state(VGG16_CFG, batch_norm=True)
+    state = vgg_state(VGG16_CFG, batch_norm=True)
     state['features.4.weight'] = torch.zeros(32)
     torch.save(state, path)
     with pytest.raises(

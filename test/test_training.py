@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import hashlib
+import math
 import os
 import signal
 import subprocess
@@ -22,6 +24,7 @@ from riskaware_nav.training import (
     median_frequency_weights,
     train,
 )
+from torchvision_vgg import VGG16_CFG, vgg_state
 
 SIZE = (48, 64)
 
@@ -130,3 +133,39 @@ def test_impossible_arguments_are_rejected(data, tmp_path):
         _config(data, tmp_path / 'm.pt', arch='unet')
     with pytest.raises(TrainingError, match='epochs and batch size must be positive'):
         _config(data, tmp_path / 'm.pt', epochs=0)
+
+
+@pytest.mark.parametrize(('precision', 'dtype'), [('bf16', 'bfloat16'), ('fp16', 'float16')])
+def test_mixed_precision_trains_on_the_cpu_and_is_recorded(data, tmp_path, precision, dtype):
+    out = tmp_path / 'model.pt'
+    config = _config(data, out, epochs=2, batch_size=2, precision=precision)
+    trained = train(config, out, ('000000', '000001'), ('000006',), progress=False)
+    assert all(math.isfinite(row[1]) for row in trained.history)
+    assert trained.meta.training['precision'] == dtype
+    assert f'--precision {precision}' in trained.meta.training['command']
+    assert load_checkpoint(out).model.encoder[0][0][0].weight.dtype == torch.float32
+
+
+def test_the_encoder_starts_from_vgg16_weights_recorded_by_name_and_sha256(data, tmp_path, capsys):
+    weights = tmp_path / 'vgg16-397923af.pth'
+    state = vgg_state(VGG16_CFG, batch_norm=False)
+    torch.save(state, weights)
+    out = tmp_path / 'model.pt'
+    args = ['train', '--data', str(data), '--out', str(out), '--model', 'segnet']
+    args += ['--input-size', '48x64', '--epochs', '1', '--encoder-weights', str(weights)]
+    assert main([*args, '--width', '1', '--lr', '0', '--quiet']) == 0  # lr 0: weights stay
+    loaded = load_checkpoint(out)
+    assert loaded.meta.training['encoder_weights'] == {
+        'file': 'vgg16-397923af.pth',
+        'sha256': hashlib.sha256(weights.read_bytes()).hexdigest(),
+        'variant': 'vgg16',
+    }
+    assert f'--encoder-weights {weights}' in loaded.meta.training['command']
+    last = loaded.model.encoder[4][2]
+    assert torch.equal(last[0].weight, state['features.28.weight'])
+    assert torch.equal(last[1].bias, state['features.28.bias'])
+    capsys.readouterr()
+    assert main([*args, '--width', '0.5', '--quiet']) == 2
+    error = capsys.readouterr().err
+    assert error.count('\n') == 1
+    assert "need --width 1 (VGG16's channels), got width 0.5" in error
