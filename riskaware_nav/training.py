@@ -50,24 +50,27 @@ from riskaware_nav.encoder_weights import load_encoder_weights
 from riskaware_nav.model import ARCHITECTURES, SegNet
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
+    from collections.abc import Iterable, Sequence
 
     from numpy.typing import NDArray
 
 __all__ = [
     'PRECISIONS',
     'Evaluation',
+    'Run',
     'TrainConfig',
     'Trained',
     'TrainingError',
     'bootstrap_ids',
     'evaluate',
     'median_frequency_weights',
+    'prepare_run',
     'resolve_device',
     'resolve_precision',
     'scores',
     'state_path',
     'train',
+    'train_epoch',
 ]
 
 
@@ -263,33 +266,36 @@ def state_path(out: Path) -> Path:
     return out.with_name(f'{out.name}.resume')
 
 
-class _Run(NamedTuple):
-    """The objects of one training run."""
+class Run(NamedTuple):
+    """The objects of one training run (:func:`prepare_run`)."""
 
     model: SegNet
     net: nn.Module  # ``model``, or its DistributedDataParallel wrapper
     optimizer: torch.optim.Optimizer
     schedule: torch.optim.lr_scheduler.LRScheduler
     scaler: torch.amp.GradScaler
-    weights: torch.Tensor
     device: torch.device
     precision: torch.dtype | None
     ranks: Ranks
+    encoder_weights: dict[str, str] | None  # the EncoderWeights record, if any
 
 
-def _train_epoch(run: _Run, bar: tqdm[Any]) -> tuple[float, float]:
-    """One pass over the loader of ``bar``; return the mean loss and the pixel accuracy."""
+def train_epoch(
+    run: Run, batches: Iterable[tuple[torch.Tensor, torch.Tensor]], class_weights: torch.Tensor
+) -> tuple[float, float]:
+    """One pass over ``batches``; return the mean loss and pixel accuracy (over all ranks)."""
     run.net.train()
     memory_format = torch.channels_last if run.device.type == 'cuda' else torch.preserve_format
     totals = torch.zeros(4, dtype=torch.float64, device=run.device)  # loss·n, n, correct, labelled
-    for step, (images, labels) in enumerate(bar):
+    bar = batches if isinstance(batches, tqdm) and not batches.disable else None
+    for step, (images, labels) in enumerate(batches):
         images = images.to(run.device, non_blocking=True, memory_format=memory_format)
         labels = labels.to(run.device, non_blocking=True)
         autocast = run.precision is not None
         with torch.autocast(run.device.type, dtype=run.precision, enabled=autocast):
             logits = run.net(images)
         loss = F.cross_entropy(
-            logits.float(), labels, weight=run.weights, ignore_index=IGNORE_LABEL
+            logits.float(), labels, weight=class_weights, ignore_index=IGNORE_LABEL
         )
         run.optimizer.zero_grad(set_to_none=True)
         run.scaler.scale(loss).backward()  # type: ignore[no-untyped-call]
@@ -301,7 +307,7 @@ def _train_epoch(run: _Run, bar: tqdm[Any]) -> tuple[float, float]:
             totals += torch.stack(
                 [loss.detach() * len(images), torch.tensor(len(images)), correct, keep.sum()]
             ).to(totals)
-        if not bar.disable and step % 10 == 0:  # each update waits for the device
+        if bar is not None and step % 10 == 0:  # each update waits for the device
             bar.set_postfix(loss=f'{float(loss):.3f}', acc=f'{float(totals[2] / totals[3]):.3f}')
     run.schedule.step()
     average_buffers(run.model, run.ranks)
@@ -319,20 +325,46 @@ def _worker_count(config: TrainConfig, device: torch.device, ranks: Ranks) -> in
     return max(1, min(8, (os.cpu_count() or 1) // max(1, local_processes) - 1))
 
 
-def _build(
-    config: TrainConfig, meta: ModelMeta, device: torch.device, ranks: Ranks
-) -> tuple[SegNet, dict[str, str] | None]:
-    """The model on ``device`` and the record of its encoder weights (if any)."""
+def prepare_run(
+    config: TrainConfig, meta: ModelMeta, *, device: torch.device, ranks: Ranks, seed: int
+) -> Run:
+    """Build the model (encoder from ``config.encoder_weights``), optimizer, schedule, scaler.
+
+    The model is initialised from ``seed``; on CUDA it is channels_last (with SyncBatchNorm
+    over several ranks); over several ranks it is wrapped in DistributedDataParallel.
+    """
+    torch.manual_seed(seed)
     model = meta.build()
     encoder = None
     if config.encoder_weights is not None:
         encoder = load_encoder_weights(model, config.encoder_weights)._asdict()
-    if device.type != 'cuda':
-        return model.to(device), encoder
+    if device.type == 'cuda':
+        if ranks.world_size > 1:
+            nn.SyncBatchNorm.convert_sync_batchnorm(model)  # type: ignore[no-untyped-call]
+        model.to(device).to(memory_format=torch.channels_last)  # type: ignore[call-overload]
+    else:
+        model.to(device)
+    optimizer = torch.optim.AdamW(
+        model.parameters(), lr=config.lr, weight_decay=config.weight_decay
+    )
+    net: nn.Module = model
     if ranks.world_size > 1:
-        nn.SyncBatchNorm.convert_sync_batchnorm(model)  # type: ignore[no-untyped-call]
-    model.to(device).to(memory_format=torch.channels_last)  # type: ignore[call-overload]
-    return model, encoder
+        net = DistributedDataParallel(
+            model, device_ids=[device.index] if device.type == 'cuda' else None
+        )
+        torch.manual_seed(seed * 1000 + ranks.rank)  # own dropout masks on each rank
+    precision = resolve_precision(config.precision, device)
+    return Run(
+        model,
+        net,
+        optimizer,
+        torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, config.epochs, config.lr * 0.05),
+        torch.amp.GradScaler(device.type, enabled=precision == torch.float16),
+        device,
+        precision,
+        ranks,
+        encoder,
+    )
 
 
 def train(
@@ -354,15 +386,14 @@ def train(
     rank on its share of every epoch; rank 0 writes the files and prints.
     """
     device = resolve_device(config.device, ranks_from_env().local_rank)
-    precision = resolve_precision(config.precision, device)
     if device.type == 'cuda':
         torch.backends.cudnn.benchmark = True
     seed = config.seed if member is None else config.seed * 1000 + member
-    torch.manual_seed(seed)
     meta = ModelMeta(
         arch=config.arch, width=config.width, input_size=config.input_size, dropout=config.dropout
     )
-    model, encoder = _build(config, meta, device, ranks)
+    run = prepare_run(config, meta, device=device, ranks=ranks, seed=seed)
+    model, precision = run.model, run.precision
     workers = _worker_count(config, device, ranks)
     crop = config.crop or config.input_size
     preload = workers == 0
@@ -389,20 +420,7 @@ def train(
     )
     counts = train_set.class_pixels()
     weights = median_frequency_weights(counts, config.balance_power, config.max_class_weight)
-    optimizer = torch.optim.AdamW(
-        model.parameters(), lr=config.lr, weight_decay=config.weight_decay
-    )
-    run = _Run(
-        model,
-        model,
-        optimizer,
-        torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, config.epochs, config.lr * 0.05),
-        torch.amp.GradScaler(device.type, enabled=precision == torch.float16),
-        torch.from_numpy(weights).to(device),
-        device,
-        precision,
-        ranks,
-    )
+    class_weights = torch.from_numpy(weights).to(device)
     history: list[list[float]] = []
     start, best, state_file = 0, -1.0, state_path(out)
     state = broadcast(
@@ -413,17 +431,10 @@ def train(
     )
     if state is not None:
         model.load_state_dict(state['model'])
-        optimizer.load_state_dict(state['optimizer'])
+        run.optimizer.load_state_dict(state['optimizer'])
         run.schedule.load_state_dict(state['schedule'])
         run.scaler.load_state_dict(state['scaler'])
         start, best, history = state['epoch'], state['best'], list(state['history'])
-    if ranks.world_size > 1:
-        torch.manual_seed(seed * 1000 + ranks.rank)  # own dropout masks on each rank
-        run = run._replace(
-            net=DistributedDataParallel(
-                model, device_ids=[device.index] if device.type == 'cuda' else None
-            )
-        )
     started = time.monotonic()
     name = '' if member is None else f'bootstrap {member}, '
     for epoch in range(start, config.epochs):
@@ -438,7 +449,7 @@ def train(
             leave=False,
         )
         try:
-            loss, accuracy = _train_epoch(run, bar)
+            loss, accuracy = train_epoch(run, bar, class_weights)
             result = evaluate(model, val_loader, device, precision=precision, ranks=ranks)
         except DatasetError as exc:  # from a worker: the original message, not its traceback
             raise DatasetError(_last_line(exc)) from None
@@ -460,7 +471,7 @@ def train(
                 device=str(device),
                 precision=str(precision or torch.float32).removeprefix('torch.'),
                 processes=ranks.world_size,
-                encoder_weights=encoder,
+                encoder_weights=run.encoder_weights,
                 seconds=round(time.monotonic() - started, 1),
             )
             save_checkpoint(out, model, _with_results(meta, summary, result))
@@ -468,7 +479,7 @@ def train(
         torch.save(
             {
                 'model': model.state_dict(),
-                'optimizer': optimizer.state_dict(),
+                'optimizer': run.optimizer.state_dict(),
                 'schedule': run.schedule.state_dict(),
                 'scaler': run.scaler.state_dict(),
                 'epoch': epoch + 1,
