@@ -287,6 +287,7 @@ def train_epoch(
     run.net.train()
     memory_format = torch.channels_last if run.device.type == 'cuda' else torch.preserve_format
     totals = torch.zeros(4, dtype=torch.float64, device=run.device)  # loss·n, n, correct, labelled
+    samples = 0
     bar = batches if isinstance(batches, tqdm) and not batches.disable else None
     for step, (images, labels) in enumerate(batches):
         images = images.to(run.device, non_blocking=True, memory_format=memory_format)
@@ -301,14 +302,15 @@ def train_epoch(
         run.scaler.scale(loss).backward()  # type: ignore[no-untyped-call]
         run.scaler.step(run.optimizer)
         run.scaler.update()
-        with torch.no_grad():
+        with torch.no_grad():  # summed on the device: no wait for it here
             keep = labels != IGNORE_LABEL
-            correct = ((logits.argmax(dim=1) == labels) & keep).sum()
-            totals += torch.stack(
-                [loss.detach() * len(images), torch.tensor(len(images)), correct, keep.sum()]
-            ).to(totals)
+            totals[0] += loss.detach() * len(images)
+            totals[2] += ((logits.argmax(dim=1) == labels) & keep).sum()
+            totals[3] += keep.sum()
+        samples += len(images)
         if bar is not None and step % 10 == 0:  # each update waits for the device
             bar.set_postfix(loss=f'{float(loss):.3f}', acc=f'{float(totals[2] / totals[3]):.3f}')
+    totals[1] = samples
     run.schedule.step()
     average_buffers(run.model, run.ranks)
     loss_sum, samples, correct_sum, labelled = all_sum(totals, run.ranks).tolist()
@@ -387,6 +389,7 @@ def train(
     """
     device = resolve_device(config.device, ranks_from_env().local_rank)
     if device.type == 'cuda':
+        torch.cuda.set_device(device)
         torch.backends.cudnn.benchmark = True
     seed = config.seed if member is None else config.seed * 1000 + member
     meta = ModelMeta(
