@@ -169,3 +169,17 @@ def test_the_encoder_starts_from_vgg16_weights_recorded_by_name_and_sha256(data,
     error = capsys.readouterr().err
     assert error.count('\n') == 1
     assert "need --width 1 (VGG16's channels), got width 0.5" in error
+
+
+def test_an_image_a_worker_cannot_decode_is_one_line_and_exit_status_2(tmp_path, capsys):
+    root = tmp_path / 'data'
+    write_dataset(root, 4, seed=0, size=SIZE, val_fraction=0.25)
+    (root / 'JPEGImages' / '000001.jpg').write_bytes(b'not a jpeg')
+    args = ['train', '--data', str(root), '--out', str(tmp_path / 'm.pt'), '--model', 'segnet']
+    args += ['--width', '0.0625', '--input-size', '48x64', '--epochs', '1', '--workers', '1']
+    assert main([*args, '--quiet']) == 2
+    error = capsys.readouterr().err
+    assert error == (
+        f"riskaware-nav train: error: {root}: id '000001': missing or unreadable "
+        'JPEGImages/000001.jpg\n'
+    )
