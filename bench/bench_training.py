@@ -65,6 +65,8 @@ def _rank(rank: int, world: int, port: int, args: argparse.Namespace, width: flo
         torch.randn(args.batch_size, 3, h, w, generator=generator),
         torch.randint(0, NUM_CLASSES, (args.batch_size, h, w), generator=generator),
     )
+    if device.type == 'cuda':  # as the DataLoader's pinned batches
+        batch = (batch[0].pin_memory(), batch[1].pin_memory())
     weights = torch.ones(NUM_CLASSES, device=device)
     with process_group(ranks, device):
         run = prepare_run(config, meta, device=device, ranks=ranks, seed=0)
