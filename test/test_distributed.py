@@ -1,8 +1,10 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -27,13 +29,19 @@ def data(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return root
 
 
-def _torchrun(*args: str) -> str:
-    """Run ``torchrun --standalone --nproc_per_node 2 ARGS`` on the CPU; return its output."""
+def _torchrun_command(*args: str) -> tuple[list[str], dict[str, str]]:
+    """``torchrun --standalone --nproc_per_node 2 ARGS`` on the CPU and its environment."""
     command = [sys.executable, '-m', 'torch.distributed.run', '--standalone']
     command += ['--nproc_per_node', '2', *args]
     package = str(Path(riskaware_nav.__file__).parents[1])  # the one under test
     path = os.pathsep.join([package, os.environ.get('PYTHONPATH', '')])
     env = {**os.environ, 'PYTHONPATH': path, 'OMP_NUM_THREADS': '1', 'CUDA_VISIBLE_DEVICES': ''}
+    return command, env
+
+
+def _torchrun(*args: str) -> str:
+    """Run ``torchrun --standalone --nproc_per_node 2 ARGS`` on the CPU; return its output."""
+    command, env = _torchrun_command(*args)
     done = subprocess.run(command, env=env, capture_output=True, text=True, timeout=180)
     assert done.returncode == 0, done.stdout + done.stderr
     return done.stdout
@@ -72,3 +80,35 @@ def test_bootstrap_members_on_two_ranks_equal_the_members_trained_in_one_process
         assert spread.meta.metrics == single.meta.metrics
     members = [load_checkpoint(tmp_path / 'one' / f'bootstrap_{k}.pt') for k in range(2)]
     assert not _equal(members[0].model.state_dict(), members[1].model.state_dict())
+
+
+def test_an_interrupted_two_rank_run_resumes_on_both_ranks_from_its_last_epoch(data, tmp_path):
+    out = tmp_path / 'model.pt'
+    state = tmp_path / 'model.pt.resume'
+    args = ['-m', 'riskaware_nav', 'train', '--data', str(data), '--out', str(out)]
+    args += ['--model', 'segnet', '--width', '0.03125', '--input-size', '32x48']
+    args += ['--epochs', '40', '--batch-size', '2', '--lr', '0.01', '--device', 'cpu', '--quiet']
+    command, env = _torchrun_command(*args)
+    child = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        for _ in range(1200):
+            if state.exists() or child.poll() is not None:
+                break
+            time.sleep(0.05)
+        child.send_signal(signal.SIGINT)
+        assert child.wait(timeout=60) != 0
+    finally:
+        child.kill()
+        child.communicate()
+    saved = torch.load(state, weights_only=True)
+    done = saved['epoch']
+    assert 1 <= done < 40
+    tool = [str(TOOL), str(data), str(out), '--arch', 'segnet', '--epochs', str(done + 1)]
+    output = _torchrun(*tool, '--resume')
+    assert f'epoch {done + 1}/{done + 1}:' in output
+    assert f'epoch {done}/' not in output  # both ranks went on from the saved epoch
+    ranks = [torch.load(tmp_path / f'rank{r}.pt', weights_only=True) for r in range(2)]
+    assert _equal(ranks[0], ranks[1])
+    assert not _equal(ranks[0], saved['model'])
+    assert load_checkpoint(out).meta.training['best_epoch'] <= done + 1
+    assert not state.exists()
