@@ -436,7 +436,8 @@ def train(
         model.load_state_dict(state['model'])
         run.optimizer.load_state_dict(state['optimizer'])
         run.schedule.load_state_dict(state['schedule'])
-        run.scaler.load_state_dict(state['scaler'])
+        if 'scaler' in state:  # resume files written before mixed precision have none
+            run.scaler.load_state_dict(state['scaler'])
         start, best, history = state['epoch'], state['best'], list(state['history'])
     started = time.monotonic()
     name = '' if member is None else f'bootstrap {member}, '
