@@ -213,7 +213,8 @@ def load_checkpoint(
         raise CheckpointError(
             path, 'not a weights-only torch file (corrupt, or holds pickled objects)'
         ) from None
-    except (RuntimeError, EOFError, zipfile.BadZipFile, OSError) as exc:
+    except (RuntimeError, EOFError, zipfile.BadZipFile, OSError, IndexError, KeyError) as exc:
+        # the weights-only unpickler fails with IndexError/KeyError on some non-torch files
         raise CheckpointError(path, f'unreadable: truncated or corrupt ({exc!r})') from None
     if not isinstance(payload, dict) or payload.get('format') != FORMAT:
         raise CheckpointError(path, f'not a {FORMAT} file')

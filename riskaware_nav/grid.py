@@ -39,6 +39,24 @@ class OffMapError(ValueError):
     """A point outside the map."""
 
 
+class GeometryError(ValueError):
+    """A map geometry (size, resolution, origin) that no point can be placed on."""
+
+
+def check_geometry(geometry: MapGeometry) -> MapGeometry:
+    """Return ``geometry`` if it has cells, a finite positive resolution and a finite origin."""
+    if not (geometry.height >= 1 and geometry.width >= 1):
+        msg = f'map has no cells ({geometry.width} × {geometry.height})'
+        raise GeometryError(msg)
+    if not (math.isfinite(geometry.resolution) and geometry.resolution > 0):
+        msg = f'map resolution must be a finite number > 0 m/cell, got {geometry.resolution}'
+        raise GeometryError(msg)
+    if not (math.isfinite(geometry.origin_x) and math.isfinite(geometry.origin_y)):
+        msg = f'map origin must be finite, got ({geometry.origin_x}, {geometry.origin_y}) m'
+        raise GeometryError(msg)
+    return geometry
+
+
 def image_to_grid(array: npt.NDArray[np.generic]) -> npt.NDArray[np.generic]:
     """Flatten an image-shaped H × W array into OccupancyGrid cell order."""
     return np.ascontiguousarray(array[::-1]).reshape(-1)
@@ -87,16 +105,21 @@ def path_poses(geometry: MapGeometry, path: npt.NDArray[np.int64]) -> npt.NDArra
 
 
 def point_to_pixel(geometry: MapGeometry, x: float, y: float) -> tuple[int, int]:
-    """Pixel (row, col) that contains map-frame point (x, y); OffMapError outside the map."""
-    col = math.floor((x - geometry.origin_x) / geometry.resolution)
-    j = math.floor((y - geometry.origin_y) / geometry.resolution)
+    """Pixel (row, col) that contains map-frame point (x, y); OffMapError outside the map.
+
+    A non-finite point is off every map.
+    """
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise OffMapError(f'point ({x}, {y}) m is not finite')
+    col = (x - geometry.origin_x) / geometry.resolution
+    j = (y - geometry.origin_y) / geometry.resolution
     if not (0 <= col < geometry.width and 0 <= j < geometry.height):
         raise OffMapError(
-            f'point ({x:.3f}, {y:.3f}) is outside the {geometry.width} × {geometry.height} map '
-            f'at origin ({geometry.origin_x:.3f}, {geometry.origin_y:.3f}), '
-            f'resolution {geometry.resolution:g}'
+            f'point ({x:.3f}, {y:.3f}) m is outside the {geometry.width} × {geometry.height} '
+            f'map at origin ({geometry.origin_x:.3f}, {geometry.origin_y:.3f}) m, '
+            f'resolution {geometry.resolution:g} m'
         )
-    return geometry.height - 1 - j, col
+    return geometry.height - 1 - math.floor(j), math.floor(col)
 
 
 def cost_to_occupancy(cost: npt.NDArray[np.floating], max_cost: float) -> npt.NDArray[np.int8]:

@@ -21,7 +21,15 @@ if TYPE_CHECKING:
     ImageData: TypeAlias = bytes | bytearray | memoryview | array[int] | NDArray[np.uint8]
     """A message's ``data`` field: bytes (rclpy), ``array.array`` or a numpy array (rosbags)."""
 
-__all__ = ['ENCODINGS', 'ImageError', 'decode_compressed', 'decode_image', 'encode_image']
+__all__ = [
+    'ENCODINGS',
+    'MAX_IMAGE_PIXELS',
+    'ImageError',
+    'compressed_size',
+    'decode_compressed',
+    'decode_image',
+    'encode_image',
+]
 
 ENCODINGS: dict[str, int] = {
     'rgb8': 3,
@@ -40,16 +48,72 @@ _TO_RGB: dict[str, int] = {
 }
 
 
+MAX_IMAGE_PIXELS = 4096 * 4096
+"""Default bound on an image's width × height, checked before any pixel is decoded."""
+
+_PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
+_JPEG_SOF = frozenset(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}
+"""JPEG start-of-frame markers (SOF0-SOF15 less DHT, JPG and DAC), which hold the size."""
+
+
 class ImageError(ValueError):
     """An image payload that cannot be decoded."""
 
 
+def _check_pixels(what: str, height: int, width: int, max_pixels: int) -> None:
+    if height * width > max_pixels:
+        msg = (
+            f'{what} is {width}×{height} = {height * width} pixels, more than '
+            f'max_image_pixels = {max_pixels}'
+        )
+        raise ImageError(msg)
+
+
+def compressed_size(data: bytes | memoryview) -> tuple[int, int]:
+    """(height, width) from a PNG or JPEG header, without decoding any pixel."""
+    head = bytes(data[:24])
+    if head.startswith(_PNG_SIGNATURE):
+        if len(head) < 24 or head[12:16] != b'IHDR':
+            msg = 'PNG header is truncated or has no IHDR chunk'
+            raise ImageError(msg)
+        return int.from_bytes(head[20:24], 'big'), int.from_bytes(head[16:20], 'big')
+    if not head.startswith(b'\xff\xd8'):
+        msg = 'compressed image is neither PNG nor JPEG (no signature)'
+        raise ImageError(msg)
+    view = memoryview(data)
+    at = 2
+    while at + 4 <= len(view):
+        if view[at] != 0xFF:
+            msg = f'JPEG header is corrupt (no marker at byte {at})'
+            raise ImageError(msg)
+        marker = view[at + 1]
+        if marker == 0xFF:  # fill byte
+            at += 1
+            continue
+        if marker == 0xDA:  # start of scan before any frame header
+            break
+        length = int.from_bytes(view[at + 2 : at + 4], 'big')
+        if marker in _JPEG_SOF and at + 9 <= len(view):
+            height = int.from_bytes(view[at + 5 : at + 7], 'big')
+            return height, int.from_bytes(view[at + 7 : at + 9], 'big')
+        at += 2 + length
+    msg = 'JPEG header has no frame header (SOF) with the image size'
+    raise ImageError(msg)
+
+
 def decode_image(
-    encoding: str, height: int, width: int, step: int, data: ImageData
+    encoding: str,
+    height: int,
+    width: int,
+    step: int,
+    data: ImageData,
+    *,
+    max_pixels: int = MAX_IMAGE_PIXELS,
 ) -> NDArray[np.uint8]:
     """Decode a ``sensor_msgs/Image`` payload to RGB (H×W×3) or mono (H×W) uint8.
 
-    Rows may be padded (``step`` ≥ width × channels); the padding is dropped.
+    Rows may be padded (``step`` ≥ width × channels); the padding is dropped. An image of more
+    than ``max_pixels`` pixels is refused.
     """
     channels = ENCODINGS.get(encoding)
     if channels is None:
@@ -58,6 +122,7 @@ def decode_image(
     if height <= 0 or width <= 0:
         msg = f'image has zero size ({height}×{width})'
         raise ImageError(msg)
+    _check_pixels('image', height, width, max_pixels)
     if step < width * channels:
         msg = f'image step {step} is less than width × channels = {width * channels}'
         raise ImageError(msg)
@@ -77,11 +142,14 @@ def decode_image(
     return np.asarray(cv2.cvtColor(pixels, _TO_RGB[encoding]), dtype=np.uint8)
 
 
-def decode_compressed(format: str, data: ImageData) -> NDArray[np.uint8]:
+def decode_compressed(
+    format: str, data: ImageData, *, max_pixels: int = MAX_IMAGE_PIXELS
+) -> NDArray[np.uint8]:
     """Decode a ``sensor_msgs/CompressedImage`` (jpeg or png) to RGB (H×W×3) or mono (H×W).
 
     ``format`` is the message's field: ``jpeg``, ``png`` or image_transport's longer form
-    such as ``rgb8; jpeg compressed bgr8``.
+    such as ``rgb8; jpeg compressed bgr8``. The size is read from the PNG/JPEG header first:
+    an image of more than ``max_pixels`` pixels is refused before anything is decoded.
     """
     kind = format.lower()
     if not any(name in kind for name in ('jpeg', 'jpg', 'png')):
@@ -91,6 +159,11 @@ def decode_compressed(format: str, data: ImageData) -> NDArray[np.uint8]:
     if buffer.size == 0:
         msg = f'compressed image ({format}) has no data'
         raise ImageError(msg)
+    height, width = compressed_size(buffer.data)
+    if height <= 0 or width <= 0:
+        msg = f'compressed image ({format}) has zero size ({height}×{width})'
+        raise ImageError(msg)
+    _check_pixels(f'compressed image ({format})', height, width, max_pixels)
     pixels = cv2.imdecode(buffer, cv2.IMREAD_UNCHANGED)
     if pixels is None:
         msg = f'compressed image ({format}, {buffer.size} bytes) is corrupt or truncated'

@@ -26,7 +26,7 @@ import riskaware_nav
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike, NDArray
 
-__all__ = ['NoPathError', 'PlanResult', 'PlanningError', 'plan']
+__all__ = ['NoPathError', 'PlanResult', 'PlanningError', 'check_cost_map', 'plan']
 
 _CORE_NAME = '_astar'
 _MAX_CELLS = 2**31 - 1  # the core indexes cells with int32
@@ -106,6 +106,11 @@ def _as_cost_map(cost: ArrayLike) -> tuple[NDArray[np.floating], float]:
         msg = f'cost map has zero or negative costs (minimum {lowest}); costs must be > 0'
         raise PlanningError(msg)
     return array, lowest
+
+
+def check_cost_map(cost: ArrayLike) -> None:
+    """Raise PlanningError unless :func:`plan` accepts the map (2-D, numeric, > 0 or +inf)."""
+    _as_cost_map(cost)
 
 
 def _as_cell(cell: tuple[int, int], shape: tuple[int, ...], name: str) -> tuple[int, int]:

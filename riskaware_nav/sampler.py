@@ -344,9 +344,20 @@ def _resize(array: np.ndarray, size: tuple[int, int], interpolation: int) -> np.
 
 
 def _resolve_device(device: str | torch.device) -> torch.device:
+    """The torch device for 'auto', 'cpu', 'cuda' or 'cuda:N'; SamplerError if unavailable."""
     if device == 'auto':
         return torch.device('cuda' if torch.cuda.is_available() else 'cpu')
-    return torch.device(device)
+    try:
+        resolved = torch.device(device)
+    except RuntimeError:
+        msg = f"device {device!r} is not a torch device (e.g. 'cpu', 'cuda', 'cuda:0')"
+        raise SamplerError(msg) from None
+    if resolved.type == 'cuda':
+        count = torch.cuda.device_count() if torch.cuda.is_available() else 0
+        if (resolved.index or 0) >= count:
+            msg = f'device {device!r} is not available: torch sees {count} CUDA device(s)'
+            raise SamplerError(msg)
+    return resolved
 
 
 def _check_compatible(reference: ModelMeta, other: ModelMeta) -> None:

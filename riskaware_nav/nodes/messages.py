@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -21,7 +20,7 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
-from riskaware_nav.grid import MapGeometry, grid_to_image, path_poses
+from riskaware_nav.grid import MapGeometry, check_geometry, grid_to_image, path_poses
 from riskaware_nav.msg import RiskCostMap
 from riskaware_nav.nodes.cdr import RiskCostMapFields, occupancy_grid_cdr, risk_costmap_cdr
 
@@ -52,20 +51,18 @@ def stamp_ns(stamp: Time) -> int:
 
 
 def geometry_of(info: MapMetaData) -> MapGeometry:
-    """Map geometry of a MapMetaData; ValueError for a malformed one."""
-    if not (info.resolution > 0 and math.isfinite(info.resolution)):
-        raise ValueError(f'map resolution must be positive, got {info.resolution}')
-    if info.width == 0 or info.height == 0:
-        raise ValueError(f'map is empty ({info.width} × {info.height})')
+    """Map geometry of a MapMetaData; ValueError for a malformed one (NaN, inf, rotated, empty)."""
     q = info.origin.orientation
-    if abs(q.x) + abs(q.y) + abs(q.z) > 1e-6:
+    if not abs(q.x) + abs(q.y) + abs(q.z) <= 1e-6:
         raise ValueError('rotated map origins are not supported')
-    return MapGeometry(
-        int(info.height),
-        int(info.width),
-        float(info.resolution),
-        float(info.origin.position.x),
-        float(info.origin.position.y),
+    return check_geometry(
+        MapGeometry(
+            int(info.height),
+            int(info.width),
+            float(info.resolution),
+            float(info.origin.position.x),
+            float(info.origin.position.y),
+        )
     )
 
 

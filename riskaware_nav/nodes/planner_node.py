@@ -10,12 +10,10 @@ import numpy.typing as npt
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import OccupancyGrid, Path
 from nav_msgs.srv import GetPlan
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from std_msgs.msg import Header
 
-from riskaware_nav.grid import MapGeometry, occupancy_to_cost, point_to_pixel
+from riskaware_nav.grid import MapGeometry, OffMapError, occupancy_to_cost, point_to_pixel
 from riskaware_nav.msg import RiskCostMap
 from riskaware_nav.nodes._main import run_node
 from riskaware_nav.nodes.cdr import path_cdr, read_risk_costmap
@@ -26,9 +24,9 @@ from riskaware_nav.nodes.messages import (
     occupancy_grid_values,
     path_msg,
 )
-from riskaware_nav.planner import NoPathError, plan
-
-MAP_SOURCES = ('auto', 'full', 'grid')
+from riskaware_nav.nodes.parameters import declare_table
+from riskaware_nav.parameters import PLANNER_PARAMETERS
+from riskaware_nav.planner import NoPathError, PlanningError, check_cost_map, plan
 
 
 class CostMap(NamedTuple):
@@ -52,13 +50,7 @@ class PlannerNode(Node):
 
     def __init__(self) -> None:
         super().__init__('planner_node')
-        self.declare_parameter('map_source', 'auto')
-        self.declare_parameter('connectivity', 8)
-        self.declare_parameter('diagonal', 'uniform')
-        self.declare_parameter('allow_unknown', False)
-        self.declare_parameter('unknown_cost', 50.0)
-        self.declare_parameter('start', Parameter.Type.DOUBLE_ARRAY)
-        self.add_on_set_parameters_callback(self._check_parameters)
+        declare_table(self, PLANNER_PARAMETERS)
 
         self._map: CostMap | None = None
         self._start: tuple[float, float] | None = None
@@ -72,18 +64,6 @@ class PlannerNode(Node):
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, 10)
         self.create_subscription(PoseWithCovarianceStamped, 'initialpose', self._on_start, 10)
         self.create_service(GetPlan, 'plan_path', self._on_plan_request)
-
-    def _check_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        for p in params:
-            if p.name == 'map_source' and p.value not in MAP_SOURCES:
-                return SetParametersResult(successful=False, reason=f'map_source: {MAP_SOURCES}')
-            if p.name == 'connectivity' and p.value not in (4, 8):
-                return SetParametersResult(successful=False, reason='connectivity: 4 or 8')
-            if p.name == 'diagonal' and p.value not in ('uniform', 'sqrt2'):
-                return SetParametersResult(successful=False, reason="diagonal: 'uniform', 'sqrt2'")
-            if p.name == 'start' and p.value is not None and len(p.value) != 2:
-                return SetParametersResult(successful=False, reason='start: [x, y]')
-        return SetParametersResult(successful=True)
 
     def _on_full_map(self, data: bytes) -> None:
         if self.get_parameter('map_source').value == 'grid':
@@ -113,16 +93,37 @@ class PlannerNode(Node):
         self._set_map(CostMap(msg.header, geometry, cost, 'grid'))
 
     def _set_map(self, costmap: CostMap) -> None:
+        """Plan on a new map; an unusable one is refused and the last good map kept."""
+        try:
+            check_cost_map(costmap.cost)
+        except PlanningError as exc:
+            kept = 'the last good map' if self._map is not None else 'no map'
+            self.get_logger().error(f'refusing the {costmap.source} map: {exc}; keeping {kept}')
+            return
         self._map = costmap
         if self._goal is not None:
             self._publish_plan()
 
     def _on_start(self, msg: PoseWithCovarianceStamped) -> None:
-        self._start = (msg.pose.pose.position.x, msg.pose.pose.position.y)
+        """Take a start pose; a non-finite or off-map one is refused, the last good one kept."""
+        start = (msg.pose.pose.position.x, msg.pose.pose.position.y)
+        try:
+            if self._map is not None:
+                point_to_pixel(self._map.geometry, *start)
+            elif not all(math.isfinite(v) for v in start):
+                raise OffMapError(f'point {start} m is not finite')
+        except OffMapError as exc:
+            self.get_logger().error(f'refusing /initialpose: {exc}; keeping the last good start')
+            return
+        self._start = start
         if self._goal is not None:
             self._publish_plan()
 
     def _on_goal(self, msg: PoseStamped) -> None:
+        goal = (msg.pose.position.x, msg.pose.position.y)
+        if not all(math.isfinite(v) for v in goal):
+            self.get_logger().error(f'refusing /goal_pose: point {goal} m is not finite')
+            return
         self._goal = msg
         self._publish_plan()
 
@@ -157,7 +158,11 @@ class PlannerNode(Node):
         goal = (request.goal.pose.position.x, request.goal.pose.position.y)
         frames = {start_frame, request.goal.header.frame_id} - {''}
         frame = frames.pop() if len(frames) == 1 else ('?' if frames else '')
-        planned = self._plan(start, goal, frame, float(request.tolerance))
+        tolerance = float(request.tolerance)
+        if not (math.isfinite(tolerance) and tolerance >= 0):
+            self.get_logger().error(f'plan_path: tolerance must be >= 0 m, got {tolerance}')
+            return response
+        planned = self._plan(start, goal, frame, tolerance)
         if planned is not None:  # an empty path with the map's header when planning failed
             costmap = planned.costmap
             cells = np.zeros((0, 2), np.int64) if planned.path is None else planned.path
@@ -187,10 +192,14 @@ class PlannerNode(Node):
                 goal_px,
                 connectivity=self.get_parameter('connectivity').value,
                 diagonal=self.get_parameter('diagonal').value,
-                tolerance=tolerance / geometry.resolution if math.isfinite(tolerance) else 0.0,
+                tolerance=tolerance / geometry.resolution,
             )
-        except (ValueError, NoPathError) as exc:
-            log.error(f'cannot plan from {start} to {goal}: {exc}')
+        except NoPathError:
+            within = f' within {tolerance:g} m of' if tolerance > 0 else ''
+            log.error(f'cannot plan: no path from {start} m to{within} {goal} m')
+            return Planned(costmap, None)
+        except ValueError as exc:
+            log.error(f'cannot plan from {start} m to {goal} m: {exc}')
             return Planned(costmap, None)
         # Debug, as Nav2's planner_server: an info line per plan costs 0.6 ms through /rosout.
         log.debug(f'planned {len(result.path)} cells, cost {result.cost:.1f}')

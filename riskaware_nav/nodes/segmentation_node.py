@@ -13,9 +13,7 @@ import numpy as np
 import numpy.typing as npt
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import OccupancyGrid
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from std_msgs.msg import Header
 
@@ -24,46 +22,19 @@ from riskaware_nav.checkpoint import (
     default_weights_dir,
     shipped_bootstrap_checkpoints,
 )
-from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS, colorize
+from riskaware_nav.classes import AEROSCAPES_CLASSES, colorize
 from riskaware_nav.costmap import risk_aware_cost
-from riskaware_nav.grid import MapGeometry, cost_to_occupancy
+from riskaware_nav.grid import MapGeometry, check_geometry, cost_to_occupancy
 from riskaware_nav.images import ImageError, decode_compressed, decode_image
 from riskaware_nav.msg import RiskCostMap
 from riskaware_nav.nodes._main import run_node
 from riskaware_nav.nodes.cdr import occupancy_grid_cdr, read_image, risk_costmap_cdr
 from riskaware_nav.nodes.messages import MAP_QOS, image_msg, image_qos
-from riskaware_nav.sampler import METHODS, Segmenter
-from riskaware_nav.uncertainty import MEASURES
+from riskaware_nav.nodes.parameters import declare_table
+from riskaware_nav.parameters import SEGMENTATION_PARAMETERS, ParameterError
+from riskaware_nav.sampler import Segmenter
 
-STARTUP_ONLY = (
-    'device',
-    'precision',
-    'dropout_checkpoint',
-    'bootstrap_checkpoints',
-    'image_reliability',
-)
-
-#: Parameters and their defaults; config/riskaware_nav.yaml documents each one.
-PARAMETERS: dict[str, Any] = {
-    'method': 'dropout',
-    'num_samples': 5,
-    'num_bootstraps': 5,
-    'risk_weight': 8.0,
-    'uncertainty_measure': 'cost_std',
-    'class_costs': [float(c) for c in DEFAULT_CLASS_COSTS],
-    'dropout_checkpoint': '',
-    'device': 'auto',
-    'precision': 'float32',
-    'max_batch': 0,
-    'seed': 0,
-    'frame_id': 'map',
-    'resolution': 0.1,
-    'origin': [0.0, 0.0],
-    'map_size': [0, 0],
-    'altitude': 0.0,
-    'occupancy_max_cost': 250.0,
-    'image_reliability': 'best_effort',
-}
+NAMES = tuple(spec.name for spec in SEGMENTATION_PARAMETERS)
 
 
 class Frame(NamedTuple):
@@ -78,14 +49,7 @@ class SegmentationNode(Node):
 
     def __init__(self) -> None:
         super().__init__('segmentation_node')
-        for name, default in PARAMETERS.items():
-            self.declare_parameter(name, default)
-        for name in ('non_traversable', 'bootstrap_checkpoints'):  # string lists, empty by default
-            self.declare_parameter(name, [], ParameterDescriptor(dynamic_typing=True))
-        for name in (*PARAMETERS, 'non_traversable'):
-            reason = self._invalid(name, self._value(name))
-            if reason:
-                raise ValueError(f'invalid parameter: {reason}')
+        declare_table(self, SEGMENTATION_PARAMETERS, self._invalid)
         self._frame: Frame | None = None
         self._wake = threading.Condition()
         self._stopping = False
@@ -98,9 +62,13 @@ class SegmentationNode(Node):
         self._worker.start()
         if (error := self._loaded.get()) is not None:
             raise error  # a missing or bad checkpoint
+        if (reason := self._invalid('num_bootstraps', self._value('num_bootstraps'))) is not None:
+            raise ParameterError(reason)
         self._last_logged: dict[str, float] = {}
         self._counts = {'received': 0, 'processed': 0, 'dropped': 0, 'bad_input': 0}
         self._last_inference_ms = 0.0
+        self._busy_since: float | None = None  # monotonic start of the running inference
+        self._last_problem = ''
         self._focal_px: tuple[float, int] | None = None  # (fx, image width) from CameraInfo
 
         self._grid_pub = self.create_publisher(OccupancyGrid, 'risk_costmap', MAP_QOS)
@@ -120,7 +88,6 @@ class SegmentationNode(Node):
         )
         self.create_subscription(CameraInfo, 'uav/camera/camera_info', self._on_camera_info, 1)
         self.create_timer(1.0, self._publish_diagnostics)
-        self.add_on_set_parameters_callback(self._check_parameters)
         self.get_logger().info(
             f'ready: {self._value("method")}, {self._num_bootstraps_loaded} bootstrap members, '
             f'device {self._segmenter.device}'
@@ -150,36 +117,11 @@ class SegmentationNode(Node):
         value = self.get_parameter(name).value
         return list(value) if name in ('non_traversable', 'bootstrap_checkpoints') else value
 
-    def _check_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        for p in params:
-            reason = self._invalid(p.name, p.value)
-            if reason:
-                return SetParametersResult(successful=False, reason=reason)
-        return SetParametersResult(successful=True)
-
     def _invalid(self, name: str, value: Any) -> str | None:
-        """Why a parameter value is rejected, or None."""
-        if name == 'method' and value not in METHODS:
-            return f'method must be one of {METHODS}, got {value!r}'
-        if name in ('num_samples', 'num_bootstraps') and value < 1:
-            return f'{name} must be at least 1, got {value}'
+        """Why a value the table accepts is refused by this node's state, or None."""
         loaded = getattr(self, '_num_bootstraps_loaded', None)
         if name == 'num_bootstraps' and loaded is not None and value > loaded:
             return f'num_bootstraps {value} exceeds the {loaded} bootstrap members loaded'
-        if name == 'risk_weight' and not value >= 0:
-            return f'risk_weight must be non-negative, got {value}'
-        if name == 'uncertainty_measure' and value not in MEASURES:
-            return f'uncertainty_measure must be one of {MEASURES}, got {value!r}'
-        if name == 'class_costs' and (len(value) != len(AEROSCAPES_CLASSES) or min(value) < 0):
-            return f'class_costs needs {len(AEROSCAPES_CLASSES)} non-negative values'
-        if name == 'non_traversable' and set(value) - {'', *AEROSCAPES_CLASSES}:
-            return (
-                f'non_traversable: unknown classes {sorted(set(value) - set(AEROSCAPES_CLASSES))}'
-            )
-        if name == 'occupancy_max_cost' and not value > 0:
-            return 'occupancy_max_cost must be positive'
-        if name in STARTUP_ONLY and hasattr(self, '_segmenter'):
-            return f'{name} is read at start-up only'
         return None
 
     # -- input ------------------------------------------------------------------------------
@@ -193,17 +135,22 @@ class SegmentationNode(Node):
             return
         self._accept(
             msg.header,
-            lambda: decode_image(msg.encoding, msg.height, msg.width, msg.step, msg.data),
+            lambda max_pixels: decode_image(
+                msg.encoding, msg.height, msg.width, msg.step, msg.data, max_pixels=max_pixels
+            ),
         )
 
     def _on_compressed(self, msg: CompressedImage) -> None:
-        self._accept(msg.header, lambda: decode_compressed(msg.format, msg.data))
+        self._accept(
+            msg.header,
+            lambda max_pixels: decode_compressed(msg.format, msg.data, max_pixels=max_pixels),
+        )
 
     def _accept(self, header: Header, decode: Any) -> None:
         """Decode a frame into the depth-1 input slot (a newer frame replaces a waiting one)."""
         self._counts['received'] += 1
         try:
-            image = decode()
+            image = decode(self._value('max_image_pixels'))
         except ImageError as exc:
             self._bad_input(
                 'image', f'skipping frame at {header.stamp.sec}.{header.stamp.nanosec:09d}: {exc}'
@@ -222,7 +169,7 @@ class SegmentationNode(Node):
 
     def _on_camera_info(self, msg: CameraInfo) -> None:
         fx = float(msg.k[0])
-        if not (fx > 0 and msg.width > 0):
+        if not (math.isfinite(fx) and fx > 0 and msg.width > 0):
             self._bad_input(
                 'camera_info', f'ignoring CameraInfo with fx={fx} and width={msg.width}'
             )
@@ -232,6 +179,7 @@ class SegmentationNode(Node):
     def _bad_input(self, kind: str, text: str) -> None:
         """Count a bad input; log it unless the same kind was logged in the last 2 s."""
         self._counts['bad_input'] += 1
+        self._last_problem = text
         now = time.monotonic()
         if now - self._last_logged.get(kind, -math.inf) >= 2.0:
             self._last_logged[kind] = now
@@ -254,15 +202,17 @@ class SegmentationNode(Node):
                 if self._stopping:
                     return
                 frame, self._frame = self._frame, None
+            self._busy_since = time.monotonic()
             try:
                 self._process(frame)
             except Exception as exc:  # a frame's failure must not kill the node
-                self._bad_input(
-                    'inference', f'inference failed on frame {frame.header.stamp.sec}: {exc}'
-                )
+                self._bad_input('inference', f'frame {frame.header.stamp.sec} skipped: {exc}')
+            finally:
+                self._busy_since = None
+            del frame  # do not hold a frame's memory while waiting for the next
 
     def _process(self, frame: Frame) -> None:
-        p = {name: self._value(name) for name in (*PARAMETERS, 'non_traversable')}
+        p = {name: self._value(name) for name in NAMES}
         height, width = frame.image.shape[:2]
         map_h, map_w = p['map_size'] if min(p['map_size']) > 0 else (height, width)
         class_costs = np.asarray(p['class_costs'], dtype=np.float32)
@@ -284,7 +234,9 @@ class SegmentationNode(Node):
             non_traversable=non_traversable,
         )
         header = Header(stamp=frame.header.stamp, frame_id=p['frame_id'])
-        geometry = MapGeometry(map_h, map_w, self._resolution(p, width, map_w), *p['origin'])
+        geometry = check_geometry(
+            MapGeometry(map_h, map_w, self._resolution(p, width, map_w), *p['origin'])
+        )
         self._full_pub.publish(
             risk_costmap_cdr(
                 header,
@@ -348,9 +300,28 @@ class SegmentationNode(Node):
             self._debug['overlay'].publish(image_msg(header, overlay, 'rgb8'))
 
     def _publish_diagnostics(self) -> None:
+        """Publish the counts, and the watchdog: ERROR while an inference runs too long."""
         status = DiagnosticStatus(name=f'riskaware_nav: {self.get_name()}', hardware_id='camera')
         status.level = DiagnosticStatus.WARN if self._counts['bad_input'] else DiagnosticStatus.OK
         status.message = f'{self._counts["processed"]} frames, {self._counts["dropped"]} dropped'
+        if self._last_problem:
+            status.message += f'; last problem: {self._last_problem}'
+        bound = float(self._value('max_inference_time'))
+        busy_since = self._busy_since
+        running = 0.0 if busy_since is None else time.monotonic() - busy_since
+        if running > bound:
+            status.level = DiagnosticStatus.ERROR
+            status.message = (
+                f'inference has been running for {running:.1f} s, more than '
+                f'max_inference_time = {bound:g} s (lower num_samples, num_bootstraps or '
+                f'map_size)'
+            )
+        elif self._last_inference_ms / 1000 > bound:
+            status.level = DiagnosticStatus.WARN
+            status.message = (
+                f'the last inference took {self._last_inference_ms / 1000:.1f} s, more than '
+                f'max_inference_time = {bound:g} s; ' + status.message
+            )
         status.values = [KeyValue(key=k, value=str(v)) for k, v in self._counts.items()]
         status.values.append(KeyValue(key='inference_ms', value=f'{self._last_inference_ms:.1f}'))
         array = DiagnosticArray(status=[status])

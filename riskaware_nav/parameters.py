@@ -1,0 +1,289 @@
+"""Node parameters as one table each: type, default, allowed range, read-only, and their check.
+
+A node declares every parameter of its table (the ROS side turns a :class:`Spec` into a
+``ParameterDescriptor``) and validates start-up values and ``ros2 param set`` requests with the
+same :func:`check`, so both get the same one-line refusal, in the parameter's units.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Callable, Sequence
+from typing import Literal, NamedTuple, TypeAlias
+
+from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
+from riskaware_nav.images import MAX_IMAGE_PIXELS
+from riskaware_nav.sampler import METHODS, PRECISIONS
+from riskaware_nav.uncertainty import MEASURES
+
+__all__ = [
+    'MAX_COST',
+    'MAX_MAP_SIDE',
+    'MAX_NUM_BOOTSTRAPS',
+    'MAX_NUM_SAMPLES',
+    'PLANNER_PARAMETERS',
+    'SEGMENTATION_PARAMETERS',
+    'Kind',
+    'ParameterError',
+    'Spec',
+    'Value',
+    'check',
+    'constraint',
+]
+
+Kind = Literal['bool', 'int', 'float', 'str', 'int_array', 'float_array', 'str_array']
+"""A parameter's ROS type (``bool``, ``integer``, ``double``, ``string`` and their arrays)."""
+
+Value: TypeAlias = (
+    bool | int | float | str | list[bool] | list[int] | list[float] | list[str] | None
+)
+"""A parameter value; None for an unset one (no default)."""
+
+
+class ParameterError(ValueError):
+    """A parameter value outside its table's allowed values."""
+
+
+class Spec(NamedTuple):
+    """One parameter: its ROS type, default, what it means and which values it accepts."""
+
+    name: str
+    kind: Kind
+    default: Value
+    description: str
+    unit: str = ''
+    low: float | None = None
+    """Smallest allowed value (of the parameter, or of each element of an array)."""
+    high: float | None = None
+    """Largest allowed value (of the parameter, or of each element of an array)."""
+    choices: tuple[str, ...] = ()
+    length: int | None = None
+    """Required number of elements of an array."""
+    max_length: int | None = None
+    read_only: bool = False
+    """Read at start-up only: ``ros2 param set`` is refused."""
+    rule: Callable[[Value], str | None] | None = None
+    """A further check: why the (type- and range-checked) value is refused, or None."""
+    rule_text: str = ''
+
+
+def constraint(spec: Spec) -> str:
+    """The allowed values of a parameter in words, with its unit (for messages and docs)."""
+    unit = f' {spec.unit}' if spec.unit else ''
+    array = spec.kind.endswith('_array')
+    parts = []
+    if spec.length is not None:
+        parts.append(f'{spec.length} values')
+    elif array:
+        parts.append('a list' + (f' of at most {spec.max_length}' if spec.max_length else ''))
+    if spec.choices:
+        parts.append(
+            ('each ' if array else '') + 'one of ' + ', '.join(c or "''" for c in spec.choices)
+        )
+    elif spec.kind in ('int', 'float', 'int_array', 'float_array'):
+        kind = 'an integer' if spec.kind.startswith('int') else 'a finite number'
+        if spec.low is not None and spec.high is not None:
+            bounds = f' in [{spec.low:g}, {spec.high:g}]{unit}'
+        elif spec.low is not None:
+            bounds = f' >= {spec.low:g}{unit}'
+        else:
+            bounds = unit
+        parts.append(('each ' if array else '') + kind + bounds)
+    if spec.rule_text:
+        parts.append(spec.rule_text)
+    return ', '.join(parts) or f'a {spec.kind}'
+
+
+def _type_ok(kind: Kind, value: object) -> bool:
+    """Whether a value has the parameter's type (an integer is a valid double)."""
+    if kind.endswith('_array'):
+        return isinstance(value, (list, tuple)) and all(
+            _type_ok(kind[: -len('_array')], v)  # type: ignore[arg-type]
+            for v in value
+        )
+    if kind == 'bool':
+        return isinstance(value, bool)
+    if kind == 'int':
+        return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+    if kind == 'float':
+        return isinstance(value, numbers.Real) and not isinstance(value, bool)
+    return isinstance(value, str)
+
+
+def check(spec: Spec, value: Value) -> str | None:
+    """Why ``value`` is refused for ``spec`` (one line naming the parameter and range), or None.
+
+    None (unset) is accepted for a parameter without a default.
+    """
+    if value is None and spec.default is None:
+        return None
+    if not _type_ok(spec.kind, value):
+        return f'{spec.name} must be {constraint(spec)}, got {value!r}'
+    elements: Sequence[object] = value if isinstance(value, (list, tuple)) else [value]
+    bad = spec.length is not None and len(elements) != spec.length
+    bad |= spec.max_length is not None and len(elements) > spec.max_length
+    for v in elements:
+        if isinstance(v, str):
+            bad |= bool(spec.choices) and v not in spec.choices
+        elif isinstance(v, (int, float)) and not isinstance(v, bool):
+            bad |= not math.isfinite(v)
+            bad |= spec.low is not None and not v >= spec.low
+            bad |= spec.high is not None and not v <= spec.high
+    if bad:
+        return f'{spec.name} must be {constraint(spec)}, got {value!r}'
+    if spec.rule is not None and (reason := spec.rule(value)) is not None:
+        return f'{spec.name}: {reason}, got {value!r}'
+    return None
+
+
+MAX_NUM_SAMPLES = 100
+"""Largest T: 100 passes keep a frame's inference near a second at the shipped size on a CPU."""
+MAX_NUM_BOOTSTRAPS = 50
+"""Largest K (and number of bootstrap checkpoints); both fit RiskCostMap's uint16 fields."""
+MAX_MAP_SIDE = 4096
+"""Largest ``map_size`` height or width, in cells."""
+MAX_COST = 1e6
+"""Largest class cost, risk weight and unknown-cell cost."""
+
+
+def _map_size_rule(value: Value) -> str | None:
+    size = list(value) if isinstance(value, list) else []
+    return None if (min(size) > 0) == (max(size) > 0) else 'both sides 0 (the image size) or > 0'
+
+
+def _device_rule(value: Value) -> str | None:
+    name = str(value)
+    index = name.removeprefix('cuda:')
+    if name in ('auto', 'cpu', 'cuda') or (index != name and index.isdigit()):
+        return None
+    return 'must be auto, cpu, cuda or cuda:N'
+
+
+def _frame_id_rule(value: Value) -> str | None:
+    return None if value else 'must not be empty'
+
+
+def _connectivity_rule(value: Value) -> str | None:
+    return None if value in (4, 8) else 'must be 4 or 8'
+
+
+SEGMENTATION_PARAMETERS: tuple[Spec, ...] = (
+    Spec('method', 'str', 'dropout', 'how confidence is estimated', choices=METHODS),
+    Spec('num_samples', 'int', 5, 'T, MC-dropout passes', low=1, high=MAX_NUM_SAMPLES),
+    Spec('num_bootstraps', 'int', 5, 'K, bootstrap members used', low=1, high=MAX_NUM_BOOTSTRAPS),
+    Spec('risk_weight', 'float', 8.0, 'lambda of C = L + lambda V', low=0.0, high=MAX_COST),
+    Spec('uncertainty_measure', 'str', 'cost_std', 'the uncertainty V', choices=MEASURES),
+    Spec(
+        'class_costs',
+        'float_array',
+        [float(c) for c in DEFAULT_CLASS_COSTS],
+        'traversal cost L per Aeroscapes class',
+        low=1e-3,
+        high=MAX_COST,
+        length=len(AEROSCAPES_CLASSES),
+    ),
+    Spec(
+        'non_traversable',
+        'str_array',
+        [],
+        'classes never to drive through',
+        choices=('', *AEROSCAPES_CLASSES),
+    ),
+    Spec('dropout_checkpoint', 'str', '', "Bayesian SegNet; '' = shipped", read_only=True),
+    Spec(
+        'bootstrap_checkpoints',
+        'str_array',
+        [],
+        'bootstrap SegNets; empty = the 10 shipped',
+        max_length=MAX_NUM_BOOTSTRAPS,
+        read_only=True,
+    ),
+    Spec(
+        'device',
+        'str',
+        'auto',
+        'torch device',
+        rule=_device_rule,
+        rule_text='auto, cpu, cuda or cuda:N',
+        read_only=True,
+    ),
+    Spec(
+        'precision', 'str', 'float32', 'autocast precision', choices=(*PRECISIONS,), read_only=True
+    ),
+    Spec('max_batch', 'int', 0, 'passes per batch; 0 = per device', low=0, high=1024),
+    Spec('seed', 'int', 0, 'seed of the dropout masks', low=0, high=2**31 - 1, read_only=True),
+    Spec('frame_id', 'str', 'map', 'frame of the published maps', rule=_frame_id_rule),
+    Spec('resolution', 'float', 0.1, 'ground sample distance', 'm/pixel', low=1e-6, high=1e6),
+    Spec(
+        'origin', 'float_array', [0.0, 0.0], "map (x, y) of the image's bottom-left", 'm', length=2
+    ),
+    Spec(
+        'map_size',
+        'int_array',
+        [0, 0],
+        '[height, width] of the map; [0, 0] = the image size',
+        'cells',
+        low=0,
+        high=MAX_MAP_SIDE,
+        length=2,
+        rule=_map_size_rule,
+        rule_text='both 0 or both > 0',
+    ),
+    Spec(
+        'altitude',
+        'float',
+        0.0,
+        '> 0 with CameraInfo: resolution = altitude / fx',
+        'm',
+        low=0.0,
+        high=1e5,
+    ),
+    Spec('occupancy_max_cost', 'float', 250.0, 'cost C published as 99', low=1e-6, high=MAX_COST),
+    Spec(
+        'image_reliability',
+        'str',
+        'best_effort',
+        'camera QoS',
+        choices=('best_effort', 'reliable'),
+        read_only=True,
+    ),
+    Spec(
+        'max_image_pixels',
+        'int',
+        MAX_IMAGE_PIXELS,
+        'larger frames are skipped before decoding',
+        'pixels',
+        low=1,
+        high=8192 * 8192,
+    ),
+    Spec(
+        'max_inference_time',
+        'float',
+        5.0,
+        'a longer inference turns /diagnostics to ERROR',
+        's',
+        low=0.001,
+        high=3600.0,
+    ),
+)
+"""segmentation_node's parameters (config/riskaware_nav.yaml documents each one)."""
+
+PLANNER_PARAMETERS: tuple[Spec, ...] = (
+    Spec(
+        'map_source', 'str', 'auto', 'which map topic to plan on', choices=('auto', 'full', 'grid')
+    ),
+    Spec(
+        'connectivity',
+        'int',
+        8,
+        'neighbours of a cell',
+        rule=_connectivity_rule,
+        rule_text='4 or 8',
+    ),
+    Spec('diagonal', 'str', 'uniform', 'cost of a diagonal step', choices=('uniform', 'sqrt2')),
+    Spec('allow_unknown', 'bool', False, 'plan through unknown OccupancyGrid cells'),
+    Spec('unknown_cost', 'float', 50.0, 'cost of an unknown cell', low=1e-3, high=MAX_COST),
+    Spec('start', 'float_array', None, 'start (x, y) until /initialpose', 'm', length=2),
+)
+"""planner_node's parameters (config/riskaware_nav.yaml documents each one)."""
