@@ -196,13 +196,20 @@ def _camera_info(header: Header, height: int, width: int, focal_px: float) -> Ca
 def check_bag(
     path: Path, *, image_topic: str = IMAGE_TOPIC, label_topic: str = LABEL_TOPIC
 ) -> int:
-    """Check that :func:`read_frames` can read the bag; return its number of image messages."""
+    """Check that :func:`read_frames` can read the bag; return its number of image messages.
+
+    A bag without image messages is a :class:`BagError`: there would be nothing to evaluate.
+    """
     reader = _open(path)
     try:
         images, _ = _connections(reader, image_topic, label_topic)
     finally:
         reader.close()
-    return sum(c.msgcount for c in images)
+    count = sum(c.msgcount for c in images)
+    if count == 0:
+        msg = f'bag {path} has no messages on {image_topic}: nothing to evaluate'
+        raise BagError(msg)
+    return count
 
 
 def read_frames(

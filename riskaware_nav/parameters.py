@@ -88,7 +88,7 @@ def constraint(spec: Spec) -> str:
         elif spec.low is not None:
             bounds = f' >= {spec.low:g}{unit}'
         else:
-            bounds = unit
+            bounds = f', in {spec.unit}' if spec.unit else ''
         parts.append(('each ' if array else '') + kind + bounds)
     if spec.rule_text:
         parts.append(spec.rule_text)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import array
+
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -58,7 +60,9 @@ def declare_table(
             # dynamic typing set the stored descriptor's type to the request's: keep the table's
             if node.has_parameter(p.name):
                 node.describe_parameter(p.name).type = TYPES[spec.kind].value
-            reason = check(spec, p.value) or (extra(p.name, p.value) if extra else None)
+            # arrays arrive as array.array from a set request, as lists from a params file
+            value = list(p.value) if isinstance(p.value, (array.array, tuple)) else p.value
+            reason = check(spec, value) or (extra(p.name, value) if extra else None)
             if reason is not None:
                 return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
@@ -68,5 +72,5 @@ def declare_table(
         try:
             node.declare_parameter(spec.name, spec.default, descriptor(spec))
         except InvalidParameterValueException as exc:
-            text = str(exc.args[0])
+            text = str(exc).removesuffix(f': {spec.name}')  # rclpy appends the name
             raise ParameterError(text.partition(' Reason: ')[2] or text) from None

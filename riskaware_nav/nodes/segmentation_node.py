@@ -35,6 +35,8 @@ from riskaware_nav.parameters import SEGMENTATION_PARAMETERS, ParameterError
 from riskaware_nav.sampler import Segmenter
 
 NAMES = tuple(spec.name for spec in SEGMENTATION_PARAMETERS)
+MIN_FOCAL_PX, MAX_FOCAL_PX = 1.0, 1e7
+"""CameraInfo focal lengths outside these bounds (or NaN) are ignored: no camera has them."""
 
 
 class Frame(NamedTuple):
@@ -169,7 +171,7 @@ class SegmentationNode(Node):
 
     def _on_camera_info(self, msg: CameraInfo) -> None:
         fx = float(msg.k[0])
-        if not (math.isfinite(fx) and fx > 0 and msg.width > 0):
+        if not (MIN_FOCAL_PX <= fx <= MAX_FOCAL_PX and msg.width > 0):
             self._bad_input(
                 'camera_info', f'ignoring CameraInfo with fx={fx} and width={msg.width}'
             )
