@@ -148,8 +148,8 @@ MAX_COST = 1e6
 
 
 def _map_size_rule(value: Value) -> str | None:
-    size = list(value) if isinstance(value, list) else []
-    return None if (min(size) > 0) == (max(size) > 0) else 'both sides 0 (the image size) or > 0'
+    positive = [float(side) > 0 for side in value] if isinstance(value, list) else []
+    return None if len(set(positive)) <= 1 else 'both sides 0 (the image size) or > 0'
 
 
 def _device_rule(value: Value) -> str | None:

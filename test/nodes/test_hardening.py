@@ -165,7 +165,9 @@ def test_planner_keeps_its_last_good_map(planner: Planner) -> None:
         (full_map(np.zeros_like(wall_map())), 'zero or negative costs (minimum 0.0)'),
     ):
         planner.full.publish(msg)  # maps are keep-last 1: one at a time
-        planner.probe.spin_until(lambda: reason in planner.node.output, 20, reason, planner.node)
+        planner.probe.spin_until(
+            lambda r=reason: r in planner.node.output, 20, reason, planner.node
+        )
         assert planner.answers()
     planner.goal.publish(pose(2, 27))  # a goal after the map with an infinite origin
     assert planner.answers()

@@ -165,7 +165,7 @@ def test_runtime_parameters_take_effect_and_bad_values_are_rejected(
         ({'risk_weight': -1.0}, 'risk_weight'),
         ({'method': 'guess'}, 'method'),
         ({'num_bootstraps': 9}, 'num_bootstraps'),
-        ({'device': 'cpu'}, 'start-up'),
+        ({'device': 'cpu'}, 'read-only'),
     ):
         (result,) = graph.set_parameters(**bad)
         assert not result.successful and reason in result.reason, (bad, result.reason)
