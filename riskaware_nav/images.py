@@ -97,7 +97,7 @@ def compressed_size(data: bytes | memoryview) -> tuple[int, int]:
             height = int.from_bytes(view[at + 5 : at + 7], 'big')
             return height, int.from_bytes(view[at + 7 : at + 9], 'big')
         at += 2 + length
-    msg = 'JPEG header has no frame header (SOF) with the image size'
+    msg = 'compressed image is corrupt or truncated: its JPEG header has no frame size (SOF)'
     raise ImageError(msg)
 
 

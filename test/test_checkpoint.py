@@ -167,3 +167,10 @@ def test_preprocess_resizes_and_normalises(meta):
 def test_preprocess_rejects_non_rgb_uint8(image, meta):
     with pytest.raises(ValueError, match='uint8 RGB'):
         preprocess(image, meta)
+
+
+def test_a_text_file_that_trips_the_unpickler_is_reported(tmp_path):
+    path = tmp_path / 'passwd'
+    path.write_text('root:x:0:0:root:/root:/bin/bash\ndaemon:x:1:1::/usr/sbin:/bin/sh\n')
+    with pytest.raises(CheckpointError, match=r'passwd: unreadable'):
+        load_checkpoint(path)

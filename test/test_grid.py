@@ -8,9 +8,11 @@ import numpy as np
 import pytest
 
 from riskaware_nav.grid import (
+    GeometryError,
     MapGeometry,
     OffMapError,
     cell_centre,
+    check_geometry,
     cost_to_occupancy,
     grid_to_image,
     image_to_grid,
@@ -89,3 +91,25 @@ def test_path_poses_pass_through_the_cell_centres_facing_the_next_cell() -> None
     assert np.all(poses[:, 2:5] == 0)
     np.testing.assert_array_equal(path_poses(GEOMETRY, path[:1])[0, 3:], [0, 0, 0, 1])
     assert path_poses(GEOMETRY, path[:0]).shape == (0, 7)
+
+
+@pytest.mark.parametrize(
+    ('x', 'y'), [(math.inf, 0.0), (0.0, -math.inf), (math.nan, 0.0), (1e308, 1e308)]
+)
+def test_a_non_finite_or_far_point_is_off_the_map_not_an_overflow(x: float, y: float) -> None:
+    with pytest.raises(OffMapError, match=r'\) m is (not finite|outside)'):
+        point_to_pixel(MapGeometry(3, 4, 1e-300, 0.0, 0.0), x, y)
+
+
+@pytest.mark.parametrize(
+    ('geometry', 'reason'),
+    [
+        (MapGeometry(0, 4, 0.5, 0.0, 0.0), 'no cells'),
+        (MapGeometry(3, 4, 0.0, 0.0, 0.0), r'resolution must be a finite number > 0 m/cell'),
+        (MapGeometry(3, 4, math.nan, 0.0, 0.0), 'got nan'),
+        (MapGeometry(3, 4, 0.5, math.inf, 0.0), r'origin must be finite, got \(inf, 0.0\) m'),
+    ],
+)
+def test_an_unusable_geometry_is_refused(geometry: MapGeometry, reason: str) -> None:
+    with pytest.raises(GeometryError, match=reason):
+        check_geometry(geometry)

@@ -2,11 +2,20 @@
 
 from __future__ import annotations
 
+import struct
+import zlib
+
 import cv2
 import numpy as np
 import pytest
 
-from riskaware_nav.images import ImageError, decode_compressed, decode_image, encode_image
+from riskaware_nav.images import (
+    ImageError,
+    compressed_size,
+    decode_compressed,
+    decode_image,
+    encode_image,
+)
 
 RGB = np.random.default_rng(3).integers(0, 256, (5, 7, 3), dtype=np.uint8)
 
@@ -69,3 +78,35 @@ def test_encode_rejects_what_no_encoding_holds() -> None:
         encode_image(np.zeros((4, 4), np.float32))
     with pytest.raises(ImageError, match='3 colour channels'):
         encode_image(np.zeros((4, 4, 4), np.uint8))
+
+
+def huge_png(width: int, height: int) -> bytes:
+    """A PNG whose header claims ``width × height`` (a few bytes on the wire)."""
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        crc = struct.pack('>I', zlib.crc32(kind + data))
+        return struct.pack('>I', len(data)) + kind + data + crc
+
+    ihdr = struct.pack('>IIBBBBB', width, height, 8, 0, 0, 0, 0)
+    return b'\x89PNG\r\n\x1a\n' + chunk(b'IHDR', ihdr) + chunk(b'IDAT', zlib.compress(b'\0'))
+
+
+@pytest.mark.parametrize('ext', ['.png', '.jpg'])
+def test_the_size_is_read_from_the_header(ext: str) -> None:
+    data = cv2.imencode(ext, np.zeros((37, 53, 3), np.uint8))[1].tobytes()
+    assert compressed_size(data) == (37, 53)
+
+
+def test_a_huge_header_is_refused_before_decoding() -> None:
+    with pytest.raises(ImageError, match='60000×60000 = 3600000000 pixels, more than max_image'):
+        decode_compressed('png', huge_png(60000, 60000))
+    jpeg = cv2.imencode('.jpg', RGB)[1].tobytes()
+    with pytest.raises(ImageError, match='7×5 = 35 pixels, more than max_image_pixels = 34'):
+        decode_compressed('jpeg', jpeg, max_pixels=34)
+    assert decode_compressed('jpeg', jpeg, max_pixels=35).shape == (5, 7, 3)
+    with pytest.raises(ImageError, match='image is 7×5 = 35 pixels, more than max_image'):
+        decode_image('rgb8', 5, 7, 21, RGB.tobytes(), max_pixels=34)
+    with pytest.raises(ImageError, match='neither PNG nor JPEG'):
+        decode_compressed('png', b'GIF89a' + bytes(30))
+    with pytest.raises(ImageError, match='zero size'):
+        decode_compressed('png', huge_png(0, 5))

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 import riskaware_nav.planner
 from grid_dijkstra import optimal_costs, path_cost
-from riskaware_nav.planner import NoPathError, PlanningError, PlanResult, plan
+from riskaware_nav.planner import NoPathError, PlanningError, PlanResult, check_cost_map, plan
 
 INF = math.inf
 MODELS = [(8, 'uniform'), (8, 'sqrt2'), (4, 'uniform')]
@@ -277,3 +277,17 @@ def test_a_missing_core_is_a_clear_import_error(tmp_path: Path) -> None:
     assert result.returncode == 1
     assert f'planner core _astar.so is not built (searched {package})' in result.stderr
     assert 'make setup' in result.stderr
+
+
+@pytest.mark.parametrize(
+    ('cost', 'reason'),
+    [
+        ([[1.0, math.nan]], 'contains NaN'),
+        ([[0.0, 0.0]], 'zero or negative costs'),
+        ([[1.0, -math.inf]], 'zero or negative costs'),
+    ],
+)
+def test_check_cost_map_refuses_what_plan_refuses(cost: list[list[float]], reason: str) -> None:
+    with pytest.raises(PlanningError, match=reason):
+        check_cost_map(cost)
+    check_cost_map([[1.0, math.inf]])

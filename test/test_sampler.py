@@ -275,3 +275,14 @@ def test_cuda_matches_cpu(dropout_model, bootstrap_models, image, precision):
     again = gpu.segment(image, method='dropout', num_samples=20)
     first = gpu.segment(image, method='dropout', num_samples=20)
     np.testing.assert_array_equal(again.uncertainty, first.uncertainty)
+
+
+@pytest.mark.parametrize(
+    ('device', 'reason'),
+    [('foo', "'foo' is not a torch device"), ('cuda:64', "'cuda:64' is not available")],
+)
+def test_an_unknown_or_absent_device_is_a_clear_error(
+    dropout_model: LoadedModel, bootstrap_models: list[LoadedModel], device: str, reason: str
+) -> None:
+    with pytest.raises(SamplerError, match=reason):
+        Segmenter(dropout_model, bootstrap_models, device=device)

@@ -222,7 +222,11 @@ def test_large_frames_over_best_effort_dds_and_the_real_aeroscapes_frame(
     params = tmp_path / 'params.yaml'
     params.write_text(
         yaml.safe_dump(
-            {'segmentation_node': {'ros__parameters': {**tiny_weights, 'resolution': 0.5}}}
+            {
+                'segmentation_node': {
+                    'ros__parameters': {**tiny_weights, 'num_bootstraps': 3, 'resolution': 0.5}
+                }
+            }
         )
     )
     graph = Graph(probe, start(processes, params), qos=qos_profile_sensor_data)
