@@ -2,14 +2,22 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
+import json
 import sqlite3
+import struct
 import subprocess
 import sys
+import tempfile
+import zlib
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
+from hypothesis import Phase, given, settings
+from hypothesis import strategies as st
 from rosbags.rosbag2 import Reader, Writer
 from rosbags.typesys.stores.ros2_jazzy import builtin_interfaces__msg__Time as Time
 from rosbags.typesys.stores.ros2_jazzy import sensor_msgs__msg__CompressedImage as Compressed
@@ -28,6 +36,7 @@ from riskaware_nav.bags import (
     read_frames,
     write_bag,
 )
+from riskaware_nav.cli import main
 
 REPO = Path(__file__).resolve().parents[1]
 FIXTURES = sorted(p for p in (REPO / 'test' / 'fixtures' / 'rosbag2').iterdir())
@@ -304,3 +313,117 @@ def test_make_bag_errors_are_one_line_and_exit_status_2(tmp_path: Path) -> None:
     assert result.stderr.count('\n') == 1
     assert 'not an Aeroscapes-layout data set' in result.stderr
     assert not (tmp_path / 'bag').exists()
+
+
+def png_claiming(width: int, height: int) -> bytes:
+    """A PNG whose header claims ``width × height``: 60 bytes on disk, gigabytes decoded."""
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        crc = struct.pack('>I', zlib.crc32(kind + data))
+        return struct.pack('>I', len(data)) + kind + data + crc
+
+    ihdr = struct.pack('>IIBBBBB', width, height, 8, 0, 0, 0, 0)
+    return b'\x89PNG\r\n\x1a\n' + chunk(b'IHDR', ihdr) + chunk(b'IDAT', zlib.compress(b'\0'))
+
+
+def test_evaluate_skips_a_frame_whose_header_claims_a_huge_image(tmp_path: Path) -> None:
+    image, labels = np.zeros((4, 6, 3), np.uint8), np.zeros((4, 6), np.uint8)
+    img, cmp = 'sensor_msgs/msg/Image', 'sensor_msgs/msg/CompressedImage'
+    bag = write_raw(
+        tmp_path / 'bag',
+        [
+            (IMAGE_TOPIC, img, 10, raw_image(10, image, 'rgb8')),
+            (LABEL_TOPIC, img, 10, raw_image(10, labels, 'mono8')),
+            (
+                IMAGE_TOPIC + '/compressed',
+                cmp,
+                20,
+                raw_compressed(20, 'png', png_claiming(60000, 60000)),
+            ),
+            (LABEL_TOPIC, img, 20, raw_image(20, labels, 'mono8')),
+        ],
+    )
+    frames = list(read_frames(bag, image_topic=IMAGE_TOPIC + '/compressed'))
+    assert (
+        frames[0].skip_reason is not None and 'more than max_image_pixels' in frames[0].skip_reason
+    )
+    run = cli(
+        'evaluate',
+        bag,
+        '--out',
+        tmp_path / 'out',
+        '--methods',
+        'ground_truth',
+        '--image-topic',
+        IMAGE_TOPIC + '/compressed',
+    )
+    assert run.returncode == 0 and 'Traceback' not in run.stderr, run.stderr
+    report = (tmp_path / 'out' / 'report.md').read_text()
+    assert '60000×60000 = 3600000000 pixels, more than max_image_pixels' in report
+
+
+def test_evaluate_refuses_a_bag_without_messages(tmp_path: Path) -> None:
+    with Writer(tmp_path / 'empty', version=9, storage_plugin=STORAGES['sqlite3']) as writer:
+        for topic in (IMAGE_TOPIC, LABEL_TOPIC):
+            writer.add_connection(topic, 'sensor_msgs/msg/Image', typestore=TYPESTORE)
+    run = cli(
+        'evaluate', tmp_path / 'empty', '--out', tmp_path / 'out', '--methods', 'ground_truth'
+    )
+    assert run.returncode == 2 and run.stdout == '', run
+    assert run.stderr.strip().count('\n') == 0 and 'has no messages on' in run.stderr, run.stderr
+
+
+@settings(
+    max_examples=15, deadline=None, derandomize=True, phases=[Phase.explicit, Phase.generate]
+)
+@given(
+    encoding=st.sampled_from(['rgb8', 'mono8', 'bgra8', 'yuv422', '']),
+    height=st.integers(0, 2**32 - 1),
+    width=st.integers(0, 2**32 - 1),
+    step=st.integers(0, 2**32 - 1),
+    data=st.binary(max_size=48),
+    compressed=st.binary(max_size=48),
+    fmt=st.sampled_from(['png', 'jpeg', 'tiff']),
+)
+def test_fuzz_evaluate_on_bad_bag_contents(
+    encoding: str, height: int, width: int, step: int, data: bytes, compressed: bytes, fmt: str
+) -> None:
+    """Every frame is evaluated or skipped with its reason (exit 0), or one line and exit 2."""
+    image, labels = np.zeros((4, 6, 3), np.uint8), np.zeros((4, 6), np.uint8)
+    odd = Image(
+        header=header(20),
+        height=height,
+        width=width,
+        encoding=encoding,
+        is_bigendian=0,
+        step=step,
+        data=np.frombuffer(data, np.uint8),
+    )
+    img, cmp = 'sensor_msgs/msg/Image', 'sensor_msgs/msg/CompressedImage'
+    with tempfile.TemporaryDirectory() as folder:
+        bag = write_raw(
+            Path(folder) / 'bag',
+            [
+                (IMAGE_TOPIC, img, 10, raw_image(10, image, 'rgb8')),
+                (LABEL_TOPIC, img, 10, raw_image(10, labels, 'mono8')),
+                (IMAGE_TOPIC, img, 20, TYPESTORE.serialize_cdr(odd, img)),
+                (LABEL_TOPIC, img, 20, raw_image(20, labels, 'mono8')),
+                (IMAGE_TOPIC, cmp, 30, raw_compressed(30, fmt, compressed)),
+                (LABEL_TOPIC, img, 30, raw_image(30, labels, 'mono8')),
+            ],
+        )
+        stderr = io.StringIO()
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(stderr):
+            status = main(
+                ['evaluate', str(bag), '--out', f'{folder}/out', '--methods', 'ground_truth']
+            )
+        assert status in (0, 2), stderr.getvalue()
+        if status == 2:
+            assert stderr.getvalue().count('\n') == 1
+            return
+        report = json.loads((Path(folder) / 'out' / 'report.json').read_text())
+        frames = report['frames']
+        assert (
+            frames['total'] >= 3
+            and frames['evaluated'] + len(frames['skipped']) == frames['total']
+        )
