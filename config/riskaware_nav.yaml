@@ -5,29 +5,34 @@
 segmentation_node:
   ros__parameters:
     method: dropout              # deterministic | dropout | bootstrap | combined (run-time)
-    num_samples: 5               # T, MC-dropout passes (>= 1, run-time)
-    num_bootstraps: 5            # K, bootstrap members used (1..number loaded, run-time)
-    risk_weight: 8.0             # lambda (>= 0; 0 = risk-neutral; the paper uses 8; run-time)
+    num_samples: 5               # T, MC-dropout passes (1..100, run-time)
+    num_bootstraps: 5            # K, bootstrap members used (1..number loaded, <= 50; run-time)
+    risk_weight: 8.0             # lambda (0..1e6; 0 = risk-neutral; the paper uses 8; run-time)
     uncertainty_measure: cost_std  # cost_std (the paper's) | entropy | mutual_information | cost_variance
     # Traversal cost L per class, Aeroscapes order: Background, Person, Bike, Car, Drone, Boat,
-    # Animal, Obstacle, Construction, Vegetation, Road, Sky (the paper's Table I; run-time).
+    # Animal, Obstacle, Construction, Vegetation, Road, Sky (the paper's Table I; each 0.001..1e6,
+    # > 0 because A* needs positive costs; run-time).
     class_costs: [20.0, 140.0, 130.0, 90.0, 7.0, 80.0, 120.0, 100.0, 110.0, 5.0, 1.0, 150.0]
     # Classes never to drive through (cost +inf, OccupancyGrid 100), e.g. [Person, Car, Animal].
     # Empty by default: the paper's finite costs. (run-time)
     # non_traversable: [Person, Car]
     dropout_checkpoint: ''       # Bayesian SegNet checkpoint; '' = the shipped weights (start-up)
-    # bootstrap_checkpoints: []  # SegNet ensemble members; unset = the 5 shipped ones (start-up)
+    # bootstrap_checkpoints: []  # SegNet ensemble members (at most 50); unset = all 10 shipped
+    #                            # ones are loaded, num_bootstraps picks the first K (start-up)
     device: auto                 # auto (CUDA when present) | cpu | cuda | cuda:N (start-up)
     precision: float32           # float32 | float16 | bfloat16 (autocast, for CUDA) (start-up)
     max_batch: 0                 # passes per batch; 0 = per-device default (CPU: 5, CUDA: 16)
     seed: 0                      # dropout masks are reseeded per frame: same frame, same map
+                                 # (start-up: ros2 param set is refused as read-only)
     frame_id: map                # frame of the published maps
-    resolution: 0.1              # metres per image pixel (ground sample distance)
+    resolution: 0.1              # metres per image pixel (ground sample distance, > 0)
     origin: [0.0, 0.0]           # map-frame (x, y) of the image's bottom-left corner
-    map_size: [0, 0]             # [height, width] of the published map; [0, 0] = the image's size
+    map_size: [0, 0]             # [height, width] of the map, each 1..4096; [0, 0] = the image's
     altitude: 0.0                # > 0 with CameraInfo (nadir camera): resolution = altitude / fx
     occupancy_max_cost: 250.0    # cost C published as 99 in /risk_costmap (value = 99 * C / this)
-    image_reliability: best_effort  # best_effort (sensor-data QoS) | reliable (lossless replay)
+    image_reliability: best_effort  # best_effort (sensor-data QoS) | reliable (replay) (start-up)
+    max_image_pixels: 16777216   # bigger frames (w x h, from the PNG/JPEG header) are skipped
+    max_inference_time: 5.0      # s; a longer inference: /diagnostics WARN (done), ERROR (running)
 
 planner_node:
   ros__parameters:
@@ -36,7 +41,7 @@ planner_node:
     connectivity: 8       # 4 | 8 neighbours
     diagonal: uniform     # uniform (a diagonal step costs the cell's cost, as in the paper) | sqrt2
     allow_unknown: false  # plan through OccupancyGrid -1 cells (at unknown_cost) instead of not at all
-    unknown_cost: 50.0    # cost of an unknown cell when allow_unknown is true
+    unknown_cost: 50.0    # cost of an unknown cell when allow_unknown is true (0.001..1e6)
     # start: [0.0, 0.0]   # map-frame start (x, y) until a /initialpose arrives
 
 # evaluator_node: replays a bag into the graph (lossless: one frame at a time, matched by stamp)
