@@ -6,11 +6,9 @@ import contextlib
 import io
 import json
 import sqlite3
-import struct
 import subprocess
 import sys
 import tempfile
-import zlib
 from pathlib import Path
 
 import cv2
@@ -37,6 +35,7 @@ from riskaware_nav.bags import (
     write_bag,
 )
 from riskaware_nav.cli import main
+from test_images import huge_png
 
 REPO = Path(__file__).resolve().parents[1]
 FIXTURES = sorted(p for p in (REPO / 'test' / 'fixtures' / 'rosbag2').iterdir())
@@ -315,17 +314,6 @@ def test_make_bag_errors_are_one_line_and_exit_status_2(tmp_path: Path) -> None:
     assert not (tmp_path / 'bag').exists()
 
 
-def png_claiming(width: int, height: int) -> bytes:
-    """A PNG whose header claims ``width × height``: 60 bytes on disk, gigabytes decoded."""
-
-    def chunk(kind: bytes, data: bytes) -> bytes:
-        crc = struct.pack('>I', zlib.crc32(kind + data))
-        return struct.pack('>I', len(data)) + kind + data + crc
-
-    ihdr = struct.pack('>IIBBBBB', width, height, 8, 0, 0, 0, 0)
-    return b'\x89PNG\r\n\x1a\n' + chunk(b'IHDR', ihdr) + chunk(b'IDAT', zlib.compress(b'\0'))
-
-
 def test_evaluate_skips_a_frame_whose_header_claims_a_huge_image(tmp_path: Path) -> None:
     image, labels = np.zeros((4, 6, 3), np.uint8), np.zeros((4, 6), np.uint8)
     img, cmp = 'sensor_msgs/msg/Image', 'sensor_msgs/msg/CompressedImage'
@@ -338,7 +326,7 @@ def test_evaluate_skips_a_frame_whose_header_claims_a_huge_image(tmp_path: Path)
                 IMAGE_TOPIC + '/compressed',
                 cmp,
                 20,
-                raw_compressed(20, 'png', png_claiming(60000, 60000)),
+                raw_compressed(20, 'png', huge_png(60000, 60000)),
             ),
             (LABEL_TOPIC, img, 20, raw_image(20, labels, 'mono8')),
         ],

@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import math
-import struct
 import subprocess
-import zlib
 from collections.abc import Iterator
 from typing import Any
 
@@ -29,19 +27,7 @@ from riskaware_nav.grid import cost_to_occupancy
 from riskaware_nav.nodes.messages import MAP_QOS, occupancy_grid_msg
 from riskaware_nav.parameters import PLANNER_PARAMETERS, SEGMENTATION_PARAMETERS, Spec, check
 from ros_harness import NodeProcess, Probe, resolve_executable, ros_env
-
-
-def png_header(width: int, height: int) -> bytes:
-    """A valid PNG of ``width × height`` zeros: tiny on the wire, huge once decoded."""
-
-    def chunk(kind: bytes, data: bytes) -> bytes:
-        return (
-            struct.pack('>I', len(data)) + kind + data + struct.pack('>I', zlib.crc32(kind + data))
-        )
-
-    ihdr = struct.pack('>IIBBBBB', width, height, 8, 0, 0, 0, 0)
-    idat = zlib.compress(b'\0' * (width + 1) * min(height, 64))
-    return b'\x89PNG\r\n\x1a\n' + chunk(b'IHDR', ihdr) + chunk(b'IDAT', idat) + chunk(b'IEND', b'')
+from test_images import huge_png
 
 
 def isolated_env() -> dict[str, str]:
@@ -269,7 +255,7 @@ def answered(graph: Graph) -> None:
 def test_a_huge_png_header_is_refused_before_decoding(segmentation: Graph) -> None:
     for width, height in ((60000, 60000), (30000, 30000)):
         segmentation.compressed.publish(
-            CompressedImage(format='png', data=png_header(width, height))
+            CompressedImage(format='png', data=huge_png(width, height))
         )
         reported(
             segmentation, f'is {width}×{height} = {width * height} pixels, more than max_image'
