@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import subprocess
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -19,14 +20,14 @@ from nav_msgs.srv import GetPlan
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 from riskaware_nav.msg import RiskCostMap
-from sensor_msgs.msg import CameraInfo, CompressedImage
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from test_planner_node import GEOMETRY, full_map, header, pose, wall_map
 from test_segmentation_node import Graph, compressed_msg, image_msg, scene
 
 from riskaware_nav.grid import cost_to_occupancy
-from riskaware_nav.nodes.messages import MAP_QOS, occupancy_grid_msg
+from riskaware_nav.nodes.messages import MAP_QOS, image_qos, occupancy_grid_msg
 from riskaware_nav.parameters import PLANNER_PARAMETERS, SEGMENTATION_PARAMETERS, Spec, check
-from ros_harness import NodeProcess, Probe, resolve_executable, ros_env
+from ros_harness import NodeProcess, Probe, Processes, resolve_executable, ros_env
 from test_images import huge_png
 
 
@@ -114,6 +115,7 @@ def planner(rclpy_session: None) -> Iterator[Planner]:
     status = node.stop()
     probe.node.destroy_node()
     assert status == 0 and 'Traceback' not in node.output, node.output
+    assert 'terminate called' not in node.output, node.output
 
 
 def test_planner_survives_infinite_coordinates_everywhere(planner: Planner) -> None:
@@ -230,6 +232,7 @@ def segmentation(
     status = node.stop()
     probe.node.destroy_node()
     assert status == 0 and 'Traceback' not in node.output, node.output
+    assert 'terminate called' not in node.output, node.output
 
 
 def reported(graph: Graph, text: str) -> None:
@@ -362,19 +365,58 @@ def test_camera_info_with_an_infinite_focal_length_is_ignored(segmentation: Grap
 
 def test_the_watchdog_reports_an_inference_longer_than_its_bound(segmentation: Graph) -> None:
     diagnostics = segmentation.probe.collect(DiagnosticArray, '/diagnostics')
-    assert segmentation.set_parameters(max_inference_time=1e-3)[0].successful
-    answered(segmentation)
 
-    def warned() -> bool:
+    def reported(level: bytes, text: str) -> bool:
         return any(
-            s.level == DiagnosticStatus.WARN
-            and 'more than max_inference_time = 0.001 s' in s.message
-            for array in diagnostics
-            for s in array.status
+            s.level == level and text in s.message for array in diagnostics for s in array.status
         )
 
-    segmentation.probe.spin_until(warned, 20, 'the watchdog WARN', segmentation.node)
-    assert segmentation.set_parameters(max_inference_time=5.0)[0].successful
+    assert segmentation.set_parameters(max_inference_time=1e-3)[0].successful
+    answered(segmentation)
+    segmentation.probe.spin_until(
+        lambda: reported(DiagnosticStatus.WARN, 'took'), 20, 'the watchdog WARN', segmentation.node
+    )
+    assert reported(DiagnosticStatus.WARN, 'more than max_inference_time = 0.001 s')
+    # T = 100 keeps the inference thread busy: the 1 Hz status catches one running too long
+    assert segmentation.set_parameters(num_samples=100)[0].successful
+    segmentation.probe.spin_until(
+        lambda: (
+            segmentation.images.publish(image_msg(scene(), 'rgb8', 9))
+            or reported(DiagnosticStatus.ERROR, 'inference has been running for')
+        ),
+        30,
+        'the watchdog ERROR',
+        segmentation.node,
+    )
+    assert segmentation.set_parameters(num_samples=5, max_inference_time=5.0)[0].successful
+    answered(segmentation)
+
+
+def test_sigint_during_a_long_inference_exits_cleanly(
+    probe: Probe, processes: Processes, segmentation_params: Path
+) -> None:
+    node = processes.ros2_run(
+        'segmentation_node',
+        '--ros-args',
+        '--params-file',
+        str(segmentation_params),
+        '-p',
+        'num_samples:=100',
+        '-r',
+        '__ns:=/sigint',
+    )
+    images = probe.node.create_publisher(
+        Image, '/sigint/uav/camera/image_raw', image_qos('reliable')
+    )
+    maps = probe.collect(RiskCostMap, '/sigint/risk_costmap/full', MAP_QOS)
+    probe.wait_for_subscriber(images, node, timeout=60)
+    probe.spin_until(
+        lambda: images.publish(image_msg(scene(), 'rgb8', 1)) or bool(maps), 60, 'a map', node
+    )
+    images.publish(image_msg(scene(), 'rgb8', 2))
+    probe.spin_for(0.1)  # the next inference is under way
+    assert node.stop() == 0
+    assert 'terminate called' not in node.output, node.output
 
 
 def test_planner_refuses_a_grid_with_a_nan_resolution(planner: Planner) -> None:
@@ -521,7 +563,8 @@ def test_fuzz_segmentation_parameters(segmentation: Graph, spec: Spec, value: An
     assert result.successful == (
         check(spec, value) is None and (spec.name != 'num_bootstraps' or value <= 3)
     ), (spec.name, value, result.reason)
-    (restored,) = segmentation.set_parameters(**{spec.name: spec.default})
+    start = 3 if spec.name == 'num_bootstraps' else spec.default  # the module node loads 3
+    (restored,) = segmentation.set_parameters(**{spec.name: start})
     assert restored.successful
     answered(segmentation)
 
