@@ -17,7 +17,8 @@ from hypothesis import strategies as st
 from nav_msgs.msg import OccupancyGrid
 from nav_msgs.msg import Path as PathMsg
 from nav_msgs.srv import GetPlan
-from rcl_interfaces.srv import SetParameters
+from rcl_interfaces.msg import ParameterType
+from rcl_interfaces.srv import DescribeParameters, SetParameters
 from rclpy.parameter import Parameter
 from riskaware_nav.msg import RiskCostMap
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
@@ -581,3 +582,18 @@ def test_fuzz_planner_parameters(planner: Planner, spec: Spec, value: Any) -> No
             planner.probe, planner.node, f'{NS[1:]}/planner_node', **{spec.name: spec.default}
         )
     assert planner.answers()
+
+
+def test_parameters_are_described_with_type_range_and_read_only(segmentation: Graph) -> None:
+    client = segmentation.probe.node.create_client(
+        DescribeParameters, '/segmentation_node/describe_parameters'
+    )
+    request = DescribeParameters.Request(names=['num_samples', 'seed', 'resolution'])
+    samples, seed, resolution = segmentation.probe.call(
+        client, request, segmentation.node
+    ).descriptors
+    assert samples.type == ParameterType.PARAMETER_INTEGER and not samples.read_only
+    assert samples.additional_constraints == 'an integer in [1, 100]'
+    assert seed.read_only
+    assert resolution.type == ParameterType.PARAMETER_DOUBLE
+    assert 'm/pixel' in resolution.additional_constraints
