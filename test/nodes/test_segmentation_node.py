@@ -163,7 +163,7 @@ def test_runtime_parameters_take_effect_and_bad_values_are_rejected(
         ({'risk_weight': -1.0}, 'risk_weight'),
         ({'method': 'guess'}, 'method'),
         ({'num_bootstraps': 9}, 'num_bootstraps'),
-        ({'device': 'cpu'}, 'start-up'),
+        ({'device': 'cpu'}, 'read-only'),
     ):
         (result,) = graph.set_parameters(**bad)
         assert not result.successful and reason in result.reason, (bad, result.reason)
@@ -222,7 +222,11 @@ def test_large_frames_over_best_effort_dds_and_the_real_aeroscapes_frame(
     params = tmp_path / 'params.yaml'
     params.write_text(
         yaml.safe_dump(
-            {'segmentation_node': {'ros__parameters': {**tiny_weights, 'resolution': 0.5}}}
+            {
+                'segmentation_node': {
+                    'ros__parameters': {**tiny_weights, 'num_bootstraps': 3, 'resolution': 0.5}
+                }
+            }
         )
     )
     graph = Graph(probe, start(processes, params), qos=qos_profile_sensor_data)
