@@ -1,0 +1,172 @@
+"""One persistent risk map of an area, fused from projected per-frame maps.
+
+The area is an axis-aligned map (:class:`riskaware_nav.grid.MapGeometry`); its memory is fixed
+when it is made (:attr:`FusedMap.nbytes`). Every frame, resampled into the area by
+:func:`riskaware_nav.projection.project_layers` (layers: labels, L, V̂), updates the cells it
+sees under one of the :data:`FUSION_RULES`:
+
+- ``latest``: the newest frame that saw a cell wins.
+- ``min_uncertainty``: a cell keeps the frame whose V̂ there is lowest (ties: the newer).
+- ``bayesian``: a confidence-weighted mean of the frames' class distributions. A per-frame map
+  (RiskCostMap) carries the predicted class, not all class probabilities, so each frame votes
+  a one-hot distribution with weight w = 1 / (1 + V̂²) (inverse variance, floored at one cost
+  unit so that a frame with V̂ = 0 does not outvote all others). The fused class is the
+  weighted-vote argmax and L its class cost (``class_costs``); V̂ is the standard deviation of
+  the cost under the weighted mixture of the frames' estimates,
+  V̂² = Σw(V̂ᵢ² + Lᵢ²) / Σw − (ΣwLᵢ / Σw)², which grows where frames disagree.
+
+C = L + λ·V̂ is recomputed from the fused layers (:meth:`FusedMap.cost`), +inf for the classes
+whose cost in ``class_costs`` is +inf (not traversable). Cells never seen are
+unknown: label ``IGNORE_LABEL``, NaN L and V̂, ``unknown_cost`` in C.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+
+from riskaware_nav.classes import IGNORE_LABEL
+
+if TYPE_CHECKING:
+    from collections.abc import Iterable
+
+    from numpy.typing import NDArray
+
+    from riskaware_nav.grid import MapGeometry
+    from riskaware_nav.projection import Projection
+
+__all__ = ['FUSION_RULES', 'FusedLayers', 'FusedMap', 'FusionError']
+
+FUSION_RULES = ('latest', 'min_uncertainty', 'bayesian')
+
+
+class FusionError(ValueError):
+    """A bad fusion rule, area or frame."""
+
+
+class FusedLayers(NamedTuple):
+    """The fused map, image-shaped: labels (IGNORE_LABEL unknown), L and V̂ (NaN unknown)."""
+
+    labels: NDArray[np.uint8]
+    class_cost: NDArray[np.float32]
+    uncertainty: NDArray[np.float32]
+
+
+class FusedMap:
+    """A persistent map of ``area`` fused under ``rule`` from projected frames."""
+
+    def __init__(self, area: MapGeometry, rule: str, class_costs: NDArray[np.floating]) -> None:
+        """Allocate every layer the rule needs (the memory stays fixed afterwards).
+
+        ``class_costs``: L per class, +inf for a class not to be traversed; it may be replaced
+        later (:attr:`class_costs`), e.g. when the per-frame maps change it.
+        """
+        self.class_costs = np.asarray(class_costs, np.float32)
+        num_classes = len(self.class_costs)
+        if rule not in FUSION_RULES:
+            msg = f'unknown fusion rule {rule!r} (choose from {", ".join(FUSION_RULES)})'
+            raise FusionError(msg)
+        if area.height < 1 or area.width < 1 or not area.resolution > 0:
+            msg = f'area must have cells and a positive resolution, got {area}'
+            raise FusionError(msg)
+        if not 0 < num_classes < IGNORE_LABEL:
+            msg = f'number of classes must be in 1..{IGNORE_LABEL - 1}, got {num_classes}'
+            raise FusionError(msg)
+        self.area, self.rule, self.num_classes = area, rule, num_classes
+        shape = (area.height, area.width)
+        self.labels = np.full(shape, IGNORE_LABEL, np.uint8)
+        self.class_cost = np.full(shape, np.nan, np.float32)
+        self.uncertainty = np.full(shape, np.nan, np.float32)
+        self.frames = 0
+        if rule == 'bayesian':
+            self._votes = np.zeros((num_classes, *shape), np.float32)
+            self._weight = np.zeros(shape, np.float32)
+            self._cost_sum = np.zeros(shape, np.float32)  # Σ w L
+            self._square_sum = np.zeros(shape, np.float32)  # Σ w (V̂² + L²)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the map's layers."""
+        arrays: Iterable[NDArray[np.generic]] = (self.labels, self.class_cost, self.uncertainty)
+        if self.rule == 'bayesian':
+            arrays = (*arrays, self._votes, self._weight, self._cost_sum, self._square_sum)
+        return sum(a.nbytes for a in arrays)
+
+    def known(self) -> NDArray[np.bool_]:
+        """Cells seen by at least one frame."""
+        known: NDArray[np.bool_] = self.labels != IGNORE_LABEL
+        return known
+
+    def coverage(self) -> float:
+        """Fraction of the area's cells seen."""
+        return float(np.count_nonzero(self.known())) / self.labels.size
+
+    def fuse(self, projection: Projection) -> int:
+        """Fuse one projected frame (layers: labels, L, V̂); return the number of cells it set."""
+        if len(projection.layers) != 3:
+            msg = f'a frame needs 3 layers (labels, L, V̂), got {len(projection.layers)}'
+            raise FusionError(msg)
+        labels, class_cost, uncertainty = (np.asarray(a) for a in projection.layers)
+        r0, c0, rows, cols = projection.window
+        block = np.s_[r0 : r0 + rows, c0 : c0 + cols]
+        valid = projection.valid & (labels < self.num_classes) & np.isfinite(class_cost)
+        valid &= np.isfinite(uncertainty)
+        if self.rule == 'latest':
+            update = valid
+        elif self.rule == 'min_uncertainty':
+            stored = self.uncertainty[block]
+            update = valid & ~(stored < uncertainty)  # NaN (unknown) never wins
+        else:
+            self._vote(block, valid, labels, class_cost, uncertainty)
+            self.frames += 1
+            return int(np.count_nonzero(valid))
+        np.copyto(self.labels[block], labels, where=update)
+        np.copyto(self.class_cost[block], class_cost, where=update)
+        np.copyto(self.uncertainty[block], uncertainty, where=update)
+        self.frames += 1
+        return int(np.count_nonzero(update))
+
+    def _vote(
+        self,
+        block: tuple[slice, slice],
+        valid: NDArray[np.bool_],
+        labels: NDArray[np.generic],
+        class_cost: NDArray[np.generic],
+        uncertainty: NDArray[np.generic],
+    ) -> None:
+        """The bayesian rule: accumulate the frame's weighted votes and moments, refresh."""
+        rows, cols = np.nonzero(valid)
+        if not rows.size:
+            return
+        v = uncertainty[rows, cols].astype(np.float32)
+        cost = class_cost[rows, cols].astype(np.float32)
+        w = 1.0 / (1.0 + v * v)
+        r, c = rows + block[0].start, cols + block[1].start
+        self._votes[labels[rows, cols].astype(np.intp), r, c] += w
+        self._weight[r, c] += w
+        self._cost_sum[r, c] += w * cost
+        self._square_sum[r, c] += w * (v * v + cost * cost)
+        total = self._weight[r, c]
+        mean = self._cost_sum[r, c] / total
+        variance = np.maximum(self._square_sum[r, c] / total - mean * mean, 0.0)
+        winner = np.argmax(self._votes[:, r, c], axis=0)
+        self.labels[r, c] = winner
+        self.class_cost[r, c] = self.class_costs[winner]
+        self.uncertainty[r, c] = np.sqrt(variance)
+
+    def layers(self) -> FusedLayers:
+        """The fused layers (views of the map's own arrays)."""
+        return FusedLayers(self.labels, self.class_cost, self.uncertainty)
+
+    def cost(self, risk_weight: float, *, unknown_cost: float = math.inf) -> NDArray[np.float32]:
+        """C = L + λ·V̂ of the fused map (float32), ``unknown_cost`` in cells never seen."""
+        if not (risk_weight >= 0 and math.isfinite(risk_weight)):
+            msg = f'risk weight must be finite and non-negative, got {risk_weight}'
+            raise FusionError(msg)
+        cost = self.class_cost + np.float32(risk_weight) * self.uncertainty
+        table = np.append(self.class_costs, np.float32(0))  # IGNORE_LABEL: the last entry
+        cost[np.isposinf(table[np.minimum(self.labels, len(table) - 1)])] = np.inf
+        cost[~self.known()] = unknown_cost
+        return cost
