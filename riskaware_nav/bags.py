@@ -36,7 +36,10 @@ __all__ = [
     'BagError',
     'Frame',
     'LabelledImage',
+    'camera_info_message',
     'check_bag',
+    'image_message',
+    'open_bag',
     'read_frames',
     'write_bag',
 ]
@@ -145,11 +148,11 @@ def write_bag(
                 time = Time(sec=stamp // 10**9, nanosec=stamp % 10**9)
                 header = Header(stamp=time, frame_id=frame_id)
                 for connection, pixels in ((images, frame.image), (labels, frame.labels)):
-                    raw = TYPESTORE.serialize_cdr(_image_message(header, pixels), IMAGE_TYPE)
+                    raw = TYPESTORE.serialize_cdr(image_message(header, pixels), IMAGE_TYPE)
                     writer.write(connection, stamp, raw)
                 if info is not None and focal_px is not None:
                     height, width = frame.labels.shape
-                    camera = _camera_info(header, height, width, focal_px)
+                    camera = camera_info_message(header, height, width, focal_px)
                     writer.write(info, stamp, TYPESTORE.serialize_cdr(camera, CAMERA_INFO_TYPE))
     except BaseException as exc:
         shutil.rmtree(path, ignore_errors=True)
@@ -160,7 +163,8 @@ def write_bag(
     return count
 
 
-def _image_message(header: Header, pixels: NDArray[np.uint8]) -> Image:
+def image_message(header: Header, pixels: NDArray[np.uint8]) -> Image:
+    """A sensor_msgs/Image of an RGB (H×W×3) or mono (H×W) uint8 array."""
     encoding, height, width, step, data = encode_image(pixels)
     return Image(
         header=header,
@@ -173,7 +177,8 @@ def _image_message(header: Header, pixels: NDArray[np.uint8]) -> Image:
     )
 
 
-def _camera_info(header: Header, height: int, width: int, focal_px: float) -> CameraInfo:
+def camera_info_message(header: Header, height: int, width: int, focal_px: float) -> CameraInfo:
+    """A pinhole sensor_msgs/CameraInfo: focal length ``focal_px``, the centre principal point."""
     cx, cy = (width - 1) / 2, (height - 1) / 2
     return CameraInfo(
         header=header,
@@ -197,7 +202,7 @@ def check_bag(
     path: Path, *, image_topic: str = IMAGE_TOPIC, label_topic: str = LABEL_TOPIC
 ) -> int:
     """Check that :func:`read_frames` can read the bag; return its number of image messages."""
-    reader = _open(path)
+    reader = open_bag(path)
     try:
         images, _ = _connections(reader, image_topic, label_topic)
     finally:
@@ -216,7 +221,7 @@ def read_frames(
     used (no label, a label of another size, an undecodable message, a part of the bag that
     cannot be read) is still yielded, with its ``skip_reason``.
     """
-    reader = _open(path)
+    reader = open_bag(path)
     try:
         images, labels = _connections(reader, image_topic, label_topic)
     except BagError:
@@ -225,7 +230,8 @@ def read_frames(
     return _frames(reader, images, labels, label_topic)
 
 
-def _open(path: Path) -> Reader:
+def open_bag(path: Path) -> Reader:
+    """Open a rosbag2 bag for reading; BagError when it is missing or not a readable bag."""
     if not path.exists():
         msg = f'bag {path} does not exist'
         raise BagError(msg)

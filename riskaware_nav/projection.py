@@ -41,6 +41,7 @@ __all__ = [
     'ground_homography',
     'image_to_ground',
     'look_rotation',
+    'mounted_pose',
     'project_layers',
     'quaternion_of',
     'rotation_of',
@@ -320,3 +321,20 @@ def project_layers(
         for layer in layers
     )
     return Projection(window, valid, warped)
+
+
+def mounted_pose(
+    body_position: ArrayLike,
+    body_quaternion: ArrayLike,
+    mount_translation: ArrayLike,
+    mount_quaternion: ArrayLike,
+) -> CameraPose:
+    """The optical frame's pose from a body pose (e.g. nav_msgs/Odometry) and a fixed mount.
+
+    The mount is the optical frame in the body frame (``base_link`` → ``camera_optical``).
+    """
+    body = camera_pose(body_position, body_quaternion)
+    mount = camera_pose(mount_translation, mount_quaternion)
+    return CameraPose(
+        body.rotation @ mount.rotation, body.position + body.rotation @ mount.position
+    )

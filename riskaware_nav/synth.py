@@ -29,7 +29,9 @@ __all__ = [
     'Scene',
     'SynthError',
     'SynthSummary',
+    'domain_style',
     'render_scene',
+    'sensor_effects',
     'write_dataset',
 ]
 
@@ -157,7 +159,7 @@ def _oblique(
     return image.astype(np.float32), label.astype(np.uint8)
 
 
-def _sensor(
+def sensor_effects(
     rng: np.random.Generator, style: Style, image: Floats, scale: float
 ) -> NDArray[np.uint8]:
     """Light colour, gamma, saturation, vignetting, blur and noise; to 8-bit."""
@@ -179,7 +181,8 @@ def _sensor(
     return out
 
 
-def _style(domain: str) -> Style:
+def domain_style(domain: str) -> Style:
+    """The look of a domain; SynthError for an unknown one."""
     try:
         return _STYLES[domain]
     except KeyError:
@@ -192,7 +195,7 @@ def render_scene(
     seed: int, index: int, domain: str = 'aeroscapes', size: tuple[int, int] = (360, 480)
 ) -> Scene:
     """Render scene ``index`` of the dataset ``(seed, domain)`` at ``size`` (H, W)."""
-    style = _style(domain)
+    style = domain_style(domain)
     h, w = size
     if h < 32 or w < 32:
         raise SynthError(f'image size {h}x{w} is too small; need at least 32x32')
@@ -206,7 +209,7 @@ def render_scene(
         image, label = _oblique(rng, canvas, (h, w), bool(rng.random() < style.sky))
     else:
         image, label = canvas.image, canvas.label
-    rgb = _sensor(rng, style, image, frame_scale)
+    rgb = sensor_effects(rng, style, image, frame_scale)
     if style.labelled is not None:
         keep = np.isin(label, style.labelled)
         label = np.where(keep, label, IGNORE_LABEL).astype(np.uint8)
@@ -233,7 +236,7 @@ def write_dataset(
     images, labels, sets = out / 'JPEGImages', out / 'SegmentationClass', out / 'ImageSets'
     for folder in (images, labels, sets):
         folder.mkdir(parents=True, exist_ok=True)
-    style = _style(domain)
+    style = domain_style(domain)
     histogram = np.zeros(256, np.int64)
     ids = []
     for index in range(first, first + count):

@@ -25,6 +25,12 @@ COMMANDS: dict[str, Command] = {
     'experiments': Command(
         'riskaware_nav.cli.experiments', "reproduce the paper's results section"
     ),
+    'synth-flight': Command(
+        'riskaware_nav.cli.synth_flight', 'a synthetic UAV flight over a large world, as a bag'
+    ),
+    'evaluate-flight': Command(
+        'riskaware_nav.cli.evaluate_flight', 'fused-map accuracy and surprise of a flight bag'
+    ),
     'graph': Command('riskaware_nav.nodes.graph', 'run the three nodes in one process'),
 }
 

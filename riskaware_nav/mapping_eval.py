@@ -1,0 +1,249 @@
+"""Evaluation of fused maps on a flight bag: accuracy, coverage and surprise of long paths.
+
+Every frame of the bag is segmented once, placed by its pose (:mod:`riskaware_nav.poses`) and
+projected into the world's area (:mod:`riskaware_nav.projection`), then fused under each rule
+(:mod:`riskaware_nav.fusion`); ``ground_truth`` fuses the frames' own ground-truth labels
+instead (V̂ = 0), which measures what projection and resampling alone lose. Per rule:
+
+- pixel accuracy of the fused labels against the world's ground truth, over the covered cells
+  the world labels, next to the per-frame accuracy (all labelled pixels of all frames);
+- coverage: the fraction of the area's cells that some frame saw;
+- the surprise factor of start/goal pairs drawn on traversable covered ground-truth cells at
+  least ``min_distance`` cells apart (by default the longest diagonal of any frame's footprint,
+  so every path is longer than a single frame), planned on the fused C = L + λ·V̂ (unknown cells
+  impassable), expected = Σ fused L, actual = Σ the world's ground-truth class cost
+  (:func:`riskaware_nav.evaluation.evaluate_paths`, summarised by
+  :func:`riskaware_nav.evaluation.summarize`, paired with the ``latest`` rule's paths).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+
+from riskaware_nav.bags import read_frames
+from riskaware_nav.classes import DEFAULT_CLASS_COSTS, IGNORE_LABEL
+from riskaware_nav.evaluation import (
+    EvaluationError,
+    FrameAccount,
+    MethodSummary,
+    PathRecord,
+    Setting,
+    SkippedFrame,
+    evaluate_paths,
+    gt_cost_map,
+    machine,
+    summarize,
+)
+from riskaware_nav.flight import read_flight
+from riskaware_nav.fusion import FUSION_RULES, FusedMap
+from riskaware_nav.planner import plan
+from riskaware_nav.poses import PoseBuffer
+from riskaware_nav.projection import ProjectionError, camera_pose, project_layers
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+    from pathlib import Path
+
+    from numpy.typing import NDArray
+
+    from riskaware_nav.sampler import Segmenter
+
+__all__ = ['FlightEvaluation', 'FusedResult', 'evaluate_flight', 'flight_report']
+
+
+class FusedResult(NamedTuple):
+    """One fusion rule's map: accuracy and coverage against the world, and its paths."""
+
+    rule: str
+    accuracy: float
+    coverage: float
+    summary: MethodSummary
+
+
+@dataclass
+class FlightEvaluation:
+    """The result of :func:`evaluate_flight`."""
+
+    bag: Path
+    setting: Setting
+    frames: FrameAccount
+    frame_accuracy: float
+    min_distance: float
+    results: list[FusedResult]
+    fuse_ms: float
+    machine: dict[str, str]
+
+
+def _accuracy(predicted: NDArray[np.uint8], truth: NDArray[np.uint8]) -> tuple[int, int]:
+    """Correct and counted cells: where the truth is labelled and a prediction exists."""
+    counted = (truth != IGNORE_LABEL) & (predicted != IGNORE_LABEL)
+    return int(np.count_nonzero(counted & (predicted == truth))), int(np.count_nonzero(counted))
+
+
+def _long_pairs(
+    candidates: NDArray[np.bool_], n: int, min_distance: float, seed: int
+) -> NDArray[np.int64]:
+    """Up to ``n`` start/goal pairs (n×2×2 cells) of ``candidates`` at least this far apart."""
+    cells = np.argwhere(candidates)
+    if len(cells) < 2:
+        msg = f'the fused maps cover {len(cells)} traversable labelled cells, 2 are needed'
+        raise EvaluationError(msg)
+    rng = np.random.default_rng([seed, 31])
+    pairs = []
+    for _ in range(200 * n):
+        a, b = cells[rng.choice(len(cells), 2, replace=False)]
+        if math.dist(a, b) >= min_distance:
+            pairs.append([a, b])
+            if len(pairs) == n:
+                break
+    if not pairs:
+        msg = f'no two covered cells are {min_distance:.0f} cells apart: the flight is too short'
+        raise EvaluationError(msg)
+    return np.asarray(pairs, np.int64)
+
+
+def evaluate_flight(
+    bag: Path,
+    segmenter: Segmenter | None,
+    setting: Setting,
+    *,
+    rules: Sequence[str] = FUSION_RULES,
+    pairs: int = 20,
+    seed: int = 0,
+    max_range: float = 200.0,
+    min_distance: float | None = None,
+    class_costs: NDArray[np.floating] = DEFAULT_CLASS_COSTS,
+) -> FlightEvaluation:
+    """Fuse every frame of a flight bag under each rule and score the fused maps."""
+    flight = read_flight(bag)
+    area = flight.world_geometry
+    costs = np.asarray(class_costs, np.float32)
+    maps = {rule: FusedMap(area, rule, costs) for rule in rules}
+    poses = PoseBuffer(tolerance=0.0, max_speed=math.inf)
+    for stamp, (position, quaternion) in sorted(flight.poses.items()):
+        poses.add(stamp, functools.partial(camera_pose, position, quaternion))
+    account = FrameAccount()
+    correct = counted = 0
+    footprint = 0.0
+    fuse_times: list[float] = []
+    for frame in read_frames(bag):
+        account.total += 1
+        if frame.skip_reason is not None or frame.image is None or frame.labels is None:
+            account.skipped.append(
+                SkippedFrame(frame.index, frame.stamp_ns, str(frame.skip_reason))
+            )
+            continue
+        assert frame.stamp_ns is not None
+        height, width = frame.labels.shape
+        if setting.method == 'ground_truth':
+            labels = frame.labels
+            class_cost = gt_cost_map(frame.labels, costs)
+            uncertainty = np.zeros_like(class_cost)
+        else:
+            if segmenter is None:
+                msg = f'a segmenter is needed for {setting.method}'
+                raise EvaluationError(msg)
+            seg = segmenter.segment(
+                frame.image,
+                method=setting.method,
+                num_samples=max(setting.num_samples, 1),
+                num_bootstraps=max(setting.num_bootstraps, 1),
+                class_costs=costs,
+                output_size=(height, width),
+            )
+            labels, class_cost, uncertainty = seg.labels, seg.class_cost, seg.uncertainty
+        ok, n = _accuracy(labels, frame.labels)
+        correct, counted = correct + ok, counted + n
+        try:
+            pose = poses.match(frame.stamp_ns)
+            camera = flight.camera.scaled(height, width)
+            projection = project_layers(
+                camera, pose, area, [labels, class_cost, uncertainty], max_range=max_range
+            )
+        except (ProjectionError, ValueError) as exc:
+            account.skipped.append(SkippedFrame(frame.index, frame.stamp_ns, str(exc)))
+            continue
+        footprint = max(footprint, math.hypot(projection.window.rows, projection.window.cols))
+        for fused in maps.values():
+            start = time.perf_counter()
+            fused.fuse(projection)
+            fuse_times.append(time.perf_counter() - start)
+        account.evaluated += 1
+    if not account.evaluated:
+        msg = f'no frame of {bag} could be fused'
+        raise EvaluationError(msg)
+    distance = footprint if min_distance is None else min_distance
+    world_cost = gt_cost_map(flight.world_labels, costs)
+    known = next(iter(maps.values())).known()
+    traversable = (flight.world_labels != IGNORE_LABEL) & np.isfinite(world_cost)
+    drawn = _long_pairs(known & traversable, pairs, distance, seed)
+    records: dict[str, list[PathRecord]] = {}
+    for rule, fused in maps.items():
+        cost = fused.cost(setting.risk_weight)
+
+        def plan_fn(start: tuple[int, int], goal: tuple[int, int]) -> NDArray[np.int64]:
+            return plan(cost, start, goal).path  # noqa: B023 - called inside this iteration
+
+        results = evaluate_paths(drawn, plan_fn, fused.class_cost, world_cost)
+        records[rule] = [PathRecord(setting, 0, 0, r._replace(path=None)) for r in results]
+    baseline = records.get('latest')
+    out = []
+    for rule, fused in maps.items():
+        ok, n = _accuracy(fused.labels, flight.world_labels)
+        summary = summarize(
+            setting, records[rule], [], baseline if rule != 'latest' else None, seed=seed
+        )
+        out.append(FusedResult(rule, ok / max(n, 1), fused.coverage(), summary))
+    return FlightEvaluation(
+        bag,
+        setting,
+        account,
+        correct / max(counted, 1),
+        distance,
+        out,
+        1e3 * float(np.median(fuse_times)) if fuse_times else math.nan,
+        machine(),
+    )
+
+
+def flight_report(evaluation: FlightEvaluation) -> str:
+    """The fused-map results as Markdown: one column per fusion rule."""
+    results = evaluation.results
+    setting, frames = evaluation.setting, evaluation.frames
+
+    def row(name: str, values: Sequence[str]) -> str:
+        return f'| {name} | ' + ' | '.join(values) + ' |'
+
+    def diff(s: MethodSummary) -> str:
+        d = s.vs_deterministic
+        return '–' if d is None else f'{d.mean:+.3f} [{d.low:+.3f}, {d.high:+.3f}]'
+
+    lines = [
+        f'# Fused maps of {evaluation.bag.name}: {setting.label()}',
+        '',
+        f'Frames: {frames.total} in the bag, {frames.evaluated} fused, '
+        f'{len(frames.skipped)} skipped. Per-frame pixel accuracy: '
+        f'{evaluation.frame_accuracy:.3f}. Paths at least {evaluation.min_distance:.0f} cells '
+        f'long; fusing one frame: {evaluation.fuse_ms:.2f} ms (median).',
+        '',
+        row('Measure', [r.rule for r in results]),
+        '|' + '---|' * (len(results) + 1),
+        row('Fused pixel accuracy', [f'{r.accuracy:.3f}' for r in results]),
+        row('Coverage', [f'{r.coverage:.3f}' for r in results]),
+        row('Expected cost', [f'{r.summary.mean_expected_cost:.1f}' for r in results]),
+        row('Actual cost', [f'{r.summary.mean_actual_cost:.1f}' for r in results]),
+        row('Surprise factor', [f'{r.summary.mean_surprise:.3f}' for r in results]),
+        row('95% CI', [f'[{r.summary.ci95[0]:.3f}, {r.summary.ci95[1]:.3f}]' for r in results]),
+        row('Δ surprise vs latest [95% CI]', [diff(r.summary) for r in results]),
+        row('Failed paths', [f'{r.summary.failed_paths}/{r.summary.paths}' for r in results]),
+        '',
+    ]
+    lines += [f'- skipped frame {s.index}: {s.reason}' for s in frames.skipped]
+    lines += ['', 'Machine: ' + ', '.join(f'{k} {v}' for k, v in evaluation.machine.items())]
+    return '\n'.join(lines) + '\n'
