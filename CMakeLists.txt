@@ -75,6 +75,7 @@ install(PROGRAMS
   scripts/segmentation_node
   scripts/planner_node
   scripts/evaluator_node
+  scripts/mapping_node
   DESTINATION lib/${PROJECT_NAME}
 )
 install(PROGRAMS scripts/riskaware-nav DESTINATION bin)

@@ -39,6 +39,28 @@ planner_node:
     unknown_cost: 50.0    # cost of an unknown cell when allow_unknown is true
     # start: [0.0, 0.0]   # map-frame start (x, y) until a /initialpose arrives
 
+# mapping_node: per-frame maps (/risk_costmap/full) placed by the camera's pose and fused into one
+# persistent map of an area: /fused/risk_costmap (OccupancyGrid), /fused/risk_costmap/full.
+# Plan on it with the planner remapped: -r risk_costmap/full:=fused/risk_costmap/full
+mapping_node:
+  ros__parameters:
+    fusion: bayesian             # latest | min_uncertainty (lowest V wins) | bayesian (start-up)
+    area_origin: [0.0, 0.0]      # map-frame (x, y) of the area's lower-left corner, m (start-up)
+    area_size: [100.0, 100.0]    # [width, height] of the area, m (start-up; memory: see README)
+    resolution: 0.2              # metres per fused cell (start-up)
+    frame_id: map                # frame of the poses and of the fused maps
+    pose_source: pose            # pose: PoseStamped of the optical frame on uav/camera/pose |
+                                 # odometry: nav_msgs/Odometry on uav/odom + the mount below (start-up)
+    mount_translation: [0.0, 0.0, 0.0]  # optical frame in the odometry's child frame, m
+    mount_rotation: [0.70710678, -0.70710678, 0.0, 0.0]  # its rotation [x, y, z, w]; default:
+                                 # nadir camera of a FLU body, image top towards the nose
+    pose_tolerance: 0.05         # s between a frame's stamp and the nearest pose
+    max_speed: 30.0              # m/s; a pose farther from the last one is a jump (rejected)
+    max_range: 150.0             # m; ground farther from the point below the camera is dropped
+    publish_rate: 1.0            # Hz, fused maps (only when a frame was fused) (start-up)
+    unknown_cost: -1.0           # cost of never-seen cells in /fused/risk_costmap/full; < 0 = +inf
+    occupancy_max_cost: 250.0    # cost C published as 99 in /fused/risk_costmap
+
 # evaluator_node: replays a bag into the graph (lossless: one frame at a time, matched by stamp)
 # and writes the surprise-factor report; the same numbers as `riskaware-nav evaluate`.
 evaluator_node:

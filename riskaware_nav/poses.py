@@ -21,7 +21,7 @@ from riskaware_nav.projection import CameraPose, PoseError
 if TYPE_CHECKING:
     from collections.abc import Callable
 
-__all__ = ['JUMP_SLACK', 'NoPoseError', 'PoseBuffer', 'PoseSample']
+__all__ = ['JUMP_SLACK', 'NoPoseError', 'PoseBuffer', 'PoseJumpError', 'PoseSample']
 
 JUMP_SLACK = 1.0
 """Metres a pose may move beyond ``max_speed`` × the time since the last one (noise)."""
@@ -31,12 +31,16 @@ class NoPoseError(PoseError):
     """No pose near enough to a frame's stamp."""
 
 
+class PoseJumpError(PoseError):
+    """A pose farther from the last one than the UAV can fly in the time between them."""
+
+
 class PoseSample(NamedTuple):
-    """A pose at ``stamp_ns``, or the reason it was rejected (``pose`` None)."""
+    """A pose at ``stamp_ns``, or why it was rejected (``pose`` None)."""
 
     stamp_ns: int
     pose: CameraPose | None
-    reason: str | None
+    error: PoseError | None
 
 
 class PoseBuffer:
@@ -57,12 +61,12 @@ class PoseBuffer:
         self._samples: list[PoseSample] = []
         self._last: PoseSample | None = None  # the last accepted pose
 
-    def add(self, stamp_ns: int, make_pose: Callable[[], CameraPose]) -> str | None:
+    def add(self, stamp_ns: int, make_pose: Callable[[], CameraPose]) -> PoseError | None:
         """Add the pose ``make_pose()`` builds (PoseError: rejected); return why it is rejected."""
         try:
             pose = make_pose()
         except PoseError as exc:
-            return self._insert(PoseSample(stamp_ns, None, f'bad pose: {exc}'))
+            return self._insert(PoseSample(stamp_ns, None, PoseError(f'bad pose: {exc}')))
         if self._last is not None:
             dt = abs(stamp_ns - self._last.stamp_ns) / 1e9
             assert self._last.pose is not None
@@ -72,20 +76,23 @@ class PoseBuffer:
                     f'pose jump: {distance:.1f} m in {dt:.2f} s from the last pose '
                     f'(max_speed {self.max_speed:g} m/s)'
                 )
-                return self._insert(PoseSample(stamp_ns, None, reason))
+                return self._insert(PoseSample(stamp_ns, None, PoseJumpError(reason)))
         sample = PoseSample(stamp_ns, pose, None)
         if self._last is None or stamp_ns >= self._last.stamp_ns:
             self._last = sample
         return self._insert(sample)
 
-    def _insert(self, sample: PoseSample) -> str | None:
+    def _insert(self, sample: PoseSample) -> PoseError | None:
         stamps = [s.stamp_ns for s in self._samples]
         self._samples.insert(bisect.bisect_right(stamps, sample.stamp_ns), sample)
         del self._samples[: -self.capacity]
-        return sample.reason
+        return sample.error
 
     def match(self, stamp_ns: int) -> CameraPose:
-        """The pose nearest ``stamp_ns``; NoPoseError beyond the tolerance, PoseError if bad."""
+        """The pose nearest ``stamp_ns``.
+
+        NoPoseError beyond the tolerance; the PoseError (or PoseJumpError) it was rejected with.
+        """
         if not self._samples:
             msg = 'no pose received yet'
             raise NoPoseError(msg)
@@ -98,5 +105,6 @@ class PoseBuffer:
             )
             raise NoPoseError(msg)
         if nearest.pose is None:
-            raise PoseError(str(nearest.reason))
+            assert nearest.error is not None
+            raise nearest.error
         return nearest.pose

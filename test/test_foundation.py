@@ -18,7 +18,7 @@ from ros_harness import Probe, Processes, resolve_executable, ros_env
 
 REPO = Path(__file__).resolve().parents[1]
 TOOLS = Path(__file__).parent / 'tools'
-EXECUTABLES = ('segmentation_node', 'planner_node', 'evaluator_node')
+EXECUTABLES = ('segmentation_node', 'planner_node', 'evaluator_node', 'mapping_node')
 CORE_MODULES = sorted(
     p.stem for p in (REPO / 'riskaware_nav').glob('*.py') if p.stem != '__init__'
 )
@@ -39,7 +39,15 @@ def test_cli_is_on_the_path_of_the_install() -> None:
     assert cli is not None
     result = subprocess.run([cli, '--help'], capture_output=True, text=True, timeout=60)
     assert result.returncode == 0
-    for command in ('synth', 'train', 'make-bag', 'evaluate', 'experiments'):
+    for command in (
+        'synth',
+        'train',
+        'make-bag',
+        'evaluate',
+        'experiments',
+        'synth-flight',
+        'evaluate-flight',
+    ):
         assert command in result.stdout
 
 

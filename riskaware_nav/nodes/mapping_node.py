@@ -1,0 +1,336 @@
+"""mapping_node: per-frame risk maps + camera poses → one persistent fused map of an area."""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import OccupancyGrid, Odometry
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import CameraInfo
+from std_msgs.msg import Header
+
+from riskaware_nav.fusion import FUSION_RULES, FusedMap, FusionError
+from riskaware_nav.grid import MapGeometry, cost_to_occupancy
+from riskaware_nav.msg import RiskCostMap
+from riskaware_nav.nodes._main import run_node
+from riskaware_nav.nodes.cdr import occupancy_grid_cdr, read_risk_costmap, risk_costmap_cdr
+from riskaware_nav.nodes.messages import MAP_QOS, costmap_layer, stamp_ns
+from riskaware_nav.poses import NoPoseError, PoseBuffer, PoseJumpError
+from riskaware_nav.projection import (
+    CameraModel,
+    OutsideAreaError,
+    PoseError,
+    ProjectionError,
+    camera_model,
+    camera_pose,
+    mounted_pose,
+    project_layers,
+)
+
+#: Parameters and their defaults; config/riskaware_nav.yaml documents each one.
+PARAMETERS: dict[str, Any] = {
+    'fusion': 'bayesian',
+    'area_origin': [0.0, 0.0],
+    'area_size': [100.0, 100.0],
+    'resolution': 0.2,
+    'frame_id': 'map',
+    'pose_source': 'pose',
+    'mount_translation': [0.0, 0.0, 0.0],
+    'mount_rotation': [0.70710678, -0.70710678, 0.0, 0.0],
+    'pose_tolerance': 0.05,
+    'max_speed': 30.0,
+    'max_range': 150.0,
+    'publish_rate': 1.0,
+    'unknown_cost': -1.0,
+    'occupancy_max_cost': 250.0,
+}
+STARTUP_ONLY = ('fusion', 'area_origin', 'area_size', 'resolution', 'pose_source', 'publish_rate')
+MAX_CELLS = 50_000_000
+SKIP_REASONS = (
+    'malformed',
+    'no_camera_info',
+    'bad_camera_info',
+    'no_pose',
+    'bad_pose',
+    'pose_jump',
+    'no_ground',
+    'outside_area',
+)
+
+
+class MappingNode(Node):
+    """Fuses risk_costmap/full frames placed by uav/camera/pose into fused/risk_costmap(/full)."""
+
+    def __init__(self) -> None:
+        super().__init__('mapping_node')
+        for name, default in PARAMETERS.items():
+            self.declare_parameter(name, default)
+        for name in PARAMETERS:
+            reason = self._invalid(name, self._value(name))
+            if reason:
+                raise ValueError(f'invalid parameter: {reason}')
+        (x0, y0), (width_m, height_m) = self._value('area_origin'), self._value('area_size')
+        res = self._value('resolution')
+        self._area = MapGeometry(round(height_m / res), round(width_m / res), res, x0, y0)
+        if self._area.height * self._area.width > MAX_CELLS:
+            raise ValueError(
+                f'invalid parameter: area_size {width_m:g} × {height_m:g} m at resolution '
+                f'{res:g} m is {self._area.width} × {self._area.height} cells, more than '
+                f'{MAX_CELLS}'
+            )
+        self._fused: FusedMap | None = None  # made from the first frame's class costs
+        self._poses = PoseBuffer(self._value('pose_tolerance'), self._value('max_speed'))
+        self._camera: CameraModel | None = None
+        self._camera_error: str | None = None
+        self._meta: dict[str, Any] = {}
+        self._stamp: Any = None
+        self._dirty = False
+        self._counts = {'received': 0, 'fused': 0, 'bad_poses': 0}
+        self._skipped = dict.fromkeys(SKIP_REASONS, 0)
+        self._last_reason = ''
+        self._last_logged: dict[str, float] = {}
+        self._fuse_ms = 0.0
+
+        self._grid_pub = self.create_publisher(OccupancyGrid, 'fused/risk_costmap', MAP_QOS)
+        self._full_pub = self.create_publisher(RiskCostMap, 'fused/risk_costmap/full', MAP_QOS)
+        self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        frames = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.create_subscription(
+            RiskCostMap, 'risk_costmap/full', self._on_frame, frames, raw=True
+        )
+        if self._value('pose_source') == 'pose':
+            self.create_subscription(PoseStamped, 'uav/camera/pose', self._on_pose, 100)
+        else:
+            self.create_subscription(Odometry, 'uav/odom', self._on_odometry, 100)
+        self.create_subscription(CameraInfo, 'uav/camera/camera_info', self._on_camera_info, 1)
+        self.create_timer(1.0 / self._value('publish_rate'), self._publish)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self.get_logger().info(
+            f'ready: {self._value("fusion")} fusion of a {width_m:g} × {height_m:g} m area at '
+            f'({x0:g}, {y0:g}), {self._area.width} × {self._area.height} cells of {res:g} m'
+        )
+
+    # -- parameters -------------------------------------------------------------------------
+
+    def _value(self, name: str) -> Any:
+        return self.get_parameter(name).value
+
+    def _check_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        for p in params:
+            reason = self._invalid(p.name, p.value)
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+        for p in params:  # accepted: the pose checks read their parameters here
+            if p.name == 'pose_tolerance':
+                self._poses.tolerance = p.value
+            elif p.name == 'max_speed':
+                self._poses.max_speed = p.value
+        return SetParametersResult(successful=True)
+
+    def _invalid(self, name: str, value: Any) -> str | None:
+        """Why a parameter value is rejected, or None."""
+        if name in STARTUP_ONLY and hasattr(self, '_area'):
+            return f'{name} is read at start-up only'
+        if name == 'fusion' and value not in FUSION_RULES:
+            return f'fusion must be one of {FUSION_RULES}, got {value!r}'
+        if name == 'pose_source' and value not in ('pose', 'odometry'):
+            return f"pose_source must be 'pose' or 'odometry', got {value!r}"
+        if name == 'area_origin' and (len(value) != 2 or not all(map(math.isfinite, value))):
+            return f'area_origin must be [x, y] in metres, got {list(value)}'
+        if name == 'area_size' and (len(value) != 2 or not all(0 < v < math.inf for v in value)):
+            return f'area_size must be [width, height] > 0 in metres, got {list(value)}'
+        if name == 'mount_translation' and len(value) != 3:
+            return f'mount_translation must be [x, y, z] in metres, got {list(value)}'
+        if name == 'mount_rotation':
+            try:
+                camera_pose([0.0, 0.0, 0.0], value)
+            except PoseError as exc:
+                return f'mount_rotation [x, y, z, w]: {exc}'
+        positive = ('resolution', 'max_speed', 'max_range', 'publish_rate', 'occupancy_max_cost')
+        if name in positive and not (0 < value < math.inf):
+            return f'{name} must be positive, got {value}'
+        if name == 'pose_tolerance' and not (0 <= value < math.inf):
+            return f'pose_tolerance must be >= 0 s, got {value}'
+        return None
+
+    # -- input ------------------------------------------------------------------------------
+
+    def _on_pose(self, msg: PoseStamped) -> None:
+        p, q = msg.pose.position, msg.pose.orientation
+        self._add_pose(
+            stamp_ns(msg.header.stamp), lambda: camera_pose([p.x, p.y, p.z], [q.x, q.y, q.z, q.w])
+        )
+
+    def _on_odometry(self, msg: Odometry) -> None:
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        self._add_pose(
+            stamp_ns(msg.header.stamp),
+            lambda: mounted_pose(
+                [p.x, p.y, p.z],
+                [q.x, q.y, q.z, q.w],
+                self._value('mount_translation'),
+                self._value('mount_rotation'),
+            ),
+        )
+
+    def _add_pose(self, stamp: int, make: Any) -> None:
+        error = self._poses.add(stamp, make)
+        if error is not None:
+            self._counts['bad_poses'] += 1
+            self._log('pose', f'rejecting the pose at {stamp / 1e9:.3f} s: {error}')
+
+    def _on_camera_info(self, msg: CameraInfo) -> None:
+        try:
+            self._camera = camera_model(msg.k, msg.height, msg.width)
+            self._camera_error = None
+        except ProjectionError as exc:
+            self._camera, self._camera_error = None, f'bad CameraInfo: {exc}'
+
+    def _on_frame(self, data: bytes) -> None:
+        self._counts['received'] += 1
+        try:
+            msg = read_risk_costmap(data)
+            layers = [
+                costmap_layer(msg, 'labels', np.uint8),
+                costmap_layer(msg, 'class_cost'),
+                costmap_layer(msg, 'uncertainty'),
+            ]
+        except ValueError as exc:
+            self._skip('malformed', f'unreadable RiskCostMap: {exc}')
+            return
+        stamp = stamp_ns(msg.header.stamp)
+        at = f'frame at {stamp / 1e9:.3f} s'
+        if self._camera is None:
+            reason = self._camera_error or 'no CameraInfo on uav/camera/camera_info yet'
+            self._skip(
+                'bad_camera_info' if self._camera_error else 'no_camera_info', f'{at}: {reason}'
+            )
+            return
+        try:
+            pose = self._poses.match(stamp)
+        except NoPoseError as exc:
+            self._skip('no_pose', f'{at}: {exc}')
+            return
+        except PoseJumpError as exc:
+            self._skip('pose_jump', f'{at}: {exc}')
+            return
+        except PoseError as exc:
+            self._skip('bad_pose', f'{at}: {exc}')
+            return
+        height, width = layers[0].shape
+        started = time.perf_counter()
+        try:
+            projection = project_layers(
+                self._camera.scaled(height, width),
+                pose,
+                self._area,
+                layers,
+                max_range=self._value('max_range'),
+            )
+        except OutsideAreaError as exc:
+            self._skip('outside_area', f'{at}: {exc}')
+            return
+        except ProjectionError as exc:
+            self._skip('no_ground', f'{at}: {exc}')
+            return
+        class_costs = np.asarray(msg.class_costs, np.float32)
+        try:
+            if self._fused is None:
+                self._fused = FusedMap(self._area, self._value('fusion'), class_costs)
+            elif len(class_costs) != len(self._fused.class_costs):
+                raise FusionError(
+                    f'{len(class_costs)} class costs, the map has {len(self._fused.class_costs)}'
+                )
+            self._fused.class_costs = class_costs
+            self._fused.fuse(projection)
+        except FusionError as exc:
+            self._skip('malformed', f'{at}: {exc}')
+            return
+        self._fuse_ms = 1e3 * (time.perf_counter() - started)
+        self._meta = {
+            'method': msg.method,
+            'measure': msg.uncertainty_measure,
+            'num_samples': msg.num_samples,
+            'risk_weight': msg.risk_weight,
+            'class_names': msg.class_names,
+        }
+        self._stamp = msg.header.stamp
+        self._counts['fused'] += 1
+        self._dirty = True
+
+    def _skip(self, kind: str, text: str) -> None:
+        """Count a skipped frame by reason; log it unless that reason was logged in 2 s."""
+        self._skipped[kind] += 1
+        self._last_reason = text
+        self._log(kind, f'skipping {text}')
+
+    def _log(self, kind: str, text: str) -> None:
+        now = time.monotonic()
+        if now - self._last_logged.get(kind, -math.inf) >= 2.0:
+            self._last_logged[kind] = now
+            self.get_logger().warning(text)
+
+    # -- output -----------------------------------------------------------------------------
+
+    def _publish(self) -> None:
+        if not self._dirty or self._fused is None:
+            return
+        self._dirty = False
+        fused, meta = self._fused, self._meta
+        header = Header(stamp=self._stamp, frame_id=self._value('frame_id'))
+        unknown = self._value('unknown_cost')
+        cost = fused.cost(meta['risk_weight'], unknown_cost=math.nan)
+        grid = cost_to_occupancy(cost, self._value('occupancy_max_cost'))
+        self._grid_pub.publish(occupancy_grid_cdr(header, self._area, grid))
+        cost[~fused.known()] = unknown if unknown >= 0 else math.inf
+        self._full_pub.publish(
+            risk_costmap_cdr(
+                header,
+                self._area,
+                method=meta['method'],
+                measure=meta['measure'],
+                num_samples=meta['num_samples'],
+                risk_weight=meta['risk_weight'],
+                class_cost=fused.class_cost,
+                uncertainty=fused.uncertainty,
+                cost=cost,
+                labels=fused.labels,
+                class_names=meta['class_names'],
+                class_costs=fused.class_costs,
+                inference_ms=self._fuse_ms,
+            )
+        )
+
+    def _publish_diagnostics(self) -> None:
+        skipped = sum(self._skipped.values())
+        status = DiagnosticStatus(name=f'riskaware_nav: {self.get_name()}', hardware_id='uav')
+        status.level = DiagnosticStatus.WARN if skipped else DiagnosticStatus.OK
+        coverage = self._fused.coverage() if self._fused is not None else 0.0
+        status.message = (
+            f'{self._counts["fused"]} frames fused, {skipped} skipped, '
+            f'{100 * coverage:.1f} % of the area covered'
+        )
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in self._counts.items()]
+        status.values += [
+            KeyValue(key=f'skipped_{k}', value=str(v)) for k, v in self._skipped.items()
+        ]
+        status.values.append(KeyValue(key='coverage', value=f'{coverage:.4f}'))
+        status.values.append(KeyValue(key='fuse_ms', value=f'{self._fuse_ms:.2f}'))
+        status.values.append(KeyValue(key='last_skip_reason', value=self._last_reason))
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics.publish(array)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the mapping node."""
+    return run_node(MappingNode, args)

@@ -1,0 +1,224 @@
+"""mapping_node over DDS: a replayed flight becomes one fused map, bad frames are skipped."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import OccupancyGrid
+from nav_msgs.msg import Path as PathMsg
+from riskaware_nav.msg import RiskCostMap
+from sensor_msgs.msg import CameraInfo, Image
+from std_msgs.msg import Header
+
+from riskaware_nav.bags import read_frames
+from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
+from riskaware_nav.flight import lawnmower, make_world, pinhole, read_flight, write_flight_bag
+from riskaware_nav.grid import MapGeometry, grid_to_image
+from riskaware_nav.nodes.cdr import read_risk_costmap, risk_costmap_cdr
+from riskaware_nav.nodes.messages import MAP_QOS, image_msg, image_qos
+from riskaware_nav.projection import look_rotation, quaternion_of
+from ros_harness import Probe, Processes
+
+NORTH_UP = (1.0, 0.0, 0.0, 0.0)  # a nadir camera, image top towards map +y
+
+
+def header(sec: float, frame_id: str = 'map') -> Header:
+    h = Header(frame_id=frame_id)
+    h.stamp.sec, h.stamp.nanosec = int(sec), round((sec % 1) * 1e9)
+    return h
+
+
+def pose_msg(sec: float, xyz: tuple[float, ...], q: tuple[float, ...]) -> PoseStamped:
+    msg = PoseStamped(header=header(sec))
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = xyz
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = q
+    return msg
+
+
+def camera_info(height: int, width: int, focal: float) -> CameraInfo:
+    msg = CameraInfo(header=header(0, 'camera_optical'), height=height, width=width)
+    msg.k = [focal, 0.0, (width - 1) / 2, 0.0, focal, (height - 1) / 2, 0.0, 0.0, 1.0]
+    return msg
+
+
+def frame_cdr(sec: float) -> bytes:
+    """A 60 × 80 per-frame map: road (label 10) with some vegetation, V̂ = 1."""
+    labels = np.full((60, 80), 10, np.uint8)
+    labels[:, :20] = 9
+    costs = np.asarray(DEFAULT_CLASS_COSTS)
+    class_cost = costs[labels].astype(np.float32)
+    return risk_costmap_cdr(
+        header(sec),
+        MapGeometry(60, 80, 0.1, 0.0, 0.0),
+        method='dropout',
+        measure='cost_std',
+        num_samples=5,
+        risk_weight=8.0,
+        class_cost=class_cost,
+        uncertainty=np.ones_like(class_cost),
+        cost=class_cost + 8.0,
+        labels=labels,
+        class_names=AEROSCAPES_CLASSES,
+        class_costs=costs,
+        inference_ms=1.0,
+    )
+
+
+def mapping_params(tmp_path: Path, **extra: object) -> Path:
+    params = {'area_origin': [0.0, 0.0], 'area_size': [40.0, 40.0], 'resolution': 0.5, **extra}
+    path = tmp_path / 'mapping_node.yaml'
+    path.write_text(yaml.safe_dump({'mapping_node': {'ros__parameters': params}}))
+    return path
+
+
+def diagnostics_of(arrays: list[DiagnosticArray]) -> dict[str, str]:
+    for array in reversed(arrays):
+        for status in array.status:
+            if status.name == 'riskaware_nav: mapping_node':
+                return {kv.key: kv.value for kv in status.values}
+    return {}
+
+
+def test_bad_frames_are_skipped_and_counted_by_reason_and_good_ones_still_fuse(
+    probe: Probe, processes: Processes, tmp_path: Path
+) -> None:
+    node = processes.ros2_run(
+        'mapping_node', '--ros-args', '--params-file', str(mapping_params(tmp_path))
+    )
+    frames = probe.node.create_publisher(RiskCostMap, '/risk_costmap/full', 10)
+    poses = probe.node.create_publisher(PoseStamped, '/uav/camera/pose', 10)
+    infos = probe.node.create_publisher(CameraInfo, '/uav/camera/camera_info', 1)
+    grids = probe.collect(OccupancyGrid, '/fused/risk_costmap', MAP_QOS)
+    diagnostics = probe.collect(DiagnosticArray, '/diagnostics')
+    for publisher in (frames, poses, infos):
+        probe.wait_for_subscriber(publisher, node)
+
+    def send(sec: float, pose: PoseStamped | None = None) -> None:
+        if pose is not None:
+            poses.publish(pose)
+            probe.spin_for(0.1)
+        frames.publish(frame_cdr(sec))
+        probe.spin_for(0.2)
+
+    good = (20.0, 20.0, 30.0)
+    infos.publish(camera_info(60, 80, 0.0))  # zero focal length
+    probe.spin_for(0.3)
+    send(1, pose_msg(1, good, NORTH_UP))  # bad_camera_info
+    infos.publish(camera_info(60, 80, 50.0))
+    probe.spin_for(0.3)
+    send(2, pose_msg(2, good, (math.nan, 0.0, 0.0, 1.0)))  # bad_pose: NaN
+    send(3, pose_msg(3, good, (0.0, 0.0, 0.0, 2.0)))  # bad_pose: not a unit quaternion
+    send(4, pose_msg(4, good, NORTH_UP))  # fused
+    send(5, pose_msg(5, (500.0, 20.0, 30.0), NORTH_UP))  # pose_jump: 480 m in 1 s
+    send(10)  # no_pose: the nearest is 5 s away
+    sky = tuple(quaternion_of(look_rotation(0.0, math.radians(130))))  # 40° above horizontal
+    send(11, pose_msg(11, (20.0, 25.0, 30.0), sky))  # no_ground
+    send(20, pose_msg(20, (150.0, 150.0, 30.0), NORTH_UP))  # outside_area
+
+    probe.spin_until(
+        lambda: diagnostics_of(diagnostics).get('received') == '8', 20, 'all frames', node
+    )
+    probe.spin_until(lambda: bool(grids), 10, 'a fused map', node)
+    counts = diagnostics_of(diagnostics)
+    assert counts['fused'] == '1'
+    assert counts['skipped_bad_camera_info'] == '1'
+    assert counts['skipped_bad_pose'] == '2'
+    assert counts['skipped_pose_jump'] == '1'
+    assert counts['skipped_no_pose'] == '1'
+    assert counts['skipped_no_ground'] == '1'
+    assert counts['skipped_outside_area'] == '1'
+    assert 'outside the area' in counts['last_skip_reason']
+    values = grid_to_image(np.asarray(grids[-1].data), 80, 80)
+    # The one frame: 80 × 60 px of 0.6 m, centred on (20, 20), covers x 0..40, y 2..38 m.
+    assert (values == -1).any() and (values >= 0).sum() == 80 * 72
+    assert node.alive()
+
+
+def flight_bag(tmp_path: Path) -> Path:
+    world = make_world(3, (40.0, 40.0), 0.25)
+    waypoints = lawnmower(world, altitude=20.0, spacing=14.0, step=10.0, margin=12.0, pitch=10.0)
+    bag = tmp_path / 'flight'
+    write_flight_bag(bag, world, pinhole(48, 64, 70.0), waypoints, seed=3)
+    return bag
+
+
+def test_the_graph_turns_a_replayed_flight_into_a_fused_map_and_a_long_plan(
+    probe: Probe, processes: Processes, tmp_path: Path, segmentation_params: Path
+) -> None:
+    bag = flight_bag(tmp_path)
+    flight = read_flight(bag)
+    params = yaml.safe_load(segmentation_params.read_text())
+    params['segmentation_node']['ros__parameters']['method'] = 'deterministic'
+    params['planner_node'] = {'ros__parameters': {'start': [5.0, 30.0]}}
+    params['mapping_node'] = {
+        'ros__parameters': {
+            'area_origin': [0.0, 0.0],
+            'area_size': [40.0, 40.0],
+            'resolution': 0.25,
+            'fusion': 'bayesian',
+            'publish_rate': 5.0,
+        }
+    }
+    params_file = tmp_path / 'graph.yaml'
+    params_file.write_text(yaml.safe_dump(params))
+    ros_args = ['--ros-args', '--params-file', str(params_file)]
+    segmentation = processes.ros2_run('segmentation_node', *ros_args)
+    mapping = processes.ros2_run('mapping_node', *ros_args)
+    planner = processes.ros2_run(
+        'planner_node',
+        *ros_args,
+        '-r',
+        'risk_costmap/full:=fused/risk_costmap/full',
+        '-r',
+        'risk_costmap:=fused/risk_costmap',
+    )
+    nodes = (segmentation, mapping, planner)
+    images = probe.node.create_publisher(Image, '/uav/camera/image_raw', image_qos('reliable'))
+    poses = probe.node.create_publisher(PoseStamped, '/uav/camera/pose', 100)
+    infos = probe.node.create_publisher(CameraInfo, '/uav/camera/camera_info', 1)
+    goals = probe.node.create_publisher(PoseStamped, '/goal_pose', 10)
+    per_frame = probe.collect(RiskCostMap, '/risk_costmap/full', MAP_QOS)
+    fused: list[bytes] = []
+    probe.node.create_subscription(
+        RiskCostMap, '/fused/risk_costmap/full', fused.append, MAP_QOS, raw=True
+    )
+    plans = probe.collect(PathMsg, '/plan')
+    for publisher in (images, poses, infos, goals):
+        probe.wait_for_subscriber(publisher, *nodes, timeout=60)
+    camera = flight.camera
+    infos.publish(camera_info(camera.height, camera.width, camera.fx))
+    probe.spin_for(0.3)
+    for count, frame in enumerate(read_frames(bag), start=1):
+        assert frame.image is not None and frame.stamp_ns is not None
+        (x, y, z), q = flight.poses[frame.stamp_ns]
+        sec = frame.stamp_ns / 1e9
+        poses.publish(pose_msg(sec, (x, y, z), q))
+        images.publish(image_msg(header(sec, 'camera_optical'), frame.image, 'rgb8'))
+        probe.spin_until(lambda n=count: len(per_frame) >= n, 30, f'frame {count}', *nodes)
+
+    def coverage() -> float:
+        if not fused:
+            return 0.0
+        last = read_risk_costmap(fused[-1])
+        return float(np.isfinite(np.asarray(last.cost)).mean())
+
+    probe.spin_until(lambda: coverage() > 0.8, 20, 'the fused map to cover the area', *nodes)
+    last = read_risk_costmap(fused[-1])
+    assert (last.info.width, last.info.height) == (160, 160)
+    assert last.header.stamp.sec * 10**9 + last.header.stamp.nanosec == frame.stamp_ns
+    goal = PoseStamped(header=header(0))
+    goal.pose.position.x, goal.pose.position.y = 35.0, 8.0  # 37 m: more than a frame spans
+    goal.pose.orientation.w = 1.0
+    goals.publish(goal)
+    probe.spin_until(lambda: bool(plans), 20, 'a plan on the fused map', *nodes)
+    path = plans[-1]
+    first, end = path.poses[0].pose.position, path.poses[-1].pose.position
+    assert math.dist((first.x, first.y), (5.0, 30.0)) < 0.5
+    assert math.dist((end.x, end.y), (35.0, 8.0)) < 0.5
+    assert all(n.alive() for n in nodes)
