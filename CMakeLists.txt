@@ -71,6 +71,17 @@ if(NOT CMAKE_BUILD_TYPE AND NOT MSVC)
 endif()
 install(TARGETS riskaware_nav_astar LIBRARY DESTINATION ${PYTHON_INSTALL_DIR}/riskaware_nav)
 
+# The fusion's compiled core, loaded by riskaware_nav/fusion.py.
+add_library(riskaware_nav_fusion MODULE riskaware_nav/_fusion.c)
+set_target_properties(riskaware_nav_fusion PROPERTIES OUTPUT_NAME _fusion PREFIX "" C_STANDARD 99)
+if(NOT CMAKE_BUILD_TYPE AND NOT MSVC)
+  target_compile_options(riskaware_nav_fusion PRIVATE -O2)
+endif()
+if(NOT MSVC)
+  target_link_libraries(riskaware_nav_fusion m)
+endif()
+install(TARGETS riskaware_nav_fusion LIBRARY DESTINATION ${PYTHON_INSTALL_DIR}/riskaware_nav)
+
 install(PROGRAMS
   scripts/segmentation_node
   scripts/planner_node

@@ -19,9 +19,15 @@ class BuildCtypesLibrary(build_ext):
 setup(
     packages=find_packages(include=['riskaware_nav', 'riskaware_nav.*']),
     package_data={'riskaware_nav': ['py.typed', 'weights/*']},
-    # The planner's compiled core (riskaware_nav/planner.py loads it).
+    # The planner's and the fusion's compiled cores (riskaware_nav/planner.py, fusion.py).
     ext_modules=[
-        Extension('riskaware_nav._astar', ['riskaware_nav/_astar.c'], export_symbols=['ra_astar'])
+        Extension('riskaware_nav._astar', ['riskaware_nav/_astar.c'], export_symbols=['ra_astar']),
+        Extension(
+            'riskaware_nav._fusion',
+            ['riskaware_nav/_fusion.c'],
+            export_symbols=['ra_fuse'],
+            libraries=['m'],
+        ),
     ],
     cmdclass={'build_ext': BuildCtypesLibrary},
     entry_points={'console_scripts': ['riskaware-nav = riskaware_nav.cli:main']},

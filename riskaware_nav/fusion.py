@@ -3,7 +3,7 @@
 The area is an axis-aligned map (:class:`riskaware_nav.grid.MapGeometry`); its memory is fixed
 when it is made (:attr:`FusedMap.nbytes`). Every frame, resampled into the area by
 :func:`riskaware_nav.projection.project_layers` (layers: labels, L, V̂), updates the cells it
-sees under one of the :data:`FUSION_RULES`:
+sees under one of the :data:`FUSION_RULES` (the per-cell update is compiled: ``_fusion.c``):
 
 - ``latest``: the newest frame that saw a cell wins.
 - ``min_uncertainty``: a cell keeps the frame whose V̂ there is lowest (ties: the newer).
@@ -22,12 +22,14 @@ unknown: label ``IGNORE_LABEL``, NaN L and V̂, ``unknown_cost`` in C.
 
 from __future__ import annotations
 
+import ctypes
 import math
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from riskaware_nav.classes import IGNORE_LABEL
+from riskaware_nav.native import load_library
 
 if TYPE_CHECKING:
     from collections.abc import Iterable
@@ -40,6 +42,31 @@ if TYPE_CHECKING:
 __all__ = ['FUSION_RULES', 'FusedLayers', 'FusedMap', 'FusionError']
 
 FUSION_RULES = ('latest', 'min_uncertainty', 'bayesian')
+"""The rules, in the order of the compiled core's rule codes."""
+
+
+def _load_core() -> ctypes.CDLL:
+    """Load the compiled core (``_fusion.c``) and declare its function."""
+    core = load_library('_fusion', 'the fusion core')
+    core.ra_fuse.restype = ctypes.c_int64
+    core.ra_fuse.argtypes = [
+        ctypes.c_int32,  # rule
+        ctypes.c_int32,  # rows
+        ctypes.c_int32,  # cols
+        ctypes.c_int64,  # stride: the map's width
+        ctypes.c_int32,  # classes
+        ctypes.c_void_p,  # valid (uint8, rows × cols)
+        ctypes.c_void_p,  # frame: float32 labels, cost, uncertainty per pixel
+        ctypes.c_int64,  # frame row stride (floats)
+        ctypes.c_int64,  # frame pixel stride (floats)
+        ctypes.c_void_p,  # class_costs
+        *(ctypes.c_void_p,) * 3,  # map: labels, cost, uncertainty (window's first cell)
+        *(ctypes.c_void_p,) * 4,  # bayesian: votes, weight, cost_sum, square_sum (or NULL)
+    ]
+    return core
+
+
+_CORE = _load_core()
 
 
 class FusionError(ValueError):
@@ -81,10 +108,10 @@ class FusedMap:
         self.uncertainty = np.full(shape, np.nan, np.float32)
         self.frames = 0
         if rule == 'bayesian':
-            self._votes = np.zeros((num_classes, *shape), np.float32)
-            self._weight = np.zeros(shape, np.float32)
-            self._cost_sum = np.zeros(shape, np.float32)  # Σ w L
-            self._square_sum = np.zeros(shape, np.float32)  # Σ w (V̂² + L²)
+            self._votes = np.full((*shape, num_classes), 0.0, np.float32)
+            self._weight = np.full(shape, 0.0, np.float32)
+            self._cost_sum = np.full(shape, 0.0, np.float32)  # Σ w L
+            self._square_sum = np.full(shape, 0.0, np.float32)  # Σ w (V̂² + L²)
 
     @property
     def nbytes(self) -> int:
@@ -105,56 +132,49 @@ class FusedMap:
 
     def fuse(self, projection: Projection) -> int:
         """Fuse one projected frame (layers: labels, L, V̂); return the number of cells it set."""
-        if len(projection.layers) != 3:
-            msg = f'a frame needs 3 layers (labels, L, V̂), got {len(projection.layers)}'
-            raise FusionError(msg)
-        labels, class_cost, uncertainty = (np.asarray(a) for a in projection.layers)
+        stack, valid = projection.stack, np.ascontiguousarray(projection.valid)
         r0, c0, rows, cols = projection.window
-        block = np.s_[r0 : r0 + rows, c0 : c0 + cols]
-        valid = projection.valid & (labels < self.num_classes) & np.isfinite(class_cost)
-        valid &= np.isfinite(uncertainty)
-        if self.rule == 'latest':
-            update = valid
-        elif self.rule == 'min_uncertainty':
-            stored = self.uncertainty[block]
-            update = valid & ~(stored < uncertainty)  # NaN (unknown) never wins
-        else:
-            self._vote(block, valid, labels, class_cost, uncertainty)
-            self.frames += 1
-            return int(np.count_nonzero(valid))
-        np.copyto(self.labels[block], labels, where=update)
-        np.copyto(self.class_cost[block], class_cost, where=update)
-        np.copyto(self.uncertainty[block], uncertainty, where=update)
+        if stack.dtype != np.float32 or stack.shape != (rows, cols, 3):
+            msg = (
+                f'a frame needs a {rows}×{cols}×3 float32 stack (labels, L, V̂), '
+                f'got {stack.shape} {stack.dtype}'
+            )
+            raise FusionError(msg)
+        if valid.shape != (rows, cols) or stack.strides[2] != stack.itemsize:
+            msg = f'frame mask {valid.shape} or layer layout does not fit {rows}×{cols}'
+            raise FusionError(msg)
+        if r0 < 0 or c0 < 0 or r0 + rows > self.area.height or c0 + cols > self.area.width:
+            msg = f'window {projection.window} does not lie inside the {self.area} map'
+            raise FusionError(msg)
+        table = np.ascontiguousarray(self.class_costs, np.float32)
+        first = r0 * self.area.width + c0
+        state = (
+            (self._votes, self._weight, self._cost_sum, self._square_sum)
+            if self.rule == 'bayesian'
+            else ()
+        )
+        updated = _CORE.ra_fuse(
+            FUSION_RULES.index(self.rule),
+            rows,
+            cols,
+            self.area.width,
+            self.num_classes,
+            valid.ctypes.data,
+            stack.ctypes.data,
+            stack.strides[0] // stack.itemsize,
+            stack.strides[1] // stack.itemsize,
+            table.ctypes.data,
+            self.labels.ctypes.data + first,
+            self.class_cost.ctypes.data + 4 * first,
+            self.uncertainty.ctypes.data + 4 * first,
+            *(
+                (a.ctypes.data + a.itemsize * first * (self.num_classes if a.ndim == 3 else 1))
+                for a in state
+            ),
+            *((None,) * (4 - len(state))),
+        )
         self.frames += 1
-        return int(np.count_nonzero(update))
-
-    def _vote(
-        self,
-        block: tuple[slice, slice],
-        valid: NDArray[np.bool_],
-        labels: NDArray[np.generic],
-        class_cost: NDArray[np.generic],
-        uncertainty: NDArray[np.generic],
-    ) -> None:
-        """The bayesian rule: accumulate the frame's weighted votes and moments, refresh."""
-        rows, cols = np.nonzero(valid)
-        if not rows.size:
-            return
-        v = uncertainty[rows, cols].astype(np.float32)
-        cost = class_cost[rows, cols].astype(np.float32)
-        w = 1.0 / (1.0 + v * v)
-        r, c = rows + block[0].start, cols + block[1].start
-        self._votes[labels[rows, cols].astype(np.intp), r, c] += w
-        self._weight[r, c] += w
-        self._cost_sum[r, c] += w * cost
-        self._square_sum[r, c] += w * (v * v + cost * cost)
-        total = self._weight[r, c]
-        mean = self._cost_sum[r, c] / total
-        variance = np.maximum(self._square_sum[r, c] / total - mean * mean, 0.0)
-        winner = np.argmax(self._votes[:, r, c], axis=0)
-        self.labels[r, c] = winner
-        self.class_cost[r, c] = self.class_costs[winner]
-        self.uncertainty[r, c] = np.sqrt(variance)
+        return int(updated)
 
     def layers(self) -> FusedLayers:
         """The fused layers (views of the map's own arrays)."""

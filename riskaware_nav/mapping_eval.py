@@ -68,7 +68,7 @@ class FusedResult(NamedTuple):
 
 @dataclass
 class FlightEvaluation:
-    """The result of :func:`evaluate_flight`."""
+    """The result of :func:`evaluate_flight`; ``fuse_ms``: median projection + fusion time."""
 
     bag: Path
     setting: Setting
@@ -76,8 +76,9 @@ class FlightEvaluation:
     frame_accuracy: float
     min_distance: float
     results: list[FusedResult]
-    fuse_ms: float
+    fuse_ms: dict[str, float]
     machine: dict[str, str]
+    maps: dict[str, FusedMap]
 
 
 def _accuracy(predicted: NDArray[np.uint8], truth: NDArray[np.uint8]) -> tuple[int, int]:
@@ -131,7 +132,7 @@ def evaluate_flight(
     account = FrameAccount()
     correct = counted = 0
     footprint = 0.0
-    fuse_times: list[float] = []
+    fuse_times: dict[str, list[float]] = {rule: [] for rule in rules}
     for frame in read_frames(bag):
         account.total += 1
         if frame.skip_reason is not None or frame.image is None or frame.labels is None:
@@ -163,17 +164,19 @@ def evaluate_flight(
         try:
             pose = poses.match(frame.stamp_ns)
             camera = flight.camera.scaled(height, width)
+            start = time.perf_counter()
             projection = project_layers(
                 camera, pose, area, [labels, class_cost, uncertainty], max_range=max_range
             )
+            projected = time.perf_counter() - start
         except (ProjectionError, ValueError) as exc:
             account.skipped.append(SkippedFrame(frame.index, frame.stamp_ns, str(exc)))
             continue
         footprint = max(footprint, math.hypot(projection.window.rows, projection.window.cols))
-        for fused in maps.values():
+        for rule, fused in maps.items():
             start = time.perf_counter()
             fused.fuse(projection)
-            fuse_times.append(time.perf_counter() - start)
+            fuse_times[rule].append(projected + time.perf_counter() - start)
         account.evaluated += 1
     if not account.evaluated:
         msg = f'no frame of {bag} could be fused'
@@ -207,8 +210,9 @@ def evaluate_flight(
         correct / max(counted, 1),
         distance,
         out,
-        1e3 * float(np.median(fuse_times)) if fuse_times else math.nan,
+        {rule: 1e3 * float(np.median(times)) for rule, times in fuse_times.items()},
         machine(),
+        maps,
     )
 
 
@@ -230,12 +234,15 @@ def flight_report(evaluation: FlightEvaluation) -> str:
         f'Frames: {frames.total} in the bag, {frames.evaluated} fused, '
         f'{len(frames.skipped)} skipped. Per-frame pixel accuracy: '
         f'{evaluation.frame_accuracy:.3f}. Paths at least {evaluation.min_distance:.0f} cells '
-        f'long; fusing one frame: {evaluation.fuse_ms:.2f} ms (median).',
+        'long.',
         '',
         row('Measure', [r.rule for r in results]),
         '|' + '---|' * (len(results) + 1),
         row('Fused pixel accuracy', [f'{r.accuracy:.3f}' for r in results]),
         row('Coverage', [f'{r.coverage:.3f}' for r in results]),
+        row(
+            'Projection + fusion, ms/frame', [f'{evaluation.fuse_ms[r.rule]:.2f}' for r in results]
+        ),
         row('Expected cost', [f'{r.summary.mean_expected_cost:.1f}' for r in results]),
         row('Actual cost', [f'{r.summary.mean_actual_cost:.1f}' for r in results]),
         row('Surprise factor', [f'{r.summary.mean_surprise:.3f}' for r in results]),

@@ -12,16 +12,14 @@ so the returned cost is the optimum of the cost model.
 from __future__ import annotations
 
 import ctypes
-import importlib.machinery
 import math
 import numbers
 import operator
-from pathlib import Path
 from typing import TYPE_CHECKING, Literal, NamedTuple
 
 import numpy as np
 
-import riskaware_nav
+from riskaware_nav.native import load_library
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike, NDArray
@@ -48,18 +46,8 @@ class PlanResult(NamedTuple):
 
 
 def _load_core() -> ctypes.CDLL:
-    """Load the compiled core from any folder of the (merged) riskaware_nav package."""
-    folders = [Path(folder) for folder in riskaware_nav.__path__]
-    names = [_CORE_NAME + suffix for suffix in importlib.machinery.EXTENSION_SUFFIXES]
-    found = [folder / name for folder in folders for name in names if (folder / name).is_file()]
-    if not found:
-        searched = ', '.join(str(folder) for folder in folders)
-        msg = (
-            f'the planner core {_CORE_NAME}.so is not built (searched {searched}): '
-            'run `make setup` (colcon build) or `pip install .`'
-        )
-        raise ImportError(msg)
-    core = ctypes.CDLL(str(found[0]))
+    """Load the compiled core and declare its function."""
+    core = load_library(_CORE_NAME, 'the planner core')
     core.ra_astar.restype = ctypes.c_int64
     core.ra_astar.argtypes = [
         ctypes.c_void_p,  # cost

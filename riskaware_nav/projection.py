@@ -107,11 +107,19 @@ class Window(NamedTuple):
 
 
 class Projection(NamedTuple):
-    """A frame resampled into a map window: which cells it sees, and its layers there."""
+    """A frame resampled into a map window: which cells it sees, and its layers there.
+
+    ``stack`` is rows × cols × layers float32 (uint8 labels are exact in float32).
+    """
 
     window: Window
     valid: NDArray[np.bool_]
-    layers: tuple[NDArray[np.generic], ...]
+    stack: NDArray[np.float32]
+
+    @property
+    def layers(self) -> tuple[NDArray[np.float32], ...]:
+        """The layers, as views of ``stack``."""
+        return tuple(self.stack[..., k] for k in range(self.stack.shape[2]))
 
 
 def camera_model(k: ArrayLike, height: int, width: int) -> CameraModel:
@@ -279,7 +287,8 @@ def project_layers(
 ) -> Projection:
     """Resample image-shaped layers (camera.height × camera.width) into the map ``area``.
 
-    Nearest-neighbour, so labels and the costs of one pixel stay together. A cell is valid
+    Nearest-neighbour, so labels and the costs of one pixel stay together; all layers are
+    warped at once, as the channels of one float32 image. A cell is valid
     when its centre is seen by the camera, in front of it and within ``max_range`` metres
     (horizontally) of the point below it. ProjectionError when no pixel sees the ground,
     OutsideAreaError when the footprint misses the area.
@@ -307,20 +316,31 @@ def project_layers(
     to_pixel = ground_homography(camera, pose) @ to_ground
     size = (window.cols, window.rows)
     flags = cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP
-    inside = cv2.warpPerspective(
-        np.ones((camera.height, camera.width), np.uint8), to_pixel, size, flags=flags
-    )
+    # One warp of every layer at once (float32 channels hold uint8 labels exactly), plus a
+    # channel of ones that tells the pixels inside the image from the border.
+    stack = np.empty((camera.height, camera.width, len(layers) + 1), np.float32)
+    for k, layer in enumerate(layers):
+        stack[..., k] = layer
+    stack[..., -1] = 1.0
+    warped_stack = np.asarray(cv2.warpPerspective(stack, to_pixel, size, flags=flags), np.float32)
+    warped_stack = warped_stack.reshape(window.rows, window.cols, len(layers) + 1)
+    inside = warped_stack[..., -1]
+    # Depth and squared range are affine and convex in (c', r'): where they hold at the four
+    # window corners they hold everywhere, and the per-cell test is skipped.
     cols = np.arange(window.cols, dtype=np.float64)[None, :]
     rows = np.arange(window.rows, dtype=np.float64)[:, None]
-    depth = to_pixel[2, 0] * cols + to_pixel[2, 1] * rows + to_pixel[2, 2]
-    dx = to_ground[0, 2] + res * cols - pose.position[0]
-    dy = to_ground[1, 2] - res * rows - pose.position[1]
-    valid = (inside > 0) & (depth > 0) & (dx * dx + dy * dy <= max_range * max_range)
-    warped = tuple(
-        cv2.warpPerspective(np.ascontiguousarray(layer), to_pixel, size, flags=flags)
-        for layer in layers
-    )
-    return Projection(window, valid, warped)
+    corner_c = np.array([0.0, window.cols - 1.0, 0.0, window.cols - 1.0])
+    corner_r = np.array([0.0, 0.0, window.rows - 1.0, window.rows - 1.0])
+    valid = inside > 0
+    if not np.all(to_pixel[2, 0] * corner_c + to_pixel[2, 1] * corner_r + to_pixel[2, 2] > 0):
+        valid &= to_pixel[2, 0] * cols + to_pixel[2, 1] * rows + to_pixel[2, 2] > 0
+    x0 = to_ground[0, 2] - pose.position[0]
+    y0 = to_ground[1, 2] - pose.position[1]
+    reach = max_range * max_range
+    if not np.all((x0 + res * corner_c) ** 2 + (y0 - res * corner_r) ** 2 <= reach):
+        dx, dy = x0 + res * cols, y0 - res * rows
+        valid &= dx * dx + dy * dy <= reach
+    return Projection(window, valid, warped_stack[..., :-1])
 
 
 def mounted_pose(

@@ -21,15 +21,8 @@ CORNER = Window(0, 0, 2, 2)
 
 def frame(label: int, uncertainty: float, window: Window = CORNER) -> Projection:
     shape = (window.rows, window.cols)
-    return Projection(
-        window,
-        np.ones(shape, bool),
-        (
-            np.full(shape, label, np.uint8),
-            np.full(shape, [20.0, 5.0, 7.0][label], np.float32),
-            np.full(shape, uncertainty, np.float32),
-        ),
-    )
+    layers = (label, [20.0, 5.0, 7.0][label], uncertainty)
+    return Projection(window, np.ones(shape, bool), np.tile(np.float32(layers), (*shape, 1)))
 
 
 def test_cells_never_seen_are_unknown_and_cost_the_unknown_cost() -> None:

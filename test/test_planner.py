@@ -263,7 +263,7 @@ def test_tolerance_keeps_a_reachable_goal() -> None:
 def test_a_missing_core_is_a_clear_import_error(tmp_path: Path) -> None:
     package = tmp_path / 'riskaware_nav'
     package.mkdir()
-    for module in ('__init__.py', 'planner.py'):
+    for module in ('__init__.py', 'native.py', 'planner.py'):
         shutil.copy(Path(riskaware_nav.planner.__file__).with_name(module), package)
     env = {**os.environ, 'PYTHONPATH': str(tmp_path)}  # no colcon install, no source tree
     result = subprocess.run(

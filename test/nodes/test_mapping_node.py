@@ -191,6 +191,9 @@ def test_the_graph_turns_a_replayed_flight_into_a_fused_map_and_a_long_plan(
     plans = probe.collect(PathMsg, '/plan')
     for publisher in (images, poses, infos, goals):
         probe.wait_for_subscriber(publisher, *nodes, timeout=60)
+    probe.spin_until(  # the probe and mapping_node: no frame is published before it listens
+        lambda: probe.node.count_subscribers('/risk_costmap/full') >= 2, 20, 'mapping_node', *nodes
+    )
     camera = flight.camera
     infos.publish(camera_info(camera.height, camera.width, camera.fx))
     probe.spin_for(0.3)

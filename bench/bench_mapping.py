@@ -1,0 +1,124 @@
+"""Fused maps from a synthetic flight: fusion time, A* across the map, fused vs per-frame accuracy.
+
+One run: a 200 m × 200 m world at 0.1 m (a 2000 × 2000 fused map), a lawnmower flight at 60 m
+with 360 × 480 frames (70° horizontal field of view, 10° pitch), written as a flight bag and
+evaluated with ``riskaware_nav.mapping_eval.evaluate_flight`` (the shipped weights, MC dropout
+T = 5, λ = 8) under every fusion rule. Prints, measured in this run:
+
+- projection + fusion of one frame into the 2000 × 2000 map, median ms per rule, and its ratio
+  to the 10 ms target;
+- A* across the whole fused (``bayesian``) map, corner to corner of the covered area: the
+  project planner and pyastar2d (8-connected, the same cost model) on the same pairs, the
+  median of pyastar2d's time ÷ the project planner's;
+- per-frame pixel accuracy and each rule's fused accuracy, and their ratio; surprise per rule.
+
+Run: nice -n 10 scripts/with_env.sh python bench/bench_mapping.py [--pairs 10] [--frames-step 25]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pyastar2d
+
+from riskaware_nav.allocator import keep_freed_memory
+from riskaware_nav.evaluation import Setting, load_segmenter
+from riskaware_nav.flight import lawnmower, make_world, pinhole, write_flight_bag
+from riskaware_nav.mapping_eval import evaluate_flight
+from riskaware_nav.planner import plan
+
+TARGET_MS = 10.0
+
+
+def corner_pairs(known: np.ndarray, n: int, seed: int) -> list[tuple[tuple[int, int], ...]]:
+    """Pairs between cells near opposite corners of the covered area (the longest paths)."""
+    rows, cols = np.nonzero(known)
+    rng = np.random.default_rng(seed)
+    pairs = []
+    corners = [(rows - cols).argmin(), (rows - cols).argmax(), (rows + cols).argmin()]
+    corners.append((rows + cols).argmax())
+    for k in range(n):
+        a, b = (corners[0], corners[1]) if k % 2 == 0 else (corners[2], corners[3])
+        jitter = rng.integers(0, 200, 2)
+        near_a = np.argsort(np.abs(rows - rows[a]) + np.abs(cols - cols[a]))[jitter[0]]
+        near_b = np.argsort(np.abs(rows - rows[b]) + np.abs(cols - cols[b]))[jitter[1]]
+        pairs.append(
+            ((int(rows[near_a]), int(cols[near_a])), (int(rows[near_b]), int(cols[near_b])))
+        )
+    return pairs
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument('--pairs', type=int, default=10, help='long start/goal pairs')
+    parser.add_argument('--frames-step', type=float, default=25.0, help='m between frames')
+    parser.add_argument('--seed', type=int, default=0)
+    args = parser.parse_args()
+    keep_freed_memory()  # as every node does: large per-frame buffers are reused
+    print(f'load before: {", ".join(f"{v:.2f}" for v in os.getloadavg())} (1, 5, 15 min)')
+    started = time.perf_counter()
+    world = make_world(args.seed, (200.0, 200.0), 0.1)
+    waypoints = lawnmower(
+        world, altitude=60.0, spacing=45.0, step=args.frames_step, margin=30.0, pitch=10.0
+    )
+    with tempfile.TemporaryDirectory() as folder:
+        bag = Path(folder) / 'flight'
+        write_flight_bag(bag, world, pinhole(360, 480, 70.0), waypoints, seed=args.seed)
+        print(f'world + {len(waypoints)} frames rendered: {time.perf_counter() - started:.1f} s')
+        segmenter = load_segmenter(None, 'auto')
+        evaluation = evaluate_flight(
+            bag, segmenter, Setting('dropout', 8.0, 5, 0), pairs=args.pairs, seed=args.seed
+        )
+    g = evaluation.maps['bayesian'].area
+    print(f'\nfused map {g.height} × {g.width} cells of {g.resolution:g} m')
+    print('projection + fusion of one 360×480 frame (median ms; ratio to the 10 ms target):')
+    for rule, ms in evaluation.fuse_ms.items():
+        print(f'  {rule:16s} {ms:7.2f} ms   {ms / TARGET_MS:5.2f}× the target')
+
+    fused = evaluation.maps['bayesian']
+    cost = fused.cost(8.0)
+    ours, theirs, ratios, same = [], [], [], 0
+    for start, goal in corner_pairs(fused.known(), args.pairs, args.seed):
+        t0 = time.perf_counter()
+        result = plan(cost, start, goal)
+        t1 = time.perf_counter()
+        other = pyastar2d.astar_path(cost, start, goal, allow_diagonal=True)
+        t2 = time.perf_counter()
+        ours.append(t1 - t0)
+        theirs.append(t2 - t1)
+        ratios.append((t2 - t1) / (t1 - t0))
+        if other is not None:
+            other_cost = float(cost[other[:, 0], other[:, 1]].astype(np.float64).sum())
+            same += math.isclose(other_cost, result.cost, rel_tol=1e-5)
+    print(f'A* across the 2000 × 2000 fused map, {len(ratios)} corner-to-corner pairs:')
+    print(f'  project planner {1e3 * statistics.median(ours):8.1f} ms (median)')
+    print(f'  pyastar2d       {1e3 * statistics.median(theirs):8.1f} ms (median)')
+    print(f'  pyastar2d time ÷ project time: median {statistics.median(ratios):.2f}×')
+    print(f'  path costs equal (rel 1e-5): {same}/{len(ratios)}')
+
+    print(
+        f'\nper-frame pixel accuracy {evaluation.frame_accuracy:.4f} '
+        f'({evaluation.frames.evaluated} frames)'
+    )
+    print('rule             fused acc  ÷ per-frame  coverage  surprise  failed')
+    for r in evaluation.results:
+        print(
+            f'  {r.rule:16s} {r.accuracy:.4f}    {r.accuracy / evaluation.frame_accuracy:.3f}'
+            f'       {r.coverage:.3f}     {r.summary.mean_surprise:.3f}    '
+            f'{r.summary.failed_paths}/{r.summary.paths}'
+        )
+    print(
+        f'\nload after: {", ".join(f"{v:.2f}" for v in os.getloadavg())}; '
+        f'total {time.perf_counter() - started:.0f} s'
+    )
+
+
+if __name__ == '__main__':
+    main()

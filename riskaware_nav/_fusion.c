@@ -1,0 +1,55 @@
+/*
+ * Fusion of one projected frame into a window of a fused map: the compiled core of
+ * riskaware_nav.fusion (the rules are documented there).
+ *
+ * Plain C99 without the Python C API, loaded with ctypes. The frame is a rows x cols window:
+ * `valid` contiguous, and per pixel three floats (label, cost, uncertainty) at `frame`,
+ * `row_stride` and `pixel_stride` floats apart. The map's layers are pointers to the window's
+ * first cell, rows `stride` cells apart (the map's width); votes hold `classes` floats a cell.
+ */
+#include <math.h>
+#include <stdint.h>
+
+#define UNKNOWN 255
+#define LATEST 0
+#define MIN_UNCERTAINTY 1
+#define BAYESIAN 2
+
+int64_t ra_fuse(int32_t rule, int32_t rows, int32_t cols, int64_t stride, int32_t classes,
+                const uint8_t *valid, const float *frame, int64_t row_stride,
+                int64_t pixel_stride, const float *class_costs, uint8_t *map_labels,
+                float *map_cost, float *map_uncertainty, float *votes, float *weight,
+                float *cost_sum, float *square_sum) {
+  int64_t updated = 0;
+  for (int32_t r = 0; r < rows; ++r) {
+    const int64_t out = (int64_t)r * stride;
+    for (int32_t c = 0; c < cols; ++c) {
+      const int64_t m = out + c;
+      if (!valid[(int64_t)r * cols + c]) continue;
+      const float *pixel = frame + r * row_stride + c * pixel_stride;
+      const float label = pixel[0], l = pixel[1], v = pixel[2];
+      if (!(label >= 0.0f && label < (float)classes) || !isfinite(l) || !isfinite(v)) continue;
+      const uint8_t k = (uint8_t)label;
+      if (rule == LATEST || (rule == MIN_UNCERTAINTY && !(map_uncertainty[m] < v))) {
+        map_labels[m] = k;
+        map_cost[m] = l;
+        map_uncertainty[m] = v;
+        ++updated;
+      } else if (rule == BAYESIAN) {
+        const float w = 1.0f / (1.0f + v * v);
+        float *vote = votes + m * classes;
+        const float total = (weight[m] += w);
+        const float sum = (cost_sum[m] += w * l);
+        const float squares = (square_sum[m] += w * (v * v + l * l));
+        vote[k] += w;
+        /* Only class k gained: the winner stays or becomes k. */
+        if (map_labels[m] == UNKNOWN || vote[k] > vote[map_labels[m]]) map_labels[m] = k;
+        map_cost[m] = class_costs[map_labels[m]];
+        const float mean = sum / total, spread = squares / total - mean * mean;
+        map_uncertainty[m] = spread > 0.0f ? sqrtf(spread) : 0.0f;
+        ++updated;
+      }
+    }
+  }
+  return updated;
+}
