@@ -5,8 +5,10 @@ with 360 × 480 frames (70° horizontal field of view, 10° pitch), written as a
 evaluated with ``riskaware_nav.mapping_eval.evaluate_flight`` (the shipped weights, MC dropout
 T = 5, λ = 8) under every fusion rule. Prints, measured in this run:
 
-- projection + fusion of one frame into the 2000 × 2000 map, median ms per rule, and its ratio
-  to the 10 ms target;
+- projection + fusion of one frame into the 2000 × 2000 map, median ms per rule over the flight
+  and its ratio to the 10 ms target; and, robust to the machine's load, the same for one frame
+  interleaved with one plain single-channel ``cv2.warpPerspective`` of it into the same window
+  (the least a warp-based projection costs), as a ratio;
 - A* across the whole fused (``bayesian``) map, corner to corner of the covered area: the
   project planner and pyastar2d (8-connected, the same cost model) on the same pairs, the
   median of pyastar2d's time ÷ the project planner's;
@@ -25,14 +27,18 @@ import tempfile
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pyastar2d
 
 from riskaware_nav.allocator import keep_freed_memory
+from riskaware_nav.classes import DEFAULT_CLASS_COSTS
 from riskaware_nav.evaluation import Setting, load_segmenter
 from riskaware_nav.flight import lawnmower, make_world, pinhole, write_flight_bag
+from riskaware_nav.fusion import FUSION_RULES, FusedMap
 from riskaware_nav.mapping_eval import evaluate_flight
 from riskaware_nav.planner import plan
+from riskaware_nav.projection import CameraModel, CameraPose, ground_homography, project_layers
 
 TARGET_MS = 10.0
 
@@ -53,6 +59,48 @@ def corner_pairs(known: np.ndarray, n: int, seed: int) -> list[tuple[tuple[int, 
             ((int(rows[near_a]), int(cols[near_a])), (int(rows[near_b]), int(cols[near_b])))
         )
     return pairs
+
+
+def against_one_warp(segmented: FusedMap, camera: CameraModel, pose: CameraPose) -> None:
+    """Projection + fusion of one frame vs one plain single-channel warp of it, interleaved."""
+    rng = np.random.default_rng(0)
+    labels = rng.integers(0, 12, (camera.height, camera.width)).astype(np.uint8)
+    cost = DEFAULT_CLASS_COSTS[labels].astype(np.float32)
+    uncertainty = rng.random(labels.shape, dtype=np.float32)
+    area = segmented.area
+    window = project_layers(camera, pose, area, [labels], max_range=200.0).window
+    to_ground = np.array(
+        [
+            [area.resolution, 0.0, area.origin_x + (window.col0 + 0.5) * area.resolution],
+            [
+                0.0,
+                -area.resolution,
+                area.origin_y + (area.height - window.row0 - 0.5) * area.resolution,
+            ],
+            [0.0, 0.0, 1.0],
+        ]
+    )
+    to_pixel = ground_homography(camera, pose) @ to_ground
+    flags = cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP
+    print(f'one nadir-ish frame, window {window.rows} × {window.cols} cells, 30 interleaved runs:')
+    for rule in FUSION_RULES:
+        fused = FusedMap(area, rule, DEFAULT_CLASS_COSTS)
+        ours, warp = [], []
+        for _ in range(30):
+            t0 = time.perf_counter()
+            fused.fuse(
+                project_layers(camera, pose, area, [labels, cost, uncertainty], max_range=200.0)
+            )
+            t1 = time.perf_counter()
+            cv2.warpPerspective(cost, to_pixel, (window.cols, window.rows), flags=flags)
+            t2 = time.perf_counter()
+            ours.append(t1 - t0)
+            warp.append(t2 - t1)
+        ratio = statistics.median(ours) / statistics.median(warp)
+        print(
+            f'  {rule:16s} {1e3 * statistics.median(ours):6.2f} ms = {ratio:5.1f}× one plain '
+            f'float32 warp ({1e3 * statistics.median(warp):.2f} ms)'
+        )
 
 
 def main() -> None:
@@ -83,6 +131,7 @@ def main() -> None:
         print(f'  {rule:16s} {ms:7.2f} ms   {ms / TARGET_MS:5.2f}× the target')
 
     fused = evaluation.maps['bayesian']
+    against_one_warp(fused, pinhole(360, 480, 70.0), waypoints[len(waypoints) // 2].pose())
     cost = fused.cost(8.0)
     ours, theirs, ratios, same = [], [], [], 0
     for start, goal in corner_pairs(fused.known(), args.pairs, args.seed):
@@ -103,15 +152,16 @@ def main() -> None:
     print(f'  pyastar2d time ÷ project time: median {statistics.median(ratios):.2f}×')
     print(f'  path costs equal (rel 1e-5): {same}/{len(ratios)}')
 
+    per_frame = evaluation.projected_frame_accuracy
     print(
-        f'\nper-frame pixel accuracy {evaluation.frame_accuracy:.4f} '
-        f'({evaluation.frames.evaluated} frames)'
+        f'\nper-frame pixel accuracy: {evaluation.frame_accuracy:.4f} in the images, '
+        f'{per_frame:.4f} projected onto the world ({evaluation.frames.evaluated} frames)'
     )
-    print('rule             fused acc  ÷ per-frame  coverage  surprise  failed')
+    print('rule             fused acc  ÷ projected per-frame  coverage  surprise  failed')
     for r in evaluation.results:
         print(
-            f'  {r.rule:16s} {r.accuracy:.4f}    {r.accuracy / evaluation.frame_accuracy:.3f}'
-            f'       {r.coverage:.3f}     {r.summary.mean_surprise:.3f}    '
+            f'  {r.rule:16s} {r.accuracy:.4f}    {r.accuracy / per_frame:.3f}'
+            f'                  {r.coverage:.3f}     {r.summary.mean_surprise:.3f}    '
             f'{r.summary.failed_paths}/{r.summary.paths}'
         )
     print(

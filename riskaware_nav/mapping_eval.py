@@ -6,13 +6,15 @@ projected into the world's area (:mod:`riskaware_nav.projection`), then fused un
 instead (V̂ = 0), which measures what projection and resampling alone lose. Per rule:
 
 - pixel accuracy of the fused labels against the world's ground truth, over the covered cells
-  the world labels, next to the per-frame accuracy (all labelled pixels of all frames);
+  the world labels, next to the per-frame accuracy: in the image (against the frame's own
+  labels) and projected (each frame's projected map alone against the world, the fused map's
+  baseline in the same cells);
 - coverage: the fraction of the area's cells that some frame saw;
 - the surprise factor of start/goal pairs drawn on traversable covered ground-truth cells at
-  least ``min_distance`` cells apart (by default the longest diagonal of any frame's footprint,
-  so every path is longer than a single frame), planned on the fused C = L + λ·V̂ (unknown cells
-  impassable), expected = Σ fused L, actual = Σ the world's ground-truth class cost
-  (:func:`riskaware_nav.evaluation.evaluate_paths`, summarised by
+  least ``min_distance`` cells apart (by default the longest diagonal of the bounding box of
+  any frame's footprint, so every path is longer than a single frame), planned on the fused
+  C = L + λ·V̂ (unknown cells impassable), expected = Σ fused L, actual = Σ the world's
+  ground-truth class cost (:func:`riskaware_nav.evaluation.evaluate_paths`, summarised by
   :func:`riskaware_nav.evaluation.summarize`, paired with the ``latest`` rule's paths).
 """
 
@@ -74,6 +76,7 @@ class FlightEvaluation:
     setting: Setting
     frames: FrameAccount
     frame_accuracy: float
+    projected_frame_accuracy: float
     min_distance: float
     results: list[FusedResult]
     fuse_ms: dict[str, float]
@@ -130,7 +133,7 @@ def evaluate_flight(
     for stamp, (position, quaternion) in sorted(flight.poses.items()):
         poses.add(stamp, functools.partial(camera_pose, position, quaternion))
     account = FrameAccount()
-    correct = counted = 0
+    correct = counted = projected_correct = projected_counted = 0
     footprint = 0.0
     fuse_times: dict[str, list[float]] = {rule: [] for rule in rules}
     for frame in read_frames(bag):
@@ -172,7 +175,17 @@ def evaluate_flight(
         except (ProjectionError, ValueError) as exc:
             account.skipped.append(SkippedFrame(frame.index, frame.stamp_ns, str(exc)))
             continue
-        footprint = max(footprint, math.hypot(projection.window.rows, projection.window.cols))
+        seen_rows, seen_cols = (
+            np.nonzero(projection.valid.any(axis=1))[0],
+            np.nonzero(projection.valid.any(axis=0))[0],
+        )
+        if seen_rows.size:
+            extent = (seen_rows[-1] - seen_rows[0] + 1, seen_cols[-1] - seen_cols[0] + 1)
+            footprint = max(footprint, math.hypot(*extent))
+        r0, c0, rows, cols = projection.window
+        seen = np.where(projection.valid, projection.layers[0], IGNORE_LABEL).astype(np.uint8)
+        ok, n = _accuracy(seen, flight.world_labels[r0 : r0 + rows, c0 : c0 + cols])
+        projected_correct, projected_counted = projected_correct + ok, projected_counted + n
         for rule, fused in maps.items():
             start = time.perf_counter()
             fused.fuse(projection)
@@ -208,6 +221,7 @@ def evaluate_flight(
         setting,
         account,
         correct / max(counted, 1),
+        projected_correct / max(projected_counted, 1),
         distance,
         out,
         {rule: 1e3 * float(np.median(times)) for rule, times in fuse_times.items()},
@@ -233,7 +247,9 @@ def flight_report(evaluation: FlightEvaluation) -> str:
         '',
         f'Frames: {frames.total} in the bag, {frames.evaluated} fused, '
         f'{len(frames.skipped)} skipped. Per-frame pixel accuracy: '
-        f'{evaluation.frame_accuracy:.3f}. Paths at least {evaluation.min_distance:.0f} cells '
+        f'{evaluation.frame_accuracy:.3f} in the images, '
+        f'{evaluation.projected_frame_accuracy:.3f} projected onto the world (each frame alone). '
+        f'Paths at least {evaluation.min_distance:.0f} cells '
         'long.',
         '',
         row('Measure', [r.rule for r in results]),
