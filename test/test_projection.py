@@ -17,6 +17,7 @@ from riskaware_nav.projection import (
     camera_pose,
     image_to_ground,
     look_rotation,
+    mounted_pose,
     project_layers,
     quaternion_of,
     rotation_of,
@@ -136,3 +137,13 @@ def test_a_scaled_camera_keeps_the_footprint() -> None:
     assert image_to_ground(half, nadir, -0.5, -0.5) == pytest.approx(
         image_to_ground(CAMERA, nadir, -0.5, -0.5)
     )
+
+
+def test_the_default_mount_on_a_level_body_is_a_nadir_camera_facing_the_nose() -> None:
+    yaw = math.radians(30)
+    body = (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))  # FLU body, nose at 30°
+    mount = (0.70710678, -0.70710678, 0.0, 0.0)  # mapping_node's default
+    camera = mounted_pose([5.0, 6.0, 40.0], body, [0.1, 0.0, -0.2], mount)
+    np.testing.assert_allclose(camera.rotation, look_rotation(yaw, 0.0), atol=1e-7)
+    nose = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+    np.testing.assert_allclose(camera.position, [5.0, 6.0, 39.8] + 0.1 * nose, atol=1e-9)

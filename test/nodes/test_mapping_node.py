@@ -9,7 +9,7 @@ import numpy as np
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
-from nav_msgs.msg import OccupancyGrid
+from nav_msgs.msg import OccupancyGrid, Odometry
 from nav_msgs.msg import Path as PathMsg
 from riskaware_nav.msg import RiskCostMap
 from sensor_msgs.msg import CameraInfo, Image
@@ -137,6 +137,36 @@ def test_bad_frames_are_skipped_and_counted_by_reason_and_good_ones_still_fuse(
     values = grid_to_image(np.asarray(grids[-1].data), 80, 80)
     # The one frame: 80 × 60 px of 0.6 m, centred on (20, 20), covers x 0..40, y 2..38 m.
     assert (values == -1).any() and (values >= 0).sum() == 80 * 72
+    assert node.alive()
+
+
+def test_odometry_with_the_default_mount_places_frames_like_a_nadir_camera_pose(
+    probe: Probe, processes: Processes, tmp_path: Path
+) -> None:
+    params = mapping_params(tmp_path, pose_source='odometry')
+    node = processes.ros2_run('mapping_node', '--ros-args', '--params-file', str(params))
+    frames = probe.node.create_publisher(RiskCostMap, '/risk_costmap/full', 10)
+    odometry = probe.node.create_publisher(Odometry, '/uav/odom', 10)
+    infos = probe.node.create_publisher(CameraInfo, '/uav/camera/camera_info', 1)
+    grids = probe.collect(OccupancyGrid, '/fused/risk_costmap', MAP_QOS)
+    for publisher in (frames, odometry, infos):
+        probe.wait_for_subscriber(publisher, node)
+    infos.publish(camera_info(60, 80, 50.0))
+    body = Odometry(header=header(4), child_frame_id='base_link')
+    position = body.pose.pose.position
+    position.x, position.y, position.z = 20.0, 20.0, 30.0
+    body.pose.pose.orientation.z = body.pose.pose.orientation.w = math.sqrt(0.5)  # nose at +y
+    probe.spin_for(0.3)
+    odometry.publish(body)
+    probe.spin_for(0.2)
+    frames.publish(frame_cdr(4))
+    probe.spin_until(lambda: bool(grids), 20, 'a fused map', node)
+    values = grid_to_image(np.asarray(grids[-1].data), 80, 80)
+    # The same footprint as a north-up nadir pose at (20, 20, 30): x 0..40, y 2..38 m; the
+    # frame's vegetation (its 20 left columns, 12 m) lies on the west side.
+    assert (values >= 0).sum() == 80 * 72
+    vegetation = 99 * (5 + 8) / 250  # C = L + λ·V̂ = 5 + 8 · 1, as published
+    assert (values[4:76, :16] == round(vegetation)).all()
     assert node.alive()
 
 
