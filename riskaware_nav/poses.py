@@ -88,6 +88,11 @@ class PoseBuffer:
         del self._samples[: -self.capacity]
         return sample.error
 
+    @property
+    def newest_stamp(self) -> int | None:
+        """Stamp of the newest pose received (accepted or not), None before the first."""
+        return self._samples[-1].stamp_ns if self._samples else None
+
     def match(self, stamp_ns: int) -> CameraPose:
         """The pose nearest ``stamp_ns``.
 

@@ -4,16 +4,18 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any
+from collections import deque
+from typing import Any, NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo
 from std_msgs.msg import Header
 
@@ -52,6 +54,10 @@ PARAMETERS: dict[str, Any] = {
     'unknown_cost': -1.0,
     'occupancy_max_cost': 250.0,
 }
+PENDING = 8
+"""Frames that may wait for a pose newer than their stamp (poses can arrive after the map)."""
+POSE_WAIT = 1.0
+"""Seconds a frame waits for such a pose before it is skipped (no_pose)."""
 STARTUP_ONLY = ('fusion', 'area_origin', 'area_size', 'resolution', 'pose_source', 'publish_rate')
 MAX_CELLS = 50_000_000
 SKIP_REASONS = (
@@ -64,6 +70,14 @@ SKIP_REASONS = (
     'no_ground',
     'outside_area',
 )
+
+
+class Waiting(NamedTuple):
+    """A per-frame map waiting for its pose."""
+
+    msg: Any
+    layers: list[npt.NDArray[Any]]
+    arrived: float
 
 
 class MappingNode(Node):
@@ -98,11 +112,18 @@ class MappingNode(Node):
         self._last_reason = ''
         self._last_logged: dict[str, float] = {}
         self._fuse_ms = 0.0
+        self._pending: deque[Waiting] = deque()
 
         self._grid_pub = self.create_publisher(OccupancyGrid, 'fused/risk_costmap', MAP_QOS)
         self._full_pub = self.create_publisher(RiskCostMap, 'fused/risk_costmap/full', MAP_QOS)
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        frames = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        # Reliable and transient local, like the maps it reads: a frame published before the
+        # subscription matched (start-up) still arrives; depth 10 while a frame is fused.
+        frames = QoSProfile(
+            depth=10,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
         self.create_subscription(
             RiskCostMap, 'risk_costmap/full', self._on_frame, frames, raw=True
         )
@@ -187,6 +208,13 @@ class MappingNode(Node):
         if error is not None:
             self._counts['bad_poses'] += 1
             self._log('pose', f'rejecting the pose at {stamp / 1e9:.3f} s: {error}')
+        self._retry_waiting()
+
+    def _retry_waiting(self) -> None:
+        """Place the frames that wait for a pose again (each waits or is placed or skipped)."""
+        waiting, self._pending = self._pending, deque()
+        for frame in waiting:
+            self._place(frame)
 
     def _on_camera_info(self, msg: CameraInfo) -> None:
         try:
@@ -208,16 +236,34 @@ class MappingNode(Node):
             self._skip('malformed', f'unreadable RiskCostMap: {exc}')
             return
         stamp = stamp_ns(msg.header.stamp)
-        at = f'frame at {stamp / 1e9:.3f} s'
         if self._camera is None:
             reason = self._camera_error or 'no CameraInfo on uav/camera/camera_info yet'
             self._skip(
-                'bad_camera_info' if self._camera_error else 'no_camera_info', f'{at}: {reason}'
+                'bad_camera_info' if self._camera_error else 'no_camera_info',
+                f'frame at {stamp / 1e9:.3f} s: {reason}',
             )
             return
+        self._place(Waiting(msg, layers, time.monotonic()))
+
+    def _place(self, frame: Waiting) -> None:
+        """Match the frame to its pose, project and fuse it; or let it wait, or skip it."""
+        msg, layers = frame.msg, frame.layers
+        stamp = stamp_ns(msg.header.stamp)
+        at = f'frame at {stamp / 1e9:.3f} s'
+        assert self._camera is not None
         try:
             pose = self._poses.match(stamp)
         except NoPoseError as exc:
+            newest = self._poses.newest_stamp
+            later = newest is None or newest < stamp
+            if later and time.monotonic() - frame.arrived < POSE_WAIT:
+                self._pending.append(frame)  # a later pose may still come
+                while len(self._pending) > PENDING:
+                    oldest = stamp_ns(self._pending.popleft().msg.header.stamp)
+                    self._skip(
+                        'no_pose', f'frame at {oldest / 1e9:.3f} s: too many frames wait for poses'
+                    )
+                return
             self._skip('no_pose', f'{at}: {exc}')
             return
         except PoseJumpError as exc:
@@ -311,6 +357,7 @@ class MappingNode(Node):
         )
 
     def _publish_diagnostics(self) -> None:
+        self._retry_waiting()  # frames whose pose never came are skipped here
         skipped = sum(self._skipped.values())
         status = DiagnosticStatus(name=f'riskaware_nav: {self.get_name()}', hardware_id='uav')
         status.level = DiagnosticStatus.WARN if skipped else DiagnosticStatus.OK
@@ -323,6 +370,7 @@ class MappingNode(Node):
         status.values += [
             KeyValue(key=f'skipped_{k}', value=str(v)) for k, v in self._skipped.items()
         ]
+        status.values.append(KeyValue(key='waiting_for_pose', value=str(len(self._pending))))
         status.values.append(KeyValue(key='coverage', value=f'{coverage:.4f}'))
         status.values.append(KeyValue(key='fuse_ms', value=f'{self._fuse_ms:.2f}'))
         status.values.append(KeyValue(key='last_skip_reason', value=self._last_reason))

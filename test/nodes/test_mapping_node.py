@@ -15,7 +15,7 @@ from riskaware_nav.msg import RiskCostMap
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
 
-from riskaware_nav.bags import read_frames
+from riskaware_nav.bags import Frame, read_frames
 from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
 from riskaware_nav.flight import lawnmower, make_world, pinhole, read_flight, write_flight_bag
 from riskaware_nav.grid import MapGeometry, grid_to_image
@@ -91,7 +91,7 @@ def test_bad_frames_are_skipped_and_counted_by_reason_and_good_ones_still_fuse(
     node = processes.ros2_run(
         'mapping_node', '--ros-args', '--params-file', str(mapping_params(tmp_path))
     )
-    frames = probe.node.create_publisher(RiskCostMap, '/risk_costmap/full', 10)
+    frames = probe.node.create_publisher(RiskCostMap, '/risk_costmap/full', MAP_QOS)
     poses = probe.node.create_publisher(PoseStamped, '/uav/camera/pose', 10)
     infos = probe.node.create_publisher(CameraInfo, '/uav/camera/camera_info', 1)
     grids = probe.collect(OccupancyGrid, '/fused/risk_costmap', MAP_QOS)
@@ -121,9 +121,11 @@ def test_bad_frames_are_skipped_and_counted_by_reason_and_good_ones_still_fuse(
     send(11, pose_msg(11, (20.0, 25.0, 30.0), sky))  # no_ground
     send(20, pose_msg(20, (150.0, 150.0, 30.0), NORTH_UP))  # outside_area
 
-    probe.spin_until(
-        lambda: diagnostics_of(diagnostics).get('received') == '8', 20, 'all frames', node
-    )
+    def accounted() -> int:
+        counts = diagnostics_of(diagnostics)
+        return sum(int(v) for k, v in counts.items() if k == 'fused' or k.startswith('skipped_'))
+
+    probe.spin_until(lambda: accounted() == 8, 20, 'all 8 frames fused or skipped', node)
     probe.spin_until(lambda: bool(grids), 10, 'a fused map', node)
     counts = diagnostics_of(diagnostics)
     assert counts['fused'] == '1'
@@ -145,7 +147,7 @@ def test_odometry_with_the_default_mount_places_frames_like_a_nadir_camera_pose(
 ) -> None:
     params = mapping_params(tmp_path, pose_source='odometry')
     node = processes.ros2_run('mapping_node', '--ros-args', '--params-file', str(params))
-    frames = probe.node.create_publisher(RiskCostMap, '/risk_costmap/full', 10)
+    frames = probe.node.create_publisher(RiskCostMap, '/risk_costmap/full', MAP_QOS)
     odometry = probe.node.create_publisher(Odometry, '/uav/odom', 10)
     infos = probe.node.create_publisher(CameraInfo, '/uav/camera/camera_info', 1)
     grids = probe.collect(OccupancyGrid, '/fused/risk_costmap', MAP_QOS)
@@ -224,15 +226,28 @@ def test_the_graph_turns_a_replayed_flight_into_a_fused_map_and_a_long_plan(
     probe.spin_until(  # the probe and mapping_node: no frame is published before it listens
         lambda: probe.node.count_subscribers('/risk_costmap/full') >= 2, 20, 'mapping_node', *nodes
     )
+    diagnostics = probe.collect(DiagnosticArray, '/diagnostics')
     camera = flight.camera
     infos.publish(camera_info(camera.height, camera.width, camera.fx))
     probe.spin_for(0.3)
-    for count, frame in enumerate(read_frames(bag), start=1):
+    frames = list(read_frames(bag))
+
+    def send(frame: Frame) -> None:
         assert frame.image is not None and frame.stamp_ns is not None
         (x, y, z), q = flight.poses[frame.stamp_ns]
         sec = frame.stamp_ns / 1e9
         poses.publish(pose_msg(sec, (x, y, z), q))
         images.publish(image_msg(header(sec, 'camera_optical'), frame.image, 'rgb8'))
+
+    # Until segmentation_node → mapping_node is matched (DDS discovery), the first frame is
+    # sent again; then every frame, one at a time.
+    for _ in range(10):
+        send(frames[0])
+        probe.spin_for(1.5)
+        if int(diagnostics_of(diagnostics).get('received', 0)):
+            break
+    for count, frame in enumerate(frames, start=len(per_frame) + 1):
+        send(frame)
         probe.spin_until(lambda n=count: len(per_frame) >= n, 30, f'frame {count}', *nodes)
 
     def coverage() -> float:
@@ -244,7 +259,7 @@ def test_the_graph_turns_a_replayed_flight_into_a_fused_map_and_a_long_plan(
     probe.spin_until(lambda: coverage() > 0.8, 20, 'the fused map to cover the area', *nodes)
     last = read_risk_costmap(fused[-1])
     assert (last.info.width, last.info.height) == (160, 160)
-    assert last.header.stamp.sec * 10**9 + last.header.stamp.nanosec == frame.stamp_ns
+    assert last.header.stamp.sec * 10**9 + last.header.stamp.nanosec == frames[-1].stamp_ns
     goal = PoseStamped(header=header(0))
     goal.pose.position.x, goal.pose.position.y = 35.0, 8.0  # 37 m: more than a frame spans
     goal.pose.orientation.w = 1.0
