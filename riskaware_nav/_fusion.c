@@ -5,7 +5,8 @@
  * Plain C99 without the Python C API, loaded with ctypes. The frame is a rows x cols window:
  * `valid` contiguous, and per pixel three floats (label, cost, uncertainty) at `frame`,
  * `row_stride` and `pixel_stride` floats apart. The map's layers are pointers to the window's
- * first cell, rows `stride` cells apart (the map's width); votes hold `classes` floats a cell.
+ * first cell, rows `stride` cells apart (the map's width). The bayesian state holds, per cell,
+ * `state_width` floats: `classes` votes, then the sums of w, w*L and w*(V^2 + L^2).
  */
 #include <math.h>
 #include <stdint.h>
@@ -18,8 +19,7 @@
 int64_t ra_fuse(int32_t rule, int32_t rows, int32_t cols, int64_t stride, int32_t classes,
                 const uint8_t *valid, const float *frame, int64_t row_stride,
                 int64_t pixel_stride, const float *class_costs, uint8_t *map_labels,
-                float *map_cost, float *map_uncertainty, float *votes, float *weight,
-                float *cost_sum, float *square_sum) {
+                float *map_cost, float *map_uncertainty, float *state, int64_t state_width) {
   int64_t updated = 0;
   for (int32_t r = 0; r < rows; ++r) {
     const int64_t out = (int64_t)r * stride;
@@ -37,10 +37,10 @@ int64_t ra_fuse(int32_t rule, int32_t rows, int32_t cols, int64_t stride, int32_
         ++updated;
       } else if (rule == BAYESIAN) {
         const float w = 1.0f / (1.0f + v * v);
-        float *vote = votes + m * classes;
-        const float total = (weight[m] += w);
-        const float sum = (cost_sum[m] += w * l);
-        const float squares = (square_sum[m] += w * (v * v + l * l));
+        float *vote = state + m * state_width, *sums = vote + classes;
+        const float total = (sums[0] += w);
+        const float sum = (sums[1] += w * l);
+        const float squares = (sums[2] += w * (v * v + l * l));
         vote[k] += w;
         /* Only class k gained: the winner stays or becomes k. */
         if (map_labels[m] == UNKNOWN || vote[k] > vote[map_labels[m]]) map_labels[m] = k;

@@ -61,7 +61,8 @@ def _load_core() -> ctypes.CDLL:
         ctypes.c_int64,  # frame pixel stride (floats)
         ctypes.c_void_p,  # class_costs
         *(ctypes.c_void_p,) * 3,  # map: labels, cost, uncertainty (window's first cell)
-        *(ctypes.c_void_p,) * 4,  # bayesian: votes, weight, cost_sum, square_sum (or NULL)
+        ctypes.c_void_p,  # bayesian: per cell votes, Σw, ΣwL, Σw(V̂² + L²) (or NULL)
+        ctypes.c_int64,  # floats per cell of that state
     ]
     return core
 
@@ -108,17 +109,17 @@ class FusedMap:
         self.uncertainty = np.full(shape, np.nan, np.float32)
         self.frames = 0
         if rule == 'bayesian':
-            self._votes = np.full((*shape, num_classes), 0.0, np.float32)
-            self._weight = np.full(shape, 0.0, np.float32)
-            self._cost_sum = np.full(shape, 0.0, np.float32)  # Σ w L
-            self._square_sum = np.full(shape, 0.0, np.float32)  # Σ w (V̂² + L²)
+            # Per cell, together (one cache line for 12 classes): the class votes, Σw, ΣwL and
+            # Σw(V̂² + L²), padded to a multiple of 16 floats.
+            width = -(-(num_classes + 3) // 16) * 16
+            self._state = np.full((*shape, width), 0.0, np.float32)
 
     @property
     def nbytes(self) -> int:
         """Bytes held by the map's layers."""
         arrays: Iterable[NDArray[np.generic]] = (self.labels, self.class_cost, self.uncertainty)
         if self.rule == 'bayesian':
-            arrays = (*arrays, self._votes, self._weight, self._cost_sum, self._square_sum)
+            arrays = (*arrays, self._state)
         return sum(a.nbytes for a in arrays)
 
     def known(self) -> NDArray[np.bool_]:
@@ -148,11 +149,6 @@ class FusedMap:
             raise FusionError(msg)
         table = np.ascontiguousarray(self.class_costs, np.float32)
         first = r0 * self.area.width + c0
-        state = (
-            (self._votes, self._weight, self._cost_sum, self._square_sum)
-            if self.rule == 'bayesian'
-            else ()
-        )
         updated = _CORE.ra_fuse(
             FUSION_RULES.index(self.rule),
             rows,
@@ -168,10 +164,10 @@ class FusedMap:
             self.class_cost.ctypes.data + 4 * first,
             self.uncertainty.ctypes.data + 4 * first,
             *(
-                (a.ctypes.data + a.itemsize * first * (self.num_classes if a.ndim == 3 else 1))
-                for a in state
+                (self._state.ctypes.data + 4 * first * self._state.shape[2], self._state.shape[2])
+                if self.rule == 'bayesian'
+                else (None, 0)
             ),
-            *((None,) * (4 - len(state))),
         )
         self.frames += 1
         return int(updated)

@@ -84,7 +84,7 @@ def test_invalid_cells_and_bad_layers_leave_the_map_alone() -> None:
 
 def test_memory_is_fixed_by_the_area() -> None:
     assert FusedMap(AREA, 'latest', COSTS).nbytes == 16 * 9
-    assert FusedMap(AREA, 'bayesian', COSTS).nbytes == 16 * (9 + 4 * (3 + 3))
+    assert FusedMap(AREA, 'bayesian', COSTS).nbytes == 16 * (9 + 4 * 16)  # 3 + 3 padded
 
 
 def test_an_unknown_rule_is_refused() -> None:
