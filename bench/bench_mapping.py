@@ -6,7 +6,8 @@ evaluated with ``riskaware_nav.mapping_eval.evaluate_flight`` (the shipped weigh
 T = 5, λ = 8) under every fusion rule. Prints, measured in this run:
 
 - projection + fusion of one frame into the 2000 × 2000 map, median ms per rule over the flight
-  and its ratio to the 10 ms target; and, robust to the machine's load, the same for one frame
+  (timed alone, as in a mapping_node; and as evaluate_flight saw it, between segmentations) and
+  its ratio to the 10 ms target; and, robust to the machine's load, the same for one frame
   interleaved with one plain single-channel ``cv2.warpPerspective`` of it into the same window
   (the least a warp-based projection costs), as a ratio;
 - A* across the whole fused (``bayesian``) map, corner to corner of the covered area: the
@@ -32,13 +33,20 @@ import numpy as np
 import pyastar2d
 
 from riskaware_nav.allocator import keep_freed_memory
+from riskaware_nav.bags import read_frames
 from riskaware_nav.classes import DEFAULT_CLASS_COSTS
 from riskaware_nav.evaluation import Setting, load_segmenter
-from riskaware_nav.flight import lawnmower, make_world, pinhole, write_flight_bag
+from riskaware_nav.flight import lawnmower, make_world, pinhole, read_flight, write_flight_bag
 from riskaware_nav.fusion import FUSION_RULES, FusedMap
 from riskaware_nav.mapping_eval import evaluate_flight
 from riskaware_nav.planner import plan
-from riskaware_nav.projection import CameraModel, CameraPose, ground_homography, project_layers
+from riskaware_nav.projection import (
+    CameraModel,
+    CameraPose,
+    camera_pose,
+    ground_homography,
+    project_layers,
+)
 
 TARGET_MS = 10.0
 
@@ -59,6 +67,30 @@ def corner_pairs(known: np.ndarray, n: int, seed: int) -> list[tuple[tuple[int, 
             ((int(rows[near_a]), int(cols[near_a])), (int(rows[near_b]), int(cols[near_b])))
         )
     return pairs
+
+
+def flight_fusion_ms(bag: Path, rules: tuple[str, ...]) -> dict[str, list[float]]:
+    """Projection + fusion of every frame of the bag into fresh maps, timed alone.
+
+    evaluate_flight times the same work between segmentations, where torch's OpenMP threads
+    still spin on the cores; a mapping_node runs in a process of its own. Layers: the frame's
+    ground-truth labels, their class costs and a random V̂.
+    """
+    flight = read_flight(bag)
+    frames = [f for f in read_frames(bag) if f.labels is not None and f.stamp_ns is not None]
+    rng = np.random.default_rng(0)
+    times: dict[str, list[float]] = {rule: [] for rule in rules}
+    for rule in rules:
+        fused = FusedMap(flight.world_geometry, rule, DEFAULT_CLASS_COSTS)
+        for frame in frames:
+            assert frame.labels is not None and frame.stamp_ns is not None
+            labels = np.minimum(frame.labels, 11)
+            layers = [labels, DEFAULT_CLASS_COSTS[labels], rng.random(labels.shape, np.float32)]
+            pose = camera_pose(*flight.poses[frame.stamp_ns])
+            t0 = time.perf_counter()
+            fused.fuse(project_layers(flight.camera, pose, fused.area, layers, max_range=200.0))
+            times[rule].append(time.perf_counter() - t0)
+    return times
 
 
 def against_one_warp(segmented: FusedMap, camera: CameraModel, pose: CameraPose) -> None:
@@ -124,11 +156,16 @@ def main() -> None:
         evaluation = evaluate_flight(
             bag, segmenter, Setting('dropout', 8.0, 5, 0), pairs=args.pairs, seed=args.seed
         )
+        alone = flight_fusion_ms(bag, FUSION_RULES)
     g = evaluation.maps['bayesian'].area
     print(f'\nfused map {g.height} × {g.width} cells of {g.resolution:g} m')
-    print('projection + fusion of one 360×480 frame (median ms; ratio to the 10 ms target):')
-    for rule, ms in evaluation.fuse_ms.items():
-        print(f'  {rule:16s} {ms:7.2f} ms   {ms / TARGET_MS:5.2f}× the target')
+    print('projection + fusion of one 360×480 frame, median over the flight (target 10 ms):')
+    for rule in FUSION_RULES:
+        ms = 1e3 * statistics.median(alone[rule])
+        print(
+            f'  {rule:16s} {ms:7.2f} ms alone ({ms / TARGET_MS:4.2f}× the target); '
+            f'{evaluation.fuse_ms[rule]:6.2f} ms between segmentations'
+        )
 
     fused = evaluation.maps['bayesian']
     against_one_warp(fused, pinhole(360, 480, 70.0), waypoints[len(waypoints) // 2].pose())
