@@ -69,6 +69,7 @@ SKIP_REASONS = (
     'pose_jump',
     'no_ground',
     'outside_area',
+    'no_cells',
 )
 
 
@@ -287,6 +288,9 @@ class MappingNode(Node):
             return
         except ProjectionError as exc:
             self._skip('no_ground', f'{at}: {exc}')
+            return
+        if not projection.valid.any():
+            self._skip('no_cells', f'{at}: no pixel of it lands in the area within max_range')
             return
         class_costs = np.asarray(msg.class_costs, np.float32)
         try:
