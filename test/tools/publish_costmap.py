@@ -47,8 +47,8 @@ def main() -> None:
     )
     publisher = node.create_publisher(RiskCostMap, '/risk_costmap/full', qos)
     node.create_timer(1.0, lambda: publisher.publish(known_costmap()))
-    publisher.publish(known_costmap())
-    try:
+    try:  # a test may stop this process at once, while the first map is still being written
+        publisher.publish(known_costmap())
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
