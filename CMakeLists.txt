@@ -29,6 +29,7 @@ endforeach()
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/RiskCostMap.msg"
+  "msg/CompactRiskCostMap.msg"
   "msg/MethodResult.msg"
   "msg/EvaluationSummary.msg"
   DEPENDENCIES std_msgs nav_msgs geometry_msgs

@@ -24,6 +24,7 @@ from builtin_interfaces.msg import Time
 from nav_msgs.msg import MapMetaData
 from std_msgs.msg import Header
 
+from riskaware_nav.compact import CompactLayers, encode_layers
 from riskaware_nav.grid import image_to_grid, path_poses
 
 if TYPE_CHECKING:
@@ -36,10 +37,13 @@ if TYPE_CHECKING:
 __all__ = [
     'CdrReader',
     'CdrWriter',
+    'CompactRiskCostMapFields',
     'ImageFields',
     'RiskCostMapFields',
+    'compact_risk_costmap_cdr',
     'occupancy_grid_cdr',
     'path_cdr',
+    'read_compact_risk_costmap',
     'read_image',
     'read_risk_costmap',
     'risk_costmap_cdr',
@@ -190,6 +194,44 @@ def risk_costmap_cdr(
     return writer.data()
 
 
+def compact_risk_costmap_cdr(
+    header: Header,
+    geometry: MapGeometry,
+    *,
+    method: str,
+    measure: str,
+    num_samples: int,
+    risk_weight: float,
+    uncertainty: npt.NDArray[np.float32],
+    labels: npt.NDArray[np.uint8],
+    class_names: Sequence[str],
+    class_costs: npt.NDArray[np.float32],
+    compression: str,
+    inference_ms: float,
+) -> bytes:
+    """A serialized riskaware_nav/CompactRiskCostMap from image-shaped labels and V̂.
+
+    The layers are encoded by :func:`riskaware_nav.compact.encode_layers` in grid order;
+    ``class_costs`` are per class (+inf = not traversable).
+    """
+    layers = encode_layers(labels[::-1], uncertainty[::-1], compression)  # rows in grid order
+    writer = CdrWriter()
+    writer.header(header)
+    writer.map_info(geometry, header.stamp)
+    writer.string(method)
+    writer.string(measure)
+    writer.scalar('<H', num_samples)
+    writer.scalar('<f', risk_weight)
+    writer.strings(class_names)
+    writer.array(np.asarray(class_costs, dtype=np.float32))
+    writer.string(layers.compression)
+    writer.array(np.frombuffer(layers.labels, np.uint8))
+    writer.scalar('<f', layers.uncertainty_step)
+    writer.array(np.frombuffer(layers.uncertainty, np.uint8))
+    writer.scalar('<f', inference_ms)
+    return writer.data()
+
+
 class CdrReader:
     """Read message fields in CDR order from serialized bytes; ValueError when they run out."""
 
@@ -318,4 +360,44 @@ def read_image(data: bytes) -> ImageFields:
         is_bigendian=reader.scalar('<B'),
         step=reader.scalar('<I'),
         data=reader.array(np.uint8),
+    )
+
+
+class CompactRiskCostMapFields(NamedTuple):
+    """The fields of a riskaware_nav/CompactRiskCostMap, its layers still encoded."""
+
+    header: Header
+    info: MapMetaData
+    method: str
+    uncertainty_measure: str
+    num_samples: int
+    risk_weight: float
+    class_names: list[str]
+    class_costs: npt.NDArray[np.float32]
+    layers: CompactLayers
+    inference_ms: float
+
+
+def read_compact_risk_costmap(data: bytes) -> CompactRiskCostMapFields:
+    """Read a serialized CompactRiskCostMap; ValueError if truncated."""
+    reader = CdrReader(data)
+    header, info = reader.header(), reader.map_info()
+    method, measure = reader.string(), reader.string()
+    num_samples, risk_weight = reader.scalar('<H'), reader.scalar('<f')
+    class_names, class_costs = reader.strings(), reader.array(np.float32)
+    compression = reader.string()
+    labels = reader.array(np.uint8)
+    step = reader.scalar('<f')
+    uncertainty = reader.array(np.uint8)
+    return CompactRiskCostMapFields(
+        header=header,
+        info=info,
+        method=method,
+        uncertainty_measure=measure,
+        num_samples=num_samples,
+        risk_weight=risk_weight,
+        class_names=class_names,
+        class_costs=class_costs,
+        layers=CompactLayers(labels.tobytes(), uncertainty.tobytes(), step, compression),
+        inference_ms=reader.scalar('<f'),
     )

@@ -8,15 +8,18 @@ import pytest
 from builtin_interfaces.msg import Time
 from nav_msgs.msg import MapMetaData, OccupancyGrid, Path
 from rclpy.serialization import deserialize_message, serialize_message
-from riskaware_nav.msg import RiskCostMap
+from riskaware_nav.msg import CompactRiskCostMap, RiskCostMap
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
 from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
+from riskaware_nav.compact import decode_layers
 from riskaware_nav.grid import MapGeometry, grid_to_image
 from riskaware_nav.nodes.cdr import (
+    compact_risk_costmap_cdr,
     occupancy_grid_cdr,
     path_cdr,
+    read_compact_risk_costmap,
     read_image,
     read_risk_costmap,
     risk_costmap_cdr,
@@ -163,3 +166,44 @@ def test_read_image_reads_what_rclpy_serializes(frame_id, encoding, height, widt
     np.testing.assert_array_equal(fields.data, pixels)
     with pytest.raises(ValueError, match='truncated'):
         read_image(data[:-1])
+
+
+@pytest.mark.parametrize('frame_id', FRAME_IDS)
+@pytest.mark.parametrize('compression', ['zlib', 'none'])
+def test_compact_risk_costmap_cdr_reads_back_with_rclpy_and_decodes(frame_id, compression):
+    rng = np.random.default_rng(len(frame_id))
+    shape = (GEOMETRY.height, GEOMETRY.width)
+    labels = rng.integers(0, 12, size=shape).astype(np.uint8)
+    uncertainty = rng.random(shape).astype(np.float32) * 3
+    class_costs = DEFAULT_CLASS_COSTS.copy()
+    class_costs[1] = np.inf
+    header = _header(frame_id)
+    data = compact_risk_costmap_cdr(
+        header,
+        GEOMETRY,
+        method='dropout',
+        measure='cost_std',
+        num_samples=5,
+        risk_weight=8.0,
+        uncertainty=uncertainty,
+        labels=labels,
+        class_names=AEROSCAPES_CLASSES,
+        class_costs=class_costs,
+        compression=compression,
+        inference_ms=12.5,
+    )
+    msg = deserialize_message(data, CompactRiskCostMap)
+    assert msg.header == header and msg.info == map_info(GEOMETRY, header.stamp)
+    assert (msg.method, msg.num_samples, msg.compression) == ('dropout', 5, compression)
+    assert list(msg.class_names) == list(AEROSCAPES_CLASSES)
+    fields = read_compact_risk_costmap(data)
+    assert fields.layers.labels == bytes(msg.labels)
+    assert fields.layers.uncertainty == bytes(msg.uncertainty)
+    assert fields.layers.uncertainty_step == pytest.approx(msg.uncertainty_step)
+    decoded_labels, decoded_uncertainty = decode_layers(fields.layers, *shape)
+    np.testing.assert_array_equal(decoded_labels[::-1], labels)
+    step = fields.layers.uncertainty_step
+    decoded = decoded_uncertainty[::-1]
+    assert np.abs(decoded - uncertainty).max() <= step / 2 * (1 + 1e-4)
+    np.testing.assert_array_equal(fields.class_costs, class_costs)
+    assert fields.inference_ms == 12.5

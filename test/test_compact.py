@@ -1,0 +1,89 @@
+"""The compact map decodes to the labels exactly and to V̂ and C within the documented bound."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from riskaware_nav.classes import DEFAULT_CLASS_COSTS
+from riskaware_nav.compact import (
+    CompactLayers,
+    CompactMapError,
+    compact_cost,
+    cost_error_bound,
+    decode_layers,
+    encode_layers,
+)
+from riskaware_nav.costmap import risk_aware_cost
+
+
+def _layers(shape=(36, 48), seed=0):
+    rng = np.random.default_rng(seed)
+    labels = rng.integers(0, 12, size=shape).astype(np.uint8)
+    uncertainty = (rng.random(shape) ** 3 * 7.5).astype(np.float32)
+    return labels, uncertainty
+
+
+@pytest.mark.parametrize('compression', ['zlib', 'none'])
+def test_decoded_cost_is_within_the_bound_and_labels_are_exact(compression):
+    labels, uncertainty = _layers()
+    costs = DEFAULT_CLASS_COSTS.copy()
+    costs[3] = np.inf
+    layers = encode_layers(labels, uncertainty, compression)
+    decoded_labels, decoded_uncertainty = decode_layers(layers, *labels.shape)
+    np.testing.assert_array_equal(decoded_labels, labels)
+    step = layers.uncertainty_step
+    assert step == pytest.approx(uncertainty.max() / 255)
+    assert np.abs(decoded_uncertainty - uncertainty).max() <= step / 2 * (1 + 1e-4)
+    exact = risk_aware_cost(costs[labels], uncertainty, 8.0)
+    decoded = compact_cost(decoded_labels, decoded_uncertainty, costs, 8.0)
+    finite = np.isfinite(exact)
+    np.testing.assert_array_equal(np.isfinite(decoded), finite)
+    assert np.abs(decoded[finite] - exact[finite]).max() <= cost_error_bound(step, 8.0) * (
+        1 + 1e-4
+    )
+    assert not finite.all()
+
+
+def test_zlib_makes_a_smooth_map_smaller_than_its_cells():
+    rows, cols = np.mgrid[0:90, 0:120]
+    labels = ((rows // 30) * 4 + cols // 30).astype(np.uint8)
+    uncertainty = (np.sin(rows / 9.0) + np.cos(cols / 7.0) + 2).astype(np.float32)
+    layers = encode_layers(labels, uncertainty, 'zlib')
+    assert len(layers.labels) + len(layers.uncertainty) < 0.25 * 2 * labels.size
+    assert len(encode_layers(labels, uncertainty, 'none').uncertainty) == labels.size
+
+
+def test_a_map_without_uncertainty_decodes_exactly():
+    labels, _ = _layers()
+    layers = encode_layers(labels, np.zeros(labels.shape, np.float32))
+    assert layers.uncertainty_step == 0.0
+    assert not decode_layers(layers, *labels.shape)[1].any()
+
+
+@pytest.mark.parametrize(
+    ('uncertainty', 'match'),
+    [
+        (np.full((2, 3), np.nan, np.float32), 'finite and non-negative'),
+        (np.full((2, 3), -1.0, np.float32), 'finite and non-negative'),
+        (np.zeros((3, 2), np.float32), 'same H×W shape'),
+    ],
+)
+def test_bad_layers_are_refused(uncertainty, match):
+    with pytest.raises(CompactMapError, match=match):
+        encode_layers(np.zeros((2, 3), np.uint8), uncertainty)
+
+
+def test_damaged_or_missized_layers_are_refused():
+    labels, uncertainty = _layers()
+    layers = encode_layers(labels, uncertainty, 'zlib')
+    with pytest.raises(CompactMapError, match='corrupt zlib data'):
+        decode_layers(layers._replace(labels=layers.labels[:-9]), *labels.shape)
+    with pytest.raises(CompactMapError, match='expected 48 × 30'):
+        decode_layers(layers, 30, 48)
+    with pytest.raises(CompactMapError, match='unknown compression'):
+        decode_layers(CompactLayers(b'', b'', 0.0, 'lz4'), 0, 0)
+    with pytest.raises(CompactMapError, match='no class cost'):
+        compact_cost(
+            np.full((1, 1), 12, np.uint8), np.zeros((1, 1), np.float32), DEFAULT_CLASS_COSTS, 1.0
+        )
