@@ -21,9 +21,15 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
+from riskaware_nav.compact import compact_cost, decode_layers
 from riskaware_nav.grid import MapGeometry, grid_to_image, path_poses
 from riskaware_nav.msg import RiskCostMap
-from riskaware_nav.nodes.cdr import RiskCostMapFields, occupancy_grid_cdr, risk_costmap_cdr
+from riskaware_nav.nodes.cdr import (
+    CompactRiskCostMapFields,
+    RiskCostMapFields,
+    occupancy_grid_cdr,
+    risk_costmap_cdr,
+)
 
 #: Maps: reliable, transient local, keep last 1 (the map_server / Nav2 convention).
 MAP_QOS = QoSProfile(
@@ -79,6 +85,14 @@ def costmap_layer(
     geometry = geometry_of(msg.info)
     cells = np.asarray(getattr(msg, field), dtype=dtype)
     return grid_to_image(cells, geometry.height, geometry.width)
+
+
+def compact_costmap_cost(msg: CompactRiskCostMapFields) -> npt.NDArray[np.float32]:
+    """The image-shaped cost C of a CompactRiskCostMap's raw read; ValueError if malformed."""
+    geometry = geometry_of(msg.info)
+    labels, uncertainty = decode_layers(msg.layers, geometry.height, geometry.width)
+    cost = compact_cost(labels, uncertainty, msg.class_costs, msg.risk_weight)
+    return np.ascontiguousarray(cost[::-1])  # grid rows → image rows
 
 
 def risk_costmap_msg(header: Header, geometry: MapGeometry, **fields: Any) -> RiskCostMap:

@@ -25,13 +25,20 @@ from riskaware_nav.checkpoint import (
     shipped_bootstrap_checkpoints,
 )
 from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS, colorize
+from riskaware_nav.compact import COMPRESSIONS
 from riskaware_nav.costmap import risk_aware_cost
 from riskaware_nav.grid import MapGeometry, cost_to_occupancy
 from riskaware_nav.images import ImageError, decode_compressed, decode_image
-from riskaware_nav.msg import RiskCostMap
+from riskaware_nav.msg import CompactRiskCostMap, RiskCostMap
 from riskaware_nav.nodes._main import run_node
-from riskaware_nav.nodes.cdr import occupancy_grid_cdr, read_image, risk_costmap_cdr
+from riskaware_nav.nodes.cdr import (
+    compact_risk_costmap_cdr,
+    occupancy_grid_cdr,
+    read_image,
+    risk_costmap_cdr,
+)
 from riskaware_nav.nodes.messages import MAP_QOS, image_msg, image_qos
+from riskaware_nav.nodes.publisher_thread import PublisherThread
 from riskaware_nav.sampler import METHODS, Segmenter
 from riskaware_nav.uncertainty import MEASURES
 
@@ -63,6 +70,7 @@ PARAMETERS: dict[str, Any] = {
     'altitude': 0.0,
     'occupancy_max_cost': 250.0,
     'image_reliability': 'best_effort',
+    'compact_compression': 'zlib',
 }
 
 
@@ -104,7 +112,16 @@ class SegmentationNode(Node):
         self._focal_px: tuple[float, int] | None = None  # (fx, image width) from CameraInfo
 
         self._grid_pub = self.create_publisher(OccupancyGrid, 'risk_costmap', MAP_QOS)
+        self._compact_pub = self.create_publisher(
+            CompactRiskCostMap, 'risk_costmap/compact', MAP_QOS
+        )
         self._full_pub = self.create_publisher(RiskCostMap, 'risk_costmap/full', MAP_QOS)
+        # Each map goes out on its own thread, newest first: a write that blocks on a slow
+        # link holds up that topic only, and a map it could not send yet is replaced (keep last).
+        self._map_threads = {
+            name: PublisherThread(name, self._publish_failed)
+            for name in ('compact', 'grid', 'full', 'debug')
+        }
         self._debug = {
             name: self.create_publisher(Image, f'segmentation/{name}', 1)
             for name in ('labels', 'colour', 'uncertainty', 'uncertainty/heat_map', 'overlay')
@@ -178,6 +195,8 @@ class SegmentationNode(Node):
             )
         if name == 'occupancy_max_cost' and not value > 0:
             return 'occupancy_max_cost must be positive'
+        if name == 'compact_compression' and value not in COMPRESSIONS:
+            return f'compact_compression must be one of {COMPRESSIONS}, got {value!r}'
         if name in STARTUP_ONLY and hasattr(self, '_segmenter'):
             return f'{name} is read at start-up only'
         return None
@@ -285,30 +304,48 @@ class SegmentationNode(Node):
         )
         header = Header(stamp=frame.header.stamp, frame_id=p['frame_id'])
         geometry = MapGeometry(map_h, map_w, self._resolution(p, width, map_w), *p['origin'])
-        self._full_pub.publish(
-            risk_costmap_cdr(
-                header,
-                geometry,
-                method=seg.method,
-                measure=p['uncertainty_measure'],
-                num_samples=seg.num_samples,
-                risk_weight=p['risk_weight'],
-                class_cost=seg.class_cost,
-                uncertainty=seg.uncertainty,
-                cost=cost,
-                labels=seg.labels,
-                class_names=AEROSCAPES_CLASSES,
-                class_costs=np.where(
-                    np.isin(np.arange(len(class_costs)), non_traversable), np.inf, class_costs
-                ),
-                inference_ms=seg.inference_ms,
+        layer_costs = np.where(
+            np.isin(np.arange(len(class_costs)), non_traversable), np.inf, class_costs
+        )
+        about = {
+            'method': seg.method,
+            'measure': p['uncertainty_measure'],
+            'num_samples': seg.num_samples,
+            'risk_weight': p['risk_weight'],
+            'labels': seg.labels,
+            'uncertainty': seg.uncertainty,
+            'class_names': AEROSCAPES_CLASSES,
+            'class_costs': layer_costs,
+            'inference_ms': seg.inference_ms,
+        }
+        # Serialized on the publisher threads; the arrays are this frame's own, never reused.
+        self._map_threads['compact'].submit(
+            lambda: self._compact_pub.publish(
+                compact_risk_costmap_cdr(
+                    header, geometry, compression=p['compact_compression'], **about
+                )
             )
         )
-        values = cost_to_occupancy(cost, p['occupancy_max_cost'])
-        self._grid_pub.publish(occupancy_grid_cdr(header, geometry, values))
-        self._publish_debug(header, frame.image, seg.labels, seg.uncertainty)
+        self._map_threads['grid'].submit(
+            lambda: self._grid_pub.publish(
+                occupancy_grid_cdr(
+                    header, geometry, cost_to_occupancy(cost, p['occupancy_max_cost'])
+                )
+            )
+        )
+        self._map_threads['full'].submit(
+            lambda: self._full_pub.publish(
+                risk_costmap_cdr(header, geometry, class_cost=seg.class_cost, cost=cost, **about)
+            )
+        )
+        self._map_threads['debug'].submit(
+            lambda: self._publish_debug(header, frame.image, seg.labels, seg.uncertainty)
+        )
         self._counts['processed'] += 1
         self._last_inference_ms = seg.inference_ms
+
+    def _publish_failed(self, topic: str, exc: Exception) -> None:
+        self._bad_input(f'publish {topic}', f'could not publish the {topic} map: {exc}')
 
     def _resolution(self, p: dict[str, Any], image_width: int, map_width: int) -> float:
         """Metres per map cell: from altitude / fx when both are known, else the parameter."""
@@ -352,17 +389,23 @@ class SegmentationNode(Node):
         status.level = DiagnosticStatus.WARN if self._counts['bad_input'] else DiagnosticStatus.OK
         status.message = f'{self._counts["processed"]} frames, {self._counts["dropped"]} dropped'
         status.values = [KeyValue(key=k, value=str(v)) for k, v in self._counts.items()]
+        status.values += [
+            KeyValue(key=f'superseded_{name}', value=str(publisher.superseded))
+            for name, publisher in self._map_threads.items()
+        ]
         status.values.append(KeyValue(key='inference_ms', value=f'{self._last_inference_ms:.1f}'))
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self._diagnostics.publish(array)
 
     def destroy_node(self) -> None:
-        """Stop the inference thread (after its current frame, 5 s at most), then the node."""
+        """Stop the inference thread (after its frame, 5 s at most), the publishers, the node."""
         with self._wake:
             self._stopping = True
             self._wake.notify()
         self._worker.join(timeout=5.0)
+        for publisher in self._map_threads.values():
+            publisher.stop(timeout=1.0)
         super().destroy_node()
 
 
