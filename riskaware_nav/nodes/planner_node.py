@@ -16,19 +16,24 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Header
 
 from riskaware_nav.grid import MapGeometry, occupancy_to_cost, point_to_pixel
-from riskaware_nav.msg import RiskCostMap
+from riskaware_nav.msg import CompactRiskCostMap, RiskCostMap
 from riskaware_nav.nodes._main import run_node
-from riskaware_nav.nodes.cdr import path_cdr, read_risk_costmap
+from riskaware_nav.nodes.cdr import path_cdr, read_compact_risk_costmap, read_risk_costmap
 from riskaware_nav.nodes.messages import (
     MAP_QOS,
+    compact_costmap_cost,
     costmap_layer,
     geometry_of,
     occupancy_grid_values,
     path_msg,
+    stamp_ns,
 )
 from riskaware_nav.planner import NoPathError, plan
 
-MAP_SOURCES = ('auto', 'full', 'grid')
+MAP_SOURCES = ('auto', 'full', 'compact', 'grid')
+#: In ``auto``, a map of the current map's frame (same stamp) replaces it only if it is at
+#: least as precise: the full map's C, then the compact map's, then the OccupancyGrid's.
+PRECISION = {'grid': 0, 'compact': 1, 'full': 2}
 
 
 class CostMap(NamedTuple):
@@ -48,7 +53,7 @@ class Planned(NamedTuple):
 
 
 class PlannerNode(Node):
-    """A* on /risk_costmap/full (or any /risk_costmap OccupancyGrid) → /plan, /plan_path."""
+    """A* on /risk_costmap/full, /compact or an OccupancyGrid → /plan, /plan_path."""
 
     def __init__(self) -> None:
         super().__init__('planner_node')
@@ -64,11 +69,25 @@ class PlannerNode(Node):
         self._start: tuple[float, float] | None = None
         self._goal: PoseStamped | None = None
         self._path_pub = self.create_publisher(Path, 'plan', 1)
-        # Raw: read_risk_costmap takes the cost layer as a view of the bytes (rclpy: 0.4 ms).
-        self.create_subscription(
-            RiskCostMap, 'risk_costmap/full', self._on_full_map, MAP_QOS, raw=True
-        )
-        self.create_subscription(OccupancyGrid, 'risk_costmap', self._on_grid_map, MAP_QOS)
+        # Only the maps map_source needs: over a radio link every subscription is a copy sent.
+        source = self.get_parameter('map_source').value
+        if source not in MAP_SOURCES:
+            raise ValueError(f'invalid parameter: map_source must be one of {MAP_SOURCES}')
+        if source in ('auto', 'full'):
+            # Raw: read_risk_costmap takes the cost layer as a view of the bytes (rclpy: 0.4 ms).
+            self.create_subscription(
+                RiskCostMap, 'risk_costmap/full', self._on_full_map, MAP_QOS, raw=True
+            )
+        if source in ('auto', 'compact'):
+            self.create_subscription(
+                CompactRiskCostMap,
+                'risk_costmap/compact',
+                self._on_compact_map,
+                MAP_QOS,
+                raw=True,
+            )
+        if source in ('auto', 'grid'):
+            self.create_subscription(OccupancyGrid, 'risk_costmap', self._on_grid_map, MAP_QOS)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, 10)
         self.create_subscription(PoseWithCovarianceStamped, 'initialpose', self._on_start, 10)
         self.create_service(GetPlan, 'plan_path', self._on_plan_request)
@@ -77,6 +96,9 @@ class PlannerNode(Node):
         for p in params:
             if p.name == 'map_source' and p.value not in MAP_SOURCES:
                 return SetParametersResult(successful=False, reason=f'map_source: {MAP_SOURCES}')
+            if p.name == 'map_source' and hasattr(self, '_map'):
+                reason = 'map_source is read at start-up only (it decides the subscriptions)'
+                return SetParametersResult(successful=False, reason=reason)
             if p.name == 'connectivity' and p.value not in (4, 8):
                 return SetParametersResult(successful=False, reason='connectivity: 4 or 8')
             if p.name == 'diagonal' and p.value not in ('uniform', 'sqrt2'):
@@ -86,8 +108,6 @@ class PlannerNode(Node):
         return SetParametersResult(successful=True)
 
     def _on_full_map(self, data: bytes) -> None:
-        if self.get_parameter('map_source').value == 'grid':
-            return
         try:
             msg = read_risk_costmap(data)
             geometry, cost = geometry_of(msg.info), costmap_layer(msg, 'cost')
@@ -96,10 +116,16 @@ class PlannerNode(Node):
             return
         self._set_map(CostMap(msg.header, geometry, cost, 'full'))
 
-    def _on_grid_map(self, msg: OccupancyGrid) -> None:
-        source = self.get_parameter('map_source').value
-        if source == 'full' or (source == 'auto' and self._map and self._map.source == 'full'):
+    def _on_compact_map(self, data: bytes) -> None:
+        try:
+            msg = read_compact_risk_costmap(data)
+            geometry, cost = geometry_of(msg.info), compact_costmap_cost(msg)
+        except ValueError as exc:
+            self.get_logger().error(f'ignoring malformed CompactRiskCostMap: {exc}')
             return
+        self._set_map(CostMap(msg.header, geometry, cost, 'compact'))
+
+    def _on_grid_map(self, msg: OccupancyGrid) -> None:
         try:
             geometry, values = occupancy_grid_values(msg)
             cost = occupancy_to_cost(
@@ -113,6 +139,14 @@ class PlannerNode(Node):
         self._set_map(CostMap(msg.header, geometry, cost, 'grid'))
 
     def _set_map(self, costmap: CostMap) -> None:
+        """Plan on the newest map, unless it is a less precise copy of the current one."""
+        current = self._map
+        if (
+            current is not None
+            and stamp_ns(current.header.stamp) == stamp_ns(costmap.header.stamp)
+            and PRECISION[costmap.source] < PRECISION[current.source]
+        ):
+            return
         self._map = costmap
         if self._goal is not None:
             self._publish_plan()

@@ -10,10 +10,11 @@ from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import OccupancyGrid, Path
 from nav_msgs.srv import GetPlan
 from rclpy.serialization import serialize_message
-from riskaware_nav.msg import RiskCostMap
+from riskaware_nav.msg import CompactRiskCostMap, RiskCostMap
 from std_msgs.msg import Header
 
 from riskaware_nav.grid import MapGeometry, cell_centre, cost_to_occupancy
+from riskaware_nav.nodes.cdr import compact_risk_costmap_cdr
 from riskaware_nav.nodes.messages import MAP_QOS, occupancy_grid_msg, risk_costmap_msg
 from ros_harness import Probe, Processes
 
@@ -57,6 +58,24 @@ def full_map(cost: np.ndarray) -> RiskCostMap:
         labels=labels,
         class_names=['Construction', 'Road'],
         class_costs=np.array([110.0, 1.0], dtype=np.float32),
+        inference_ms=0.0,
+    )
+
+
+def compact_map(cost: np.ndarray, sec: int) -> bytes:
+    """A serialized CompactRiskCostMap: class 0 (110) where ``cost`` > 1, else class 1 (1)."""
+    return compact_risk_costmap_cdr(
+        header(sec),
+        GEOMETRY,
+        method='ground_truth',
+        measure='cost_std',
+        num_samples=1,
+        risk_weight=0.0,
+        uncertainty=np.zeros_like(cost),
+        labels=np.where(cost > 1, 0, 1).astype(np.uint8),
+        class_names=['Construction', 'Road'],
+        class_costs=np.array([110.0, 1.0], dtype=np.float32),
+        compression='zlib',
         inference_ms=0.0,
     )
 
@@ -147,6 +166,62 @@ def test_plan_path_service_on_the_full_map_and_bad_requests(
     gx, gy = cell_centre(GEOMETRY, 6, 26)
     assert math.hypot(near[-1][0] - gx, near[-1][1] - gy) <= 1.0 + 1e-9
     assert node.alive()
+
+
+def test_map_source_decides_the_subscriptions(probe: Probe, processes: Processes) -> None:
+    full_pub = probe.node.create_publisher(RiskCostMap, '/risk_costmap/full', MAP_QOS)
+    compact_pub = probe.node.create_publisher(CompactRiskCostMap, '/risk_costmap/compact', MAP_QOS)
+    grid_pub = probe.node.create_publisher(OccupancyGrid, '/risk_costmap', MAP_QOS)
+    node = processes.ros2_run('planner_node', '--ros-args', '-p', 'map_source:=compact')
+    probe.wait_for_subscriber(compact_pub, node)
+    probe.spin_for(1.0)  # discovery of the other topics would have matched by now
+    assert (full_pub.get_subscription_count(), grid_pub.get_subscription_count()) == (0, 0)
+    client = probe.node.create_client(GetPlan, '/plan_path')
+    compact_pub.publish(compact_map(wall_map(), 9))
+    request = GetPlan.Request(start=pose(2, 2), goal=pose(2, 27))
+    probe.spin_until(
+        lambda: probe.call(client, request, node).plan.header.stamp.sec == 9,
+        20,
+        'a plan on the compact map',
+        node,
+    )
+    wall_x = cell_centre(GEOMETRY, 0, 15)[0]
+    ys = [y for x, y in cells_of(probe.call(client, request, node).plan) if x == wall_x]
+    assert ys and all(y <= cell_centre(GEOMETRY, 17, 15)[1] for y in ys), 'not through the gap'
+
+
+def test_auto_takes_the_newest_map_of_any_kind_and_keeps_the_most_precise_of_a_frame(
+    probe: Probe, processes: Processes
+) -> None:
+    node = processes.ros2_run('planner_node')
+    full_pub = probe.node.create_publisher(RiskCostMap, '/risk_costmap/full', MAP_QOS)
+    compact_pub = probe.node.create_publisher(CompactRiskCostMap, '/risk_costmap/compact', MAP_QOS)
+    grid_pub = probe.node.create_publisher(OccupancyGrid, '/risk_costmap', MAP_QOS)
+    client = probe.node.create_client(GetPlan, '/plan_path')
+    for publisher in (full_pub, compact_pub, grid_pub):
+        probe.wait_for_subscriber(publisher, node)
+    request = GetPlan.Request(start=pose(2, 2), goal=pose(2, 27))
+
+    def plan_stamp_and_length() -> tuple[int, int]:
+        plan = probe.call(client, request, node).plan
+        return plan.header.stamp.sec, len(plan.poses)
+
+    def wait_for(stamp: int, what: str) -> int:
+        probe.spin_until(lambda: plan_stamp_and_length()[0] == stamp, 20, what, node)
+        return plan_stamp_and_length()[1]
+
+    open_ground = np.ones((20, 30), dtype=np.float32)
+    full_pub.publish(full_map(wall_map()))  # stamp 7
+    around = wait_for(7, 'a plan on the full map')
+    grid_pub.publish(occupancy_grid_msg(header(7), GEOMETRY, np.zeros((20, 30), np.int8)))
+    compact_pub.publish(compact_map(open_ground, 7))
+    probe.spin_for(1.0)
+    assert plan_stamp_and_length() == (7, around), 'a coarser copy of frame 7 replaced it'
+    grid_pub.publish(occupancy_grid_msg(header(8), GEOMETRY, np.zeros((20, 30), np.int8)))
+    straight = wait_for(8, 'a plan on the newer grid')
+    assert straight < around
+    compact_pub.publish(compact_map(wall_map(), 9))
+    assert wait_for(9, 'a plan on the newer compact map') == around
 
 
 def test_node_exits_cleanly_on_sigterm(probe: Probe, processes: Processes) -> None:

@@ -17,11 +17,13 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from rclpy.serialization import serialize_message
-from riskaware_nav.msg import RiskCostMap
+from riskaware_nav.msg import CompactRiskCostMap, RiskCostMap
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
+from riskaware_nav.compact import cost_error_bound
 from riskaware_nav.grid import grid_to_image
-from riskaware_nav.nodes.messages import MAP_QOS, image_qos
+from riskaware_nav.nodes.cdr import read_compact_risk_costmap
+from riskaware_nav.nodes.messages import MAP_QOS, compact_costmap_cost, costmap_layer, image_qos
 from ros_harness import NodeProcess, Probe, Processes, resolve_executable, ros_env
 
 FIXTURE_FRAME = (
@@ -72,6 +74,10 @@ class Graph:
         )
         self.maps = probe.collect(RiskCostMap, '/risk_costmap/full', MAP_QOS)
         self.grids = probe.collect(OccupancyGrid, '/risk_costmap', MAP_QOS)
+        self.compacts: list[bytes] = []
+        probe.node.create_subscription(
+            CompactRiskCostMap, '/risk_costmap/compact', self.compacts.append, MAP_QOS, raw=True
+        )
         probe.wait_for_node('segmentation_node', node, timeout=60)
         probe.wait_for_subscriber(self.images, node)
         probe.wait_for_subscriber(self.compressed, node)
@@ -143,6 +149,15 @@ def test_every_encoding_and_both_compressed_formats(
     values = np.asarray(late[0].data)
     assert late[0].header.stamp.sec == 12
     assert values.min() >= 0 and values.max() <= 100
+    # the compact map of each frame decodes to its full map's C within the documented bound
+    probe.spin_until(lambda: len(graph.compacts) >= len(graph.maps), 10, 'compact maps')
+    compacts = {m.header.stamp.sec: m for m in map(read_compact_risk_costmap, graph.compacts)}
+    for full in graph.maps:
+        compact = compacts[full.header.stamp.sec]
+        assert compact.layers.compression == 'zlib'
+        exact, decoded = costmap_layer(full, 'cost'), compact_costmap_cost(compact)
+        bound = cost_error_bound(compact.layers.uncertainty_step, compact.risk_weight)
+        assert 0 < np.abs(decoded - exact).max() <= bound * (1 + 1e-4) + 1e-4
 
 
 def test_runtime_parameters_take_effect_and_bad_values_are_rejected(
