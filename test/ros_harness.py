@@ -40,7 +40,7 @@ def ros_env() -> dict[str, str]:
 class NodeProcess:
     """A process of the graph; its stdout and stderr go to a log file."""
 
-    def __init__(self, name: str, command: list[str]) -> None:
+    def __init__(self, name: str, command: list[str], env: dict[str, str] | None = None) -> None:
         self.executable = name
         self._log = tempfile.NamedTemporaryFile(  # noqa: SIM115 - closed in stop()
             prefix=f'{name}-', suffix='.log', delete=False
@@ -49,7 +49,7 @@ class NodeProcess:
             command,
             stdout=self._log,
             stderr=subprocess.STDOUT,
-            env=ros_env(),
+            env=ros_env() if env is None else env,
             start_new_session=True,
         )
 

@@ -14,20 +14,22 @@ class PublisherThread:
 
     A reliable DDS write can block on a slow or lost link (socket buffers full,
     retransmissions); on this thread it blocks only this topic. Jobs that were replaced before
-    they ran are counted in :attr:`superseded`; a job's exception goes to ``on_error``.
+    they ran are counted in :attr:`superseded`; a job returns the bytes it published
+    (:attr:`last_bytes`); a job's exception goes to ``on_error``.
     """
 
     def __init__(self, name: str, on_error: Callable[[str, Exception], None]) -> None:
         self.name = name
         self.superseded = 0
+        self.last_bytes = 0
         self._on_error = on_error
-        self._job: Callable[[], None] | None = None
+        self._job: Callable[[], int] | None = None
         self._wake = threading.Condition()
         self._stopping = False
         self._thread = threading.Thread(target=self._run, name=f'publish {name}', daemon=True)
         self._thread.start()
 
-    def submit(self, job: Callable[[], None]) -> None:
+    def submit(self, job: Callable[[], int]) -> None:
         """Run ``job`` next (replacing a job that has not started yet)."""
         with self._wake:
             if self._job is not None:
@@ -51,6 +53,6 @@ class PublisherThread:
                     return
                 job, self._job = self._job, None
             try:
-                job()
+                self.last_bytes = job()
             except Exception as exc:  # one failed publication must not end the thread
                 self._on_error(self.name, exc)

@@ -320,22 +320,25 @@ class SegmentationNode(Node):
         }
         # Serialized on the publisher threads; the arrays are this frame's own, never reused.
         self._map_threads['compact'].submit(
-            lambda: self._compact_pub.publish(
+            lambda: self._send(
+                self._compact_pub,
                 compact_risk_costmap_cdr(
                     header, geometry, compression=p['compact_compression'], **about
-                )
+                ),
             )
         )
         self._map_threads['grid'].submit(
-            lambda: self._grid_pub.publish(
+            lambda: self._send(
+                self._grid_pub,
                 occupancy_grid_cdr(
                     header, geometry, cost_to_occupancy(cost, p['occupancy_max_cost'])
-                )
+                ),
             )
         )
         self._map_threads['full'].submit(
-            lambda: self._full_pub.publish(
-                risk_costmap_cdr(header, geometry, class_cost=seg.class_cost, cost=cost, **about)
+            lambda: self._send(
+                self._full_pub,
+                risk_costmap_cdr(header, geometry, class_cost=seg.class_cost, cost=cost, **about),
             )
         )
         self._map_threads['debug'].submit(
@@ -343,6 +346,11 @@ class SegmentationNode(Node):
         )
         self._counts['processed'] += 1
         self._last_inference_ms = seg.inference_ms
+
+    @staticmethod
+    def _send(publisher: Any, data: bytes) -> int:
+        publisher.publish(data)
+        return len(data)
 
     def _publish_failed(self, topic: str, exc: Exception) -> None:
         self._bad_input(f'publish {topic}', f'could not publish the {topic} map: {exc}')
@@ -361,11 +369,11 @@ class SegmentationNode(Node):
         image: npt.NDArray[np.uint8],
         labels: npt.NDArray[np.uint8],
         uncertainty: npt.NDArray[np.float32],
-    ) -> None:
-        """Publish the debug images that somebody subscribes to."""
+    ) -> int:
+        """Publish the debug images that somebody subscribes to; 0 (their size is not kept)."""
         wanted = {n for n, pub in self._debug.items() if pub.get_subscription_count() > 0}
         if not wanted:
-            return
+            return 0
         colour = colorize(labels)
         if 'labels' in wanted:
             self._debug['labels'].publish(image_msg(header, labels, 'mono8'))
@@ -383,16 +391,17 @@ class SegmentationNode(Node):
             resized = cv2.resize(image, (labels.shape[1], labels.shape[0]))
             overlay = cv2.addWeighted(resized, 0.5, colour, 0.5, 0.0)
             self._debug['overlay'].publish(image_msg(header, overlay, 'rgb8'))
+        return 0
 
     def _publish_diagnostics(self) -> None:
         status = DiagnosticStatus(name=f'riskaware_nav: {self.get_name()}', hardware_id='camera')
         status.level = DiagnosticStatus.WARN if self._counts['bad_input'] else DiagnosticStatus.OK
         status.message = f'{self._counts["processed"]} frames, {self._counts["dropped"]} dropped'
         status.values = [KeyValue(key=k, value=str(v)) for k, v in self._counts.items()]
-        status.values += [
-            KeyValue(key=f'superseded_{name}', value=str(publisher.superseded))
-            for name, publisher in self._map_threads.items()
-        ]
+        for name, thread in self._map_threads.items():
+            status.values.append(KeyValue(key=f'superseded_{name}', value=str(thread.superseded)))
+            if name != 'debug':
+                status.values.append(KeyValue(key=f'bytes_{name}', value=str(thread.last_bytes)))
         status.values.append(KeyValue(key='inference_ms', value=f'{self._last_inference_ms:.1f}'))
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()

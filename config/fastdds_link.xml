@@ -1,0 +1,87 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<!--
+  Fast DDS profile for a UAV and a UGV on two hosts joined by a limited radio link
+  (README, "Two robots over a radio link"). In every process of both hosts:
+    export FASTRTPS_DEFAULT_PROFILES_FILE=<this file>
+    export RMW_FASTRTPS_PUBLICATION_MODE=AUTO   # else rmw_fastrtps makes every writer synchronous
+  Verified over a rate-limited veth pair between two network namespaces by
+  test/nodes/test_link.py and bench/bench_link.py (figures in BENCHMARKS.md).
+
+  - Shared memory (16 MiB segments) between the processes of one host, UDPv4 between hosts.
+  - UDP datagrams of at most 1400 bytes: a larger one is cut into IP fragments, and a radio that
+    loses one fragment loses the whole datagram.
+  - The two maps that cross the link (/risk_costmap and /risk_costmap/compact) are written
+    asynchronously through one flow controller that paces them below the radio's rate:
+    2000 bytes per 10 ms = 1.6 Mbit/s, for a 2 Mbit/s radio. Set it to about 80 % of your link.
+    Unpaced, a map's burst of datagrams overflowed the radio's queue (measured: tbf at 2 Mbit/s
+    dropped 2,100-2,900 packets in 5 s), and the repairs that followed took the whole link.
+    The compact map (the planner's) goes before the grid (HIGH_PRIORITY scheduler, priority
+    -1 against 1): plan p90 430-480 ms → 280-300 ms at 2 Mbit/s in bench_link. Other writers
+    (the full map for local consumers, diagnostics, ...) stay synchronous.
+-->
+<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <profiles>
+    <transport_descriptors>
+      <transport_descriptor>
+        <transport_id>riskaware_shm_large</transport_id>
+        <type>SHM</type>
+        <segment_size>16777216</segment_size>
+      </transport_descriptor>
+      <transport_descriptor>
+        <transport_id>riskaware_udp_link</transport_id>
+        <type>UDPv4</type>
+        <maxMessageSize>1400</maxMessageSize>
+      </transport_descriptor>
+    </transport_descriptors>
+    <participant profile_name="riskaware_nav_link" is_default_profile="true">
+      <rtps>
+        <userTransports>
+          <transport_id>riskaware_shm_large</transport_id>
+          <transport_id>riskaware_udp_link</transport_id>
+        </userTransports>
+        <useBuiltinTransports>false</useBuiltinTransports>
+        <flow_controller_descriptor_list>
+          <flow_controller_descriptor>
+            <name>riskaware_link</name>
+            <scheduler>HIGH_PRIORITY</scheduler>
+            <max_bytes_per_period>2000</max_bytes_per_period>
+            <period_ms>10</period_ms>
+          </flow_controller_descriptor>
+        </flow_controller_descriptor_list>
+      </rtps>
+    </participant>
+    <!-- rmw_fastrtps applies a data_writer profile named after the ROS topic. -->
+    <data_writer profile_name="/risk_costmap">
+      <qos>
+        <publishMode>
+          <kind>ASYNCHRONOUS</kind>
+          <flow_controller_name>riskaware_link</flow_controller_name>
+        </publishMode>
+      </qos>
+      <propertiesPolicy>
+        <properties>
+          <property>
+            <name>fastdds.sfc.priority</name>
+            <value>1</value>
+          </property>
+        </properties>
+      </propertiesPolicy>
+    </data_writer>
+    <data_writer profile_name="/risk_costmap/compact">
+      <qos>
+        <publishMode>
+          <kind>ASYNCHRONOUS</kind>
+          <flow_controller_name>riskaware_link</flow_controller_name>
+        </publishMode>
+      </qos>
+      <propertiesPolicy>
+        <properties>
+          <property>
+            <name>fastdds.sfc.priority</name>
+            <value>-1</value>
+          </property>
+        </properties>
+      </propertiesPolicy>
+    </data_writer>
+  </profiles>
+</dds>
