@@ -28,11 +28,15 @@ segmentation_node:
     altitude: 0.0                # > 0 with CameraInfo (nadir camera): resolution = altitude / fx
     occupancy_max_cost: 250.0    # cost C published as 99 in /risk_costmap (value = 99 * C / this)
     image_reliability: best_effort  # best_effort (sensor-data QoS) | reliable (lossless replay)
+    compact_compression: zlib    # zlib | none: the layers of /risk_costmap/compact (run-time)
 
 planner_node:
   ros__parameters:
-    map_source: auto      # auto (RiskCostMap on /risk_costmap/full when one arrived, else any
-                          # OccupancyGrid on /risk_costmap) | full | grid
+    map_source: auto      # full (/risk_costmap/full) | compact (/risk_costmap/compact, for a
+                          # radio link) | grid (any OccupancyGrid on /risk_costmap) | auto (all
+                          # three: the newest map, unless it is a less precise copy of the
+                          # current frame: full > compact > grid). Start-up only: only the
+                          # topics it needs are subscribed.
     connectivity: 8       # 4 | 8 neighbours
     diagonal: uniform     # uniform (a diagonal step costs the cell's cost, as in the paper) | sqrt2
     allow_unknown: false  # plan through OccupancyGrid -1 cells (at unknown_cost) instead of not at all
