@@ -12,13 +12,17 @@ about 9 ms to deserialize a 600-pose nav_msgs/Path, which a C++ consumer such as
 well under 1 ms.
 
 Run: scripts/with_env.sh python bench/bench_graph.py [--frames 10] [--one-process]
+     [--map-source auto|full|compact|grid] [--compression zlib|none]
 
 ``--one-process`` runs both nodes in one ``riskaware-nav graph`` process instead.
+``--map-source`` is the planner's (default ``full``: the RiskCostMap, as before the compact
+map existed); ``--compression`` the compact map's (``compact_compression``).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
 import statistics
 import sys
@@ -71,27 +75,40 @@ def planning_ms(msg: RiskCostMapFields, goal: PoseStamped) -> float:
     return 1000 * (time.perf_counter() - began)
 
 
+def ros_params(values: dict[str, object]) -> list[str]:
+    """``-p name:=value`` arguments."""
+    return [arg for k, v in values.items() for arg in ('-p', f'{k}:={json.dumps(v)}')]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument('--frames', type=int, default=10)
     parser.add_argument('--one-process', action='store_true', help='riskaware-nav graph')
+    parser.add_argument(
+        '--map-source', choices=('auto', 'full', 'compact', 'grid'), default='full'
+    )
+    parser.add_argument('--compression', choices=('zlib', 'none'), default='zlib')
     args = parser.parse_args()
+    seg_params = {'image_reliability': 'reliable', 'compact_compression': args.compression}
+    planner_params = {'start': list(START), 'map_source': args.map_source}
     rclpy.init()
     probe = Probe('bench_graph')
     if args.one_process:
         params = tempfile.NamedTemporaryFile('w', suffix='.yaml')  # noqa: SIM115 - closed below
         params.write(
-            'segmentation_node: {ros__parameters: {image_reliability: reliable}}\n'
-            f'planner_node: {{ros__parameters: {{start: {list(START)}}}}}\n'
+            json.dumps(
+                {
+                    'segmentation_node': {'ros__parameters': seg_params},
+                    'planner_node': {'ros__parameters': planner_params},
+                }
+            )
         )
         params.flush()
         cli = Path(shutil.which('riskaware-nav') or 'riskaware-nav')
         seg = planner = NodeProcess.python(cli, 'graph', '--params-file', params.name)
     else:
-        seg = NodeProcess.ros2_run(
-            'segmentation_node', '--ros-args', '-p', 'image_reliability:=reliable'
-        )
-        planner = NodeProcess.ros2_run('planner_node', '--ros-args', '-p', f'start:={list(START)}')
+        seg = NodeProcess.ros2_run('segmentation_node', '--ros-args', *ros_params(seg_params))
+        planner = NodeProcess.ros2_run('planner_node', '--ros-args', *ros_params(planner_params))
     try:
         images = probe.node.create_publisher(Image, '/uav/camera/image_raw', image_qos('reliable'))
         goal = probe.node.create_publisher(PoseStamped, '/goal_pose', 10)
