@@ -149,10 +149,13 @@ def test_every_encoding_and_both_compressed_formats(
     values = np.asarray(late[0].data)
     assert late[0].header.stamp.sec == 12
     assert values.min() >= 0 and values.max() <= 100
-    # the compact map of each frame decodes to its full map's C within the documented bound
-    probe.spin_until(lambda: len(graph.compacts) >= len(graph.maps), 10, 'compact maps')
+    # the compact map of a frame decodes to its full map's C within the documented bound (each
+    # map has its own keep-last-1 publisher and subscription: compare the frames both kept)
+    probe.spin_until(lambda: bool(graph.compacts), 10, 'a compact map')
     compacts = {m.header.stamp.sec: m for m in map(read_compact_risk_costmap, graph.compacts)}
-    for full in graph.maps:
+    both = [full for full in graph.maps if full.header.stamp.sec in compacts]
+    assert both
+    for full in both:
         compact = compacts[full.header.stamp.sec]
         assert compact.layers.compression == 'zlib'
         exact, decoded = costmap_layer(full, 'cost'), compact_costmap_cost(compact)
