@@ -5,6 +5,11 @@
   processes: the default shared-memory segment is 512 KiB and the UDP fallback loses fragments.
   This profile gives shared memory a 16 MiB segment and keeps UDP for discovery and for peers on
   other hosts. UDP on every interface: for a UAV and a UGV on one network.
+  Non-blocking UDP sends: a datagram that does not fit the socket's buffer is dropped (and
+  repaired by reliability) instead of blocking the write. rclpy holds the GIL while it
+  publishes, so a blocked write stalled the whole segmentation node (bench/bench_link.py,
+  10 Mbit/s: 7-9 of 36 frames processed; with non-blocking sends 36 of 36). For a limited
+  radio link use fastdds_link.xml.
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
@@ -17,6 +22,7 @@
       <transport_descriptor>
         <transport_id>riskaware_udp</transport_id>
         <type>UDPv4</type>
+        <non_blocking_send>true</non_blocking_send>
       </transport_descriptor>
     </transport_descriptors>
     <participant profile_name="riskaware_nav_large_data" is_default_profile="true">

@@ -9,7 +9,9 @@
 
   - Shared memory (16 MiB segments) between the processes of one host, UDPv4 between hosts.
   - UDP datagrams of at most 1400 bytes: a larger one is cut into IP fragments, and a radio that
-    loses one fragment loses the whole datagram.
+    loses one fragment loses the whole datagram. Non-blocking sends: a datagram that does not
+    fit the socket's buffer is dropped (and repaired) instead of blocking the write, which
+    would stall the whole segmentation node (rclpy holds the GIL while publishing).
   - The two maps that cross the link (/risk_costmap and /risk_costmap/compact) are written
     asynchronously through one flow controller that paces them below the radio's rate:
     2000 bytes per 10 ms = 1.6 Mbit/s, for a 2 Mbit/s radio. Set it to about 80 % of your link.
@@ -31,6 +33,7 @@
         <transport_id>riskaware_udp_link</transport_id>
         <type>UDPv4</type>
         <maxMessageSize>1400</maxMessageSize>
+        <non_blocking_send>true</non_blocking_send>
       </transport_descriptor>
     </transport_descriptors>
     <participant profile_name="riskaware_nav_link" is_default_profile="true">
