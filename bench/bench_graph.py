@@ -112,7 +112,7 @@ def main() -> None:
     try:
         images = probe.node.create_publisher(Image, '/uav/camera/image_raw', image_qos('reliable'))
         goal = probe.node.create_publisher(PoseStamped, '/goal_pose', 10)
-        arrivals: dict[str, dict[int, float]] = {'grid': {}, 'plan': {}}
+        arrivals: dict[str, dict[int, float]] = {'grid': {}, 'plan': {}, 'full': {}}
         maps: dict[int, RiskCostMapFields] = {}
         raw_maps: list[bytes] = []
 
@@ -134,9 +134,13 @@ def main() -> None:
         node.create_subscription(
             OccupancyGrid, '/risk_costmap', arrival('grid'), MAP_QOS, raw=True
         )
-        node.create_subscription(
-            RiskCostMap, '/risk_costmap/full', raw_maps.append, MAP_QOS, raw=True
-        )
+        record_full = arrival('full')
+
+        def on_full(raw: bytes) -> None:  # the bench's copy, for inference_ms and A*
+            record_full(raw)
+            raw_maps.append(raw)
+
+        node.create_subscription(RiskCostMap, '/risk_costmap/full', on_full, MAP_QOS, raw=True)
         node.create_subscription(PathMsg, '/plan', arrival('plan'), 10, raw=True)
         probe.wait_for_node('segmentation_node', seg, timeout=120)
         probe.wait_for_subscriber(images, seg)
@@ -167,7 +171,7 @@ def main() -> None:
                 sent = time.perf_counter()
                 images.publish(frame)
                 probe.spin_until(
-                    lambda s=sec: s in arrivals['plan'] and s in arrivals['grid'],
+                    lambda s=sec: all(s in arrivals[k] for k in ('plan', 'grid', 'full')),
                     120,
                     f'map and plan of frame {sec}',
                     seg,
