@@ -157,6 +157,25 @@ def occupancy_grid_cdr(
     return writer.data()
 
 
+def _costmap_head(
+    header: Header,
+    geometry: MapGeometry,
+    method: str,
+    measure: str,
+    num_samples: int,
+    risk_weight: float,
+) -> CdrWriter:
+    """A writer holding the fields both cost map messages begin with."""
+    writer = CdrWriter()
+    writer.header(header)
+    writer.map_info(geometry, header.stamp)
+    writer.string(method)
+    writer.string(measure)
+    writer.scalar('<H', num_samples)
+    writer.scalar('<f', risk_weight)
+    return writer
+
+
 def risk_costmap_cdr(
     header: Header,
     geometry: MapGeometry,
@@ -178,13 +197,7 @@ def risk_costmap_cdr(
     The fields go in the order of ``msg/RiskCostMap.msg``, the layers flipped into grid order
     (riskaware_nav.grid); ``class_costs`` are per class (+inf = not traversable).
     """
-    writer = CdrWriter()
-    writer.header(header)
-    writer.map_info(geometry, header.stamp)
-    writer.string(method)
-    writer.string(measure)
-    writer.scalar('<H', num_samples)
-    writer.scalar('<f', risk_weight)
+    writer = _costmap_head(header, geometry, method, measure, num_samples, risk_weight)
     for layer in (class_cost, uncertainty, cost):
         writer.array(image_to_grid(layer.astype(np.float32, copy=False)))
     writer.array(image_to_grid(labels.astype(np.uint8, copy=False)))
@@ -215,13 +228,7 @@ def compact_risk_costmap_cdr(
     ``class_costs`` are per class (+inf = not traversable).
     """
     layers = encode_layers(labels[::-1], uncertainty[::-1], compression)  # rows in grid order
-    writer = CdrWriter()
-    writer.header(header)
-    writer.map_info(geometry, header.stamp)
-    writer.string(method)
-    writer.string(measure)
-    writer.scalar('<H', num_samples)
-    writer.scalar('<f', risk_weight)
+    writer = _costmap_head(header, geometry, method, measure, num_samples, risk_weight)
     writer.strings(class_names)
     writer.array(np.asarray(class_costs, dtype=np.float32))
     writer.string(layers.compression)
