@@ -33,16 +33,42 @@ segmentation_node:
     image_reliability: best_effort  # best_effort (sensor-data QoS) | reliable (replay) (start-up)
     max_image_pixels: 16777216   # bigger frames (w x h, from the PNG/JPEG header) are skipped
     max_inference_time: 5.0      # s; a longer inference: /diagnostics WARN (done), ERROR (running)
+    compact_compression: zlib    # zlib | none: the layers of /risk_costmap/compact (run-time)
 
 planner_node:
   ros__parameters:
-    map_source: auto      # auto (RiskCostMap on /risk_costmap/full when one arrived, else any
-                          # OccupancyGrid on /risk_costmap) | full | grid
+    map_source: auto      # full (/risk_costmap/full) | compact (/risk_costmap/compact, for a
+                          # radio link) | grid (any OccupancyGrid on /risk_costmap) | auto (all
+                          # three: the newest map, unless it is a less precise copy of the
+                          # current frame: full > compact > grid). Start-up only: only the
+                          # topics it needs are subscribed.
     connectivity: 8       # 4 | 8 neighbours
     diagonal: uniform     # uniform (a diagonal step costs the cell's cost, as in the paper) | sqrt2
     allow_unknown: false  # plan through OccupancyGrid -1 cells (at unknown_cost) instead of not at all
     unknown_cost: 50.0    # cost of an unknown cell when allow_unknown is true (0.001..1e6)
     # start: [0.0, 0.0]   # map-frame start (x, y) until a /initialpose arrives
+
+# mapping_node: per-frame maps (/risk_costmap/full) placed by the camera's pose and fused into one
+# persistent map of an area: /fused/risk_costmap (OccupancyGrid), /fused/risk_costmap/full.
+# Plan on it with the planner remapped: -r risk_costmap/full:=fused/risk_costmap/full
+mapping_node:
+  ros__parameters:
+    fusion: bayesian             # latest | min_uncertainty (lowest V wins) | bayesian (start-up)
+    area_origin: [0.0, 0.0]      # map-frame (x, y) of the area's lower-left corner, m (start-up)
+    area_size: [100.0, 100.0]    # [width, height] of the area, m (start-up; memory: see README)
+    resolution: 0.2              # metres per fused cell (start-up)
+    frame_id: map                # frame of the poses and of the fused maps
+    pose_source: pose            # pose: PoseStamped of the optical frame on uav/camera/pose |
+                                 # odometry: nav_msgs/Odometry on uav/odom + the mount below (start-up)
+    mount_translation: [0.0, 0.0, 0.0]  # optical frame in the odometry's child frame, m
+    mount_rotation: [0.70710678, -0.70710678, 0.0, 0.0]  # its rotation [x, y, z, w]; default:
+                                 # nadir camera of a FLU body, image top towards the nose
+    pose_tolerance: 0.05         # s between a frame's stamp and the nearest pose
+    max_speed: 30.0              # m/s; a pose farther from the last one is a jump (rejected)
+    max_range: 150.0             # m; ground farther from the point below the camera is dropped
+    publish_rate: 1.0            # Hz, fused maps (only when a frame was fused) (start-up)
+    unknown_cost: -1.0           # cost of never-seen cells in /fused/risk_costmap/full; < 0 = +inf
+    occupancy_max_cost: 250.0    # cost C published as 99 in /fused/risk_costmap
 
 # evaluator_node: replays a bag into the graph (lossless: one frame at a time, matched by stamp,
 # every map checked against the requested settings) and writes the report of

@@ -13,6 +13,7 @@ from collections.abc import Callable, Sequence
 from typing import Literal, NamedTuple, TypeAlias
 
 from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
+from riskaware_nav.compact import COMPRESSIONS
 from riskaware_nav.images import MAX_IMAGE_PIXELS
 from riskaware_nav.sampler import METHODS, PRECISIONS
 from riskaware_nav.uncertainty import MEASURES
@@ -249,6 +250,13 @@ SEGMENTATION_PARAMETERS: tuple[Spec, ...] = (
         read_only=True,
     ),
     Spec(
+        'compact_compression',
+        'str',
+        'zlib',
+        'compression of /risk_costmap/compact',
+        choices=COMPRESSIONS,
+    ),
+    Spec(
         'max_image_pixels',
         'int',
         MAX_IMAGE_PIXELS,
@@ -271,7 +279,12 @@ SEGMENTATION_PARAMETERS: tuple[Spec, ...] = (
 
 PLANNER_PARAMETERS: tuple[Spec, ...] = (
     Spec(
-        'map_source', 'str', 'auto', 'which map topic to plan on', choices=('auto', 'full', 'grid')
+        'map_source',
+        'str',
+        'auto',
+        'which map topics to subscribe to and plan on',
+        choices=('auto', 'full', 'compact', 'grid'),
+        read_only=True,
     ),
     Spec(
         'connectivity',

@@ -26,11 +26,17 @@ from riskaware_nav.classes import AEROSCAPES_CLASSES, colorize
 from riskaware_nav.costmap import risk_aware_cost
 from riskaware_nav.grid import MapGeometry, check_geometry, cost_to_occupancy
 from riskaware_nav.images import ImageError, decode_compressed, decode_image
-from riskaware_nav.msg import RiskCostMap
+from riskaware_nav.msg import CompactRiskCostMap, RiskCostMap
 from riskaware_nav.nodes._main import run_node
-from riskaware_nav.nodes.cdr import occupancy_grid_cdr, read_image, risk_costmap_cdr
+from riskaware_nav.nodes.cdr import (
+    compact_risk_costmap_cdr,
+    occupancy_grid_cdr,
+    read_image,
+    risk_costmap_cdr,
+)
 from riskaware_nav.nodes.messages import MAP_QOS, image_msg, image_qos
 from riskaware_nav.nodes.parameters import declare_table
+from riskaware_nav.nodes.publisher_thread import PublisherThread
 from riskaware_nav.parameters import SEGMENTATION_PARAMETERS, ParameterError
 from riskaware_nav.sampler import Segmenter
 
@@ -74,7 +80,16 @@ class SegmentationNode(Node):
         self._focal_px: tuple[float, int] | None = None  # (fx, image width) from CameraInfo
 
         self._grid_pub = self.create_publisher(OccupancyGrid, 'risk_costmap', MAP_QOS)
+        self._compact_pub = self.create_publisher(
+            CompactRiskCostMap, 'risk_costmap/compact', MAP_QOS
+        )
         self._full_pub = self.create_publisher(RiskCostMap, 'risk_costmap/full', MAP_QOS)
+        # Each map goes out on its own thread, newest first: a write that blocks on a slow
+        # link holds up that topic only, and a map it could not send yet is replaced (keep last).
+        self._map_threads = {
+            name: PublisherThread(name, self._publish_failed)
+            for name in ('compact', 'grid', 'full', 'debug')
+        }
         self._debug = {
             name: self.create_publisher(Image, f'segmentation/{name}', 1)
             for name in ('labels', 'colour', 'uncertainty', 'uncertainty/heat_map', 'overlay')
@@ -241,32 +256,58 @@ class SegmentationNode(Node):
         geometry = check_geometry(
             MapGeometry(map_h, map_w, self._resolution(p, width, map_w), *p['origin'])
         )
-        self._full_pub.publish(
-            risk_costmap_cdr(
-                header,
-                geometry,
-                method=seg.method,
-                measure=p['uncertainty_measure'],
-                num_samples=seg.num_samples,
-                risk_weight=p['risk_weight'],
-                class_cost=seg.class_cost,
-                uncertainty=seg.uncertainty,
-                cost=cost,
-                labels=seg.labels,
-                class_names=AEROSCAPES_CLASSES,
-                class_costs=np.where(
-                    np.isin(np.arange(len(class_costs)), non_traversable), np.inf, class_costs
+        layer_costs = np.where(
+            np.isin(np.arange(len(class_costs)), non_traversable), np.inf, class_costs
+        )
+        about = {
+            'method': seg.method,
+            'measure': p['uncertainty_measure'],
+            'num_samples': seg.num_samples,
+            'risk_weight': p['risk_weight'],
+            'labels': seg.labels,
+            'uncertainty': seg.uncertainty,
+            'class_names': AEROSCAPES_CLASSES,
+            'class_costs': layer_costs,
+            'inference_ms': seg.inference_ms,
+        }
+        # Serialized on the publisher threads; the arrays are this frame's own, never reused.
+        self._map_threads['compact'].submit(
+            lambda: self._send(
+                self._compact_pub,
+                compact_risk_costmap_cdr(
+                    header, geometry, compression=p['compact_compression'], **about
                 ),
-                inference_ms=seg.inference_ms,
             )
         )
-        values = cost_to_occupancy(cost, p['occupancy_max_cost'])
-        self._grid_pub.publish(occupancy_grid_cdr(header, geometry, values))
-        if self._confidence_pub.get_subscription_count() > 0:
-            self._confidence_pub.publish(image_msg(header, seg.confidence, '32FC1'))
-        self._publish_debug(header, frame.image, seg.labels, seg.uncertainty)
+        self._map_threads['grid'].submit(
+            lambda: self._send(
+                self._grid_pub,
+                occupancy_grid_cdr(
+                    header, geometry, cost_to_occupancy(cost, p['occupancy_max_cost'])
+                ),
+            )
+        )
+        self._map_threads['full'].submit(
+            lambda: self._send(
+                self._full_pub,
+                risk_costmap_cdr(header, geometry, class_cost=seg.class_cost, cost=cost, **about),
+            )
+        )
+        self._map_threads['debug'].submit(
+            lambda: self._publish_debug(
+                header, frame.image, seg.labels, seg.uncertainty, seg.confidence
+            )
+        )
         self._counts['processed'] += 1
         self._last_inference_ms = seg.inference_ms
+
+    @staticmethod
+    def _send(publisher: Any, data: bytes) -> int:
+        publisher.publish(data)
+        return len(data)
+
+    def _publish_failed(self, topic: str, exc: Exception) -> None:
+        self._bad_input(f'publish {topic}', f'could not publish the {topic} map: {exc}')
 
     def _resolution(self, p: dict[str, Any], image_width: int, map_width: int) -> float:
         """Metres per map cell: from altitude / fx when both are known, else the parameter."""
@@ -282,11 +323,14 @@ class SegmentationNode(Node):
         image: npt.NDArray[np.uint8],
         labels: npt.NDArray[np.uint8],
         uncertainty: npt.NDArray[np.float32],
-    ) -> None:
-        """Publish the debug images that somebody subscribes to."""
+        confidence: npt.NDArray[np.float32],
+    ) -> int:
+        """Publish the debug images that somebody subscribes to; 0 (their size is not kept)."""
+        if self._confidence_pub.get_subscription_count() > 0:
+            self._confidence_pub.publish(image_msg(header, confidence, '32FC1'))
         wanted = {n for n, pub in self._debug.items() if pub.get_subscription_count() > 0}
         if not wanted:
-            return
+            return 0
         colour = colorize(labels)
         if 'labels' in wanted:
             self._debug['labels'].publish(image_msg(header, labels, 'mono8'))
@@ -304,6 +348,7 @@ class SegmentationNode(Node):
             resized = cv2.resize(image, (labels.shape[1], labels.shape[0]))
             overlay = cv2.addWeighted(resized, 0.5, colour, 0.5, 0.0)
             self._debug['overlay'].publish(image_msg(header, overlay, 'rgb8'))
+        return 0
 
     def _publish_diagnostics(self) -> None:
         """Publish the counts, and the watchdog: ERROR while an inference runs too long."""
@@ -329,17 +374,23 @@ class SegmentationNode(Node):
                 f'max_inference_time = {bound:g} s; ' + status.message
             )
         status.values = [KeyValue(key=k, value=str(v)) for k, v in self._counts.items()]
+        for name, thread in self._map_threads.items():
+            status.values.append(KeyValue(key=f'superseded_{name}', value=str(thread.superseded)))
+            if name != 'debug':
+                status.values.append(KeyValue(key=f'bytes_{name}', value=str(thread.last_bytes)))
         status.values.append(KeyValue(key='inference_ms', value=f'{self._last_inference_ms:.1f}'))
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self._diagnostics.publish(array)
 
     def destroy_node(self) -> None:
-        """Stop the inference thread (after its current frame, 5 s at most), then the node."""
+        """Stop the inference thread (after its frame, 5 s at most), the publishers, the node."""
         with self._wake:
             self._stopping = True
             self._wake.notify()
         self._worker.join(timeout=5.0)
+        for publisher in self._map_threads.values():
+            publisher.stop(timeout=1.0)
         super().destroy_node()
 
 

@@ -190,7 +190,6 @@ def test_planner_tolerance_errors_are_in_metres(planner: Planner) -> None:
 PLANNER_BAD = {
     'start': [1.0],
     'connectivity': 5,
-    'map_source': 'foo',
     'diagonal': 'x',
     'unknown_cost': math.nan,
 }
@@ -208,6 +207,17 @@ def test_planner_refuses_a_bad_parameter_at_start_up_as_at_run_time(
     text = value if isinstance(value, str) else str(value).lower()
     line = refusal_at_start_up('planner_node', '-p', f'{name}:={text}')
     assert line.endswith(result.reason), (line, result.reason)
+    assert planner.answers()
+
+
+def test_planner_map_source_is_checked_at_start_up_and_read_only_after(planner: Planner) -> None:
+    # It decides the subscriptions, so it cannot change at run time.
+    line = refusal_at_start_up('planner_node', '-p', 'map_source:=foo')
+    assert "map_source must be one of auto, full, compact, grid, got 'foo'" in line
+    (result,) = set_parameters(
+        planner.probe, planner.node, f'{NS[1:]}/planner_node', map_source='grid'
+    )
+    assert not result.successful and 'read-only parameter: map_source' in result.reason
     assert planner.answers()
 
 
@@ -421,9 +431,6 @@ def test_sigint_during_a_long_inference_exits_cleanly(
 
 
 def test_planner_refuses_a_grid_with_a_nan_resolution(planner: Planner) -> None:
-    assert set_parameters(
-        planner.probe, planner.node, f'{NS[1:]}/planner_node', map_source='grid'
-    )[0].successful
     grid = occupancy_grid_msg(header(), GEOMETRY, cost_to_occupancy(wall_map(), max_cost=150.0))
     grid.info.resolution = math.nan
     planner.grid.publish(grid)
@@ -436,9 +443,6 @@ def test_planner_refuses_a_grid_with_a_nan_resolution(planner: Planner) -> None:
         planner.node,
     )
     assert planner.answers()  # still the last good (full) map
-    assert set_parameters(
-        planner.probe, planner.node, f'{NS[1:]}/planner_node', map_source='auto'
-    )[0].successful
 
 
 # -- fuzz: random field values at every subscription and parameter ------------------------
@@ -571,7 +575,7 @@ def test_fuzz_segmentation_parameters(segmentation: Graph, spec: Spec, value: An
 
 
 @FUZZ
-@given(spec=st.sampled_from(PLANNER_PARAMETERS), value=VALUES)
+@given(spec=st.sampled_from([s for s in PLANNER_PARAMETERS if not s.read_only]), value=VALUES)
 def test_fuzz_planner_parameters(planner: Planner, spec: Spec, value: Any) -> None:
     results = set_parameters(
         planner.probe, planner.node, f'{NS[1:]}/planner_node', **{spec.name: value}
