@@ -212,8 +212,13 @@ def evaluate_flight(
     out = []
     for rule, fused in maps.items():
         ok, n = _accuracy(fused.labels, flight.world_labels)
-        summary = summarize(
-            setting, records[rule], [], baseline if rule != 'latest' else None, seed=seed
+        summary = summarize(  # one world, not frames: bootstrap over paths
+            setting,
+            records[rule],
+            [],
+            baseline if rule != 'latest' else None,
+            seed=seed,
+            ci_unit='path',
         )
         out.append(FusedResult(rule, ok / max(n, 1), fused.coverage(), summary))
     return FlightEvaluation(
@@ -239,8 +244,11 @@ def flight_report(evaluation: FlightEvaluation) -> str:
         return f'| {name} | ' + ' | '.join(values) + ' |'
 
     def diff(s: MethodSummary) -> str:
-        d = s.vs_deterministic
-        return '–' if d is None else f'{d.mean:+.3f} [{d.low:+.3f}, {d.high:+.3f}]'
+        c = s.vs_deterministic
+        if c is None:
+            return '–'
+        d = c.surprise
+        return f'{d.mean:+.3f} [{d.low:+.3f}, {d.high:+.3f}]'
 
     lines = [
         f'# Fused maps of {evaluation.bag.name}: {setting.label()}',

@@ -94,6 +94,8 @@ class SegmentationNode(Node):
             name: self.create_publisher(Image, f'segmentation/{name}', 1)
             for name in ('labels', 'colour', 'uncertainty', 'uncertainty/heat_map', 'overlay')
         }
+        # The top mean softmax probability per cell (32FC1), for calibration (evaluator_node).
+        self._confidence_pub = self.create_publisher(Image, 'segmentation/confidence', MAP_QOS)
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         # DDS keeps a few frames so every one reaches the callback: the node's own depth-1
         # slot does the dropping, and counts it.
@@ -292,7 +294,9 @@ class SegmentationNode(Node):
             )
         )
         self._map_threads['debug'].submit(
-            lambda: self._publish_debug(header, frame.image, seg.labels, seg.uncertainty)
+            lambda: self._publish_debug(
+                header, frame.image, seg.labels, seg.uncertainty, seg.confidence
+            )
         )
         self._counts['processed'] += 1
         self._last_inference_ms = seg.inference_ms
@@ -319,8 +323,11 @@ class SegmentationNode(Node):
         image: npt.NDArray[np.uint8],
         labels: npt.NDArray[np.uint8],
         uncertainty: npt.NDArray[np.float32],
+        confidence: npt.NDArray[np.float32],
     ) -> int:
         """Publish the debug images that somebody subscribes to; 0 (their size is not kept)."""
+        if self._confidence_pub.get_subscription_count() > 0:
+            self._confidence_pub.publish(image_msg(header, confidence, '32FC1'))
         wanted = {n for n, pub in self._debug.items() if pub.get_subscription_count() > 0}
         if not wanted:
             return 0
