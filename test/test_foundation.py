@@ -6,6 +6,7 @@ import ast
 import math
 import os
 import re
+import shlex
 import shutil
 import subprocess
 import sys
@@ -105,6 +106,17 @@ README_SECTION = '## Running on a ROS 2 Jazzy install'
 ROS_INSTALL = '# ROS install'
 """The README marks the lines that need ROS 2 itself (apt, rosdep, ros2 launch, rosbag2)."""
 COLCON_TESTS = ('test_costmap', 'test_grid')
+STOP_BACKGROUND_NODES = """
+pids=$(jobs -p)
+[ -z "$pids" ] && exit
+kill -TERM $pids 2>/dev/null
+for _ in $(seq 100); do kill -0 $pids 2>/dev/null || break; sleep 0.1; done
+for pid in $pids; do
+  kill -0 $pid 2>/dev/null && echo "node $pid survived SIGTERM for 10 s" && kill -KILL $pid
+done
+wait
+"""
+"""The README's `&` nodes get SIGTERM when the script ends; one still alive after 10 s is a bug."""
 
 
 def readme_commands() -> list[str]:
@@ -139,7 +151,7 @@ def workspace(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
         '.*_cache',
     )
     shutil.copytree(REPO, clone, ignore=ignore)
-    script = ['set -eo pipefail', "trap 'kill $(jobs -p) 2>/dev/null; wait' EXIT"]
+    script = ['set -eo pipefail', f'trap {shlex.quote(STOP_BACKGROUND_NODES)} EXIT']
     for line in readme_commands():
         line = line.replace('git clone <this repo> riskaware_nav', f'cp -a {clone} riskaware_nav')
         line = line.replace('fastdds_large_data.xml', 'fastdds_large_data_localhost.xml')
@@ -170,6 +182,7 @@ def test_the_readme_ros_install_commands_build_test_and_run_the_graph(
     ws, output = workspace
     assert 'Surprise factor' in output  # the evaluator's table: the graph scored the bag
     assert 'Traceback' not in output
+    assert 'survived SIGTERM' not in output
     share = ws / 'install' / 'riskaware_nav' / 'share' / 'riskaware_nav'
     for installed in (
         'config/riskaware_nav.yaml',
