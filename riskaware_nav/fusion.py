@@ -55,8 +55,7 @@ def _load_core() -> ctypes.CDLL:
         ctypes.c_int32,  # cols
         ctypes.c_int64,  # stride: the map's width
         ctypes.c_int32,  # classes
-        ctypes.c_void_p,  # valid (uint8, rows × cols)
-        ctypes.c_void_p,  # frame: float32 labels, cost, uncertainty per pixel
+        ctypes.c_void_p,  # frame: float32 label, cost, uncertainty, seen (> 0) per cell
         ctypes.c_int64,  # frame row stride (floats)
         ctypes.c_int64,  # frame pixel stride (floats)
         ctypes.c_void_p,  # class_costs
@@ -132,17 +131,20 @@ class FusedMap:
         return float(np.count_nonzero(self.known())) / self.labels.size
 
     def fuse(self, projection: Projection) -> int:
-        """Fuse one projected frame (layers: labels, L, V̂); return the number of cells it set."""
-        stack, valid = projection.stack, np.ascontiguousarray(projection.valid)
+        """Fuse one projected frame (layers: labels, L, V̂); return the number of cells it set.
+
+        A frame that sets no cell (none seen, or no finite layers) leaves the map as it was.
+        """
+        stack = projection.stack
         r0, c0, rows, cols = projection.window
-        if stack.dtype != np.float32 or stack.shape != (rows, cols, 3):
+        if stack.dtype != np.float32 or stack.shape != (rows, cols, 4):
             msg = (
-                f'a frame needs a {rows}×{cols}×3 float32 stack (labels, L, V̂), '
+                f'a frame needs a {rows}×{cols}×4 float32 stack (labels, L, V̂, seen), '
                 f'got {stack.shape} {stack.dtype}'
             )
             raise FusionError(msg)
-        if valid.shape != (rows, cols) or stack.strides[2] != stack.itemsize:
-            msg = f'frame mask {valid.shape} or layer layout does not fit {rows}×{cols}'
+        if stack.strides[2] != stack.itemsize or min(stack.strides) < 0:
+            msg = f'the layers of a {rows}×{cols} frame must be interleaved, got {stack.strides}'
             raise FusionError(msg)
         if r0 < 0 or c0 < 0 or r0 + rows > self.area.height or c0 + cols > self.area.width:
             msg = f'window {projection.window} does not lie inside the {self.area} map'
@@ -155,7 +157,6 @@ class FusedMap:
             cols,
             self.area.width,
             self.num_classes,
-            valid.ctypes.data,
             stack.ctypes.data,
             stack.strides[0] // stack.itemsize,
             stack.strides[1] // stack.itemsize,
@@ -169,7 +170,7 @@ class FusedMap:
                 else (None, 0)
             ),
         )
-        self.frames += 1
+        self.frames += updated > 0
         return int(updated)
 
     def layers(self) -> FusedLayers:

@@ -10,7 +10,7 @@ G = K Rᵀ [e₁ e₂ −t]. A pixel whose ray points at or above the horizon ha
 dropped; so is a ground point farther than ``max_range`` from the point below the camera.
 :func:`project_layers` resamples a frame's image-shaped layers into the window of an
 axis-aligned map (:mod:`riskaware_nav.grid`'s convention) that the frame covers, with one
-``cv2.warpPerspective`` per layer.
+``cv2.warpPerspective`` of all layers and a mask of the cells seen.
 """
 
 from __future__ import annotations
@@ -107,19 +107,25 @@ class Window(NamedTuple):
 
 
 class Projection(NamedTuple):
-    """A frame resampled into a map window: which cells it sees, and its layers there.
+    """A frame resampled into a map window: its layers there, and which cells it sees.
 
-    ``stack`` is rows × cols × layers float32 (uint8 labels are exact in float32).
+    ``stack`` is rows × cols × (layers + 1) float32 (uint8 labels are exact in float32): the
+    layers, then 1 in the cells the frame sees and 0 elsewhere.
     """
 
     window: Window
-    valid: NDArray[np.bool_]
     stack: NDArray[np.float32]
+
+    @property
+    def valid(self) -> NDArray[np.bool_]:
+        """The cells the frame sees."""
+        seen: NDArray[np.bool_] = self.stack[..., -1] > 0
+        return seen
 
     @property
     def layers(self) -> tuple[NDArray[np.float32], ...]:
         """The layers, as views of ``stack``."""
-        return tuple(self.stack[..., k] for k in range(self.stack.shape[2]))
+        return tuple(self.stack[..., k] for k in range(self.stack.shape[2] - 1))
 
 
 def camera_model(k: ArrayLike, height: int, width: int) -> CameraModel:
@@ -317,30 +323,28 @@ def project_layers(
     size = (window.cols, window.rows)
     flags = cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP
     # One warp of every layer at once (float32 channels hold uint8 labels exactly), plus a
-    # channel of ones that tells the pixels inside the image from the border.
-    stack = np.empty((camera.height, camera.width, len(layers) + 1), np.float32)
-    for k, layer in enumerate(layers):
-        stack[..., k] = layer
-    stack[..., -1] = 1.0
-    warped_stack = np.asarray(cv2.warpPerspective(stack, to_pixel, size, flags=flags), np.float32)
-    warped_stack = warped_stack.reshape(window.rows, window.cols, len(layers) + 1)
-    inside = warped_stack[..., -1]
+    # channel of ones that tells the pixels inside the image from the border: it becomes the
+    # projection's mask of the cells seen.
+    ones = np.ones((camera.height, camera.width), np.float32)
+    stack = cv2.merge([np.asarray(layer, np.float32) for layer in layers] + [ones])
+    warped = np.asarray(cv2.warpPerspective(stack, to_pixel, size, flags=flags), np.float32)
+    warped = warped.reshape(window.rows, window.cols, len(layers) + 1)
     # Depth and squared range are affine and convex in (c', r'): where they hold at the four
     # window corners they hold everywhere, and the per-cell test is skipped.
     cols = np.arange(window.cols, dtype=np.float64)[None, :]
     rows = np.arange(window.rows, dtype=np.float64)[:, None]
     corner_c = np.array([0.0, window.cols - 1.0, 0.0, window.cols - 1.0])
     corner_r = np.array([0.0, 0.0, window.rows - 1.0, window.rows - 1.0])
-    valid = inside > 0
+    seen = warped[..., -1]
     if not np.all(to_pixel[2, 0] * corner_c + to_pixel[2, 1] * corner_r + to_pixel[2, 2] > 0):
-        valid &= to_pixel[2, 0] * cols + to_pixel[2, 1] * rows + to_pixel[2, 2] > 0
+        seen[~(to_pixel[2, 0] * cols + to_pixel[2, 1] * rows + to_pixel[2, 2] > 0)] = 0.0
     x0 = to_ground[0, 2] - pose.position[0]
     y0 = to_ground[1, 2] - pose.position[1]
     reach = max_range * max_range
     if not np.all((x0 + res * corner_c) ** 2 + (y0 - res * corner_r) ** 2 <= reach):
         dx, dy = x0 + res * cols, y0 - res * rows
-        valid &= dx * dx + dy * dy <= reach
-    return Projection(window, valid, warped_stack[..., :-1])
+        seen[~(dx * dx + dy * dy <= reach)] = 0.0
+    return Projection(window, warped)
 
 
 def mounted_pose(

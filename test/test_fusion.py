@@ -21,8 +21,8 @@ CORNER = Window(0, 0, 2, 2)
 
 def frame(label: int, uncertainty: float, window: Window = CORNER) -> Projection:
     shape = (window.rows, window.cols)
-    layers = (label, [20.0, 5.0, 7.0][label], uncertainty)
-    return Projection(window, np.ones(shape, bool), np.tile(np.float32(layers), (*shape, 1)))
+    layers = (label, [20.0, 5.0, 7.0][label], uncertainty, 1.0)  # the last: seen
+    return Projection(window, np.tile(np.float32(layers), (*shape, 1)))
 
 
 def test_cells_never_seen_are_unknown_and_cost_the_unknown_cost() -> None:
@@ -76,7 +76,7 @@ def test_a_class_not_to_be_traversed_costs_infinity_in_every_rule() -> None:
 def test_invalid_cells_and_bad_layers_leave_the_map_alone() -> None:
     fused = FusedMap(AREA, 'latest', COSTS)
     projection = frame(0, 1.0)
-    projection.valid[0, 0] = False
+    projection.stack[0, 0, -1] = 0.0  # not seen
     projection.layers[2][0, 1] = np.nan
     assert fused.fuse(projection) == 2
     assert fused.labels[0, 0] == IGNORE_LABEL and fused.labels[0, 1] == IGNORE_LABEL

@@ -289,9 +289,6 @@ class MappingNode(Node):
         except ProjectionError as exc:
             self._skip('no_ground', f'{at}: {exc}')
             return
-        if not projection.valid.any():
-            self._skip('no_cells', f'{at}: no pixel of it lands in the area within max_range')
-            return
         class_costs = np.asarray(msg.class_costs, np.float32)
         try:
             if self._fused is None:
@@ -301,9 +298,15 @@ class MappingNode(Node):
                     f'{len(class_costs)} class costs, the map has {len(self._fused.class_costs)}'
                 )
             self._fused.class_costs = class_costs
-            self._fused.fuse(projection)
+            fused_cells = self._fused.fuse(projection)
         except FusionError as exc:
             self._skip('malformed', f'{at}: {exc}')
+            return
+        if not fused_cells:
+            self._skip(
+                'no_cells',
+                f'{at}: no pixel of it with finite layers lands in the area within max_range',
+            )
             return
         self._fuse_ms = 1e3 * (time.perf_counter() - started)
         self._meta = {
