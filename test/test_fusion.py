@@ -10,7 +10,15 @@ import pytest
 from riskaware_nav.classes import IGNORE_LABEL
 from riskaware_nav.fusion import FusedMap, FusionError
 from riskaware_nav.grid import MapGeometry
-from riskaware_nav.projection import Projection, Window
+from riskaware_nav.projection import (
+    CameraModel,
+    Projection,
+    Window,
+    camera_pose,
+    look_rotation,
+    project_layers,
+    quaternion_of,
+)
 
 AREA = MapGeometry(4, 4, 1.0, 0.0, 0.0)
 COSTS = np.array([20.0, 5.0, math.inf], np.float32)  # class 2 is not traversable
@@ -90,3 +98,57 @@ def test_memory_is_fixed_by_the_area() -> None:
 def test_an_unknown_rule_is_refused() -> None:
     with pytest.raises(FusionError, match="unknown fusion rule 'mean'"):
         FusedMap(AREA, 'mean', COSTS)
+
+
+def test_bayesian_matches_a_float64_reference_on_random_frames() -> None:
+    area = MapGeometry(30, 70, 1.0, 0.0, 0.0)  # rows longer than the core reads ahead
+    costs = np.array([20.0, 140.0, 5.0, 1.0, 90.0], np.float32)
+    rng = np.random.default_rng(3)
+    fused = FusedMap(area, 'bayesian', costs)
+    votes = np.zeros((30, 70, 5))
+    sums = np.zeros((3, 30, 70))
+    for _ in range(6):
+        labels = rng.integers(0, 5, (30, 70))
+        uncertainty = rng.uniform(0.0, 4.0, (30, 70)).astype(np.float32)
+        seen = rng.random((30, 70)) < 0.8
+        stack = np.stack([labels, costs[labels], uncertainty, seen], axis=-1).astype(np.float32)
+        assert fused.fuse(Projection(Window(0, 0, 30, 70), stack)) == np.count_nonzero(seen)
+        w = np.where(seen, 1.0 / (1.0 + uncertainty.astype(np.float64) ** 2), 0.0)
+        gained = np.take_along_axis(votes, labels[..., None], -1) + w[..., None]
+        np.put_along_axis(votes, labels[..., None], gained, -1)
+        sums += w * np.stack([np.ones_like(w), costs[labels], uncertainty**2 + costs[labels] ** 2])
+    known = sums[0] > 0
+    np.testing.assert_array_equal(fused.known(), known)
+    top = np.sort(votes, axis=-1)
+    clear = known & (top[..., -1] - top[..., -2] > 1e-4)  # no near-tie between two classes
+    np.testing.assert_array_equal(fused.labels[clear], votes.argmax(-1)[clear])
+    np.testing.assert_array_equal(fused.class_cost[known], costs[fused.labels[known]])
+    mean = sums[1][known] / sums[0][known]
+    spread = np.sqrt(np.maximum(sums[2][known] / sums[0][known] - mean**2, 0.0))
+    np.testing.assert_allclose(fused.uncertainty[known], spread, rtol=1e-3, atol=2e-2)
+
+
+def test_a_projected_frame_sets_exactly_the_cells_it_sees() -> None:
+    area = MapGeometry(400, 400, 0.5, -100.0, -100.0)
+    camera = CameraModel(100.0, 100.0, 79.5, 59.5, 120, 160)
+    tilted = camera_pose([0.0, 0.0, 50.0], quaternion_of(look_rotation(0.3, math.radians(30))))
+    labels = np.ones((120, 160), np.uint8)
+    layers = [labels, COSTS[labels], np.full((120, 160), 0.5, np.float32)]
+    projection = project_layers(camera, tilted, area, layers, max_range=40.0)
+    assert projection.stack.shape[2] == 4 and len(projection.layers) == 3
+    fused = FusedMap(area, 'bayesian', COSTS)
+    assert fused.fuse(projection) == np.count_nonzero(projection.valid) > 0
+    r0, c0, rows, cols = projection.window
+    np.testing.assert_array_equal(fused.known()[r0 : r0 + rows, c0 : c0 + cols], projection.valid)
+    assert fused.coverage() * 400 * 400 == np.count_nonzero(projection.valid)
+
+
+def test_a_frame_that_sets_no_cell_is_not_counted_and_a_stack_without_its_mask_is_refused() -> (
+    None
+):
+    fused = FusedMap(AREA, 'bayesian', COSTS)
+    unseen = frame(0, 1.0)
+    unseen.stack[..., -1] = 0.0
+    assert fused.fuse(unseen) == 0 and fused.frames == 0 and fused.coverage() == 0.0
+    with pytest.raises(FusionError, match=r'2×2×4 float32 stack \(labels, L, V̂, seen\)'):
+        fused.fuse(Projection(CORNER, frame(0, 1.0).stack[..., :3]))
