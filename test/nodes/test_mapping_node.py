@@ -142,6 +142,36 @@ def test_bad_frames_are_skipped_and_counted_by_reason_and_good_ones_still_fuse(
     assert node.alive()
 
 
+def test_a_frame_that_sees_no_cell_within_range_is_skipped_as_no_cells(
+    probe: Probe, processes: Processes, tmp_path: Path
+) -> None:
+    params = mapping_params(tmp_path, max_range=10.0)
+    node = processes.ros2_run('mapping_node', '--ros-args', '--params-file', str(params))
+    frames = probe.node.create_publisher(RiskCostMap, '/risk_costmap/full', MAP_QOS)
+    poses = probe.node.create_publisher(PoseStamped, '/uav/camera/pose', 10)
+    infos = probe.node.create_publisher(CameraInfo, '/uav/camera/camera_info', 1)
+    diagnostics = probe.collect(DiagnosticArray, '/diagnostics')
+    for publisher in (frames, poses, infos):
+        probe.wait_for_subscriber(publisher, node)
+    infos.publish(camera_info(60, 80, 50.0))
+    probe.spin_for(0.3)
+    # Pitched 53° towards +x+y from 30 m: the nearest ground it sees is 12 m away, inside the
+    # 10 m range's bounding box but beyond the range.
+    ahead = tuple(quaternion_of(look_rotation(math.pi / 4, math.radians(53))))
+    for sec, q in ((1, ahead), (2, NORTH_UP)):
+        poses.publish(pose_msg(sec, (20.0, 20.0, 30.0), q))
+        probe.spin_for(0.1)
+        frames.publish(frame_cdr(sec))
+        probe.spin_for(0.2)
+    probe.spin_until(
+        lambda: diagnostics_of(diagnostics).get('fused') == '1', 20, 'the nadir frame fused', node
+    )
+    counts = diagnostics_of(diagnostics)
+    assert counts['skipped_no_cells'] == '1'
+    assert 'within max_range' in counts['last_skip_reason']
+    assert node.alive()
+
+
 def test_odometry_with_the_default_mount_places_frames_like_a_nadir_camera_pose(
     probe: Probe, processes: Processes, tmp_path: Path
 ) -> None:
