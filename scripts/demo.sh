@@ -30,7 +30,10 @@ echo "demo: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, DDS on loopback, Fast DDS profile $(ba
 "$lib/segmentation_node" --ros-args --params-file "$params" -p image_reliability:=reliable \
   >"$out/segmentation_node.log" 2>&1 &
 pids+=($!)
-"$lib/planner_node" --ros-args --params-file "$params" >"$out/planner_node.log" 2>&1 &
+# map_source full: exact A* on the full map, as `riskaware-nav evaluate` plans (in auto a compact
+# map of the same frame may come first).
+"$lib/planner_node" --ros-args --params-file "$params" -p map_source:=full \
+  >"$out/planner_node.log" 2>&1 &
 pids+=($!)
 echo "demo: replaying $bag through segmentation_node and planner_node (logs in $out/)"
 "$lib/evaluator_node" --ros-args --params-file "$params" \

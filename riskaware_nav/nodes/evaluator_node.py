@@ -8,7 +8,8 @@ resent after a timeout, reported skipped if it never comes) and its confidence i
 the setting's pairs through the planner's plan_path service. Ground truth, controls and the
 κ = 0 rows are planned in-process on maps built from those answers; the ground-truth maps go on
 ``evaluation/ground_truth_map``, never on the live ``risk_costmap/full``. The report is that of
-``riskaware-nav evaluate`` for the same bag and seed.
+``riskaware-nav evaluate`` for the same bag and seed when the planner plans on the full map
+(``map_source: full``; in ``auto`` a frame's compact map, sent first, may answer a request).
 """
 
 from __future__ import annotations

@@ -36,7 +36,13 @@ def run(args: argparse.Namespace) -> int:
     if args.params_file:
         ros_args += ['--params-file', args.params_file]
     if args.bag:
-        ros_args += ['-p', f'evaluator_node:bag:={args.bag}']
+        # Exact A* on the full map, as `riskaware-nav evaluate` plans (see evaluator_node).
+        ros_args += [
+            '-p',
+            f'evaluator_node:bag:={args.bag}',
+            '-p',
+            'planner_node:map_source:=full',
+        ]
     keep_freed_memory()
     rclpy.init(args=ros_args)
     nodes: list[Node] = []

@@ -66,7 +66,9 @@ def test_the_node_and_the_command_write_the_same_report_for_the_same_bag_and_see
     seg = processes.ros2_run(
         'segmentation_node', '--ros-args', *namespace, '--params-file', str(namespaced)
     )
-    planner = processes.ros2_run('planner_node', '--ros-args', *namespace)
+    planner = processes.ros2_run(
+        'planner_node', '--ros-args', *namespace, '-p', 'map_source:=full'
+    )
     out = tmp_path / 'graph'
     common = {'pairs': '3', 'samples': '[2]', 'bootstraps': '[2]', 'seed': '4'}
     parameters = {
