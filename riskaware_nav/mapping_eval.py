@@ -56,7 +56,7 @@ if TYPE_CHECKING:
 
     from riskaware_nav.sampler import Segmenter
 
-__all__ = ['FlightEvaluation', 'FusedResult', 'evaluate_flight', 'flight_report']
+__all__ = ['FlightEvaluation', 'FusedResult', 'evaluate_flight']
 
 
 class FusedResult(NamedTuple):
@@ -70,7 +70,11 @@ class FusedResult(NamedTuple):
 
 @dataclass
 class FlightEvaluation:
-    """The result of :func:`evaluate_flight`; ``fuse_ms``: median projection + fusion time."""
+    """The result of :func:`evaluate_flight`; ``fuse_ms``: median projection + fusion time.
+
+    ``records``: every planned pair per rule (pair 0 keeps its path, for the plots);
+    ``world_labels``: the world's ground truth the fused maps are scored on.
+    """
 
     bag: Path
     setting: Setting
@@ -82,6 +86,8 @@ class FlightEvaluation:
     fuse_ms: dict[str, float]
     machine: dict[str, str]
     maps: dict[str, FusedMap]
+    records: dict[str, list[PathRecord]]
+    world_labels: NDArray[np.uint8]
 
 
 def _accuracy(predicted: NDArray[np.uint8], truth: NDArray[np.uint8]) -> tuple[int, int]:
@@ -199,6 +205,13 @@ def evaluate_flight(
     known = next(iter(maps.values())).known()
     traversable = (flight.world_labels != IGNORE_LABEL) & np.isfinite(world_cost)
     drawn = _long_pairs(known & traversable, pairs, distance, seed)
+    truth = Setting('ground_truth', 0.0, 0, 0)
+    optimal = [
+        PathRecord(truth, 0, 0, r._replace(path=None))
+        for r in evaluate_paths(
+            drawn, lambda a, b: plan(world_cost, a, b).path, world_cost, world_cost
+        )
+    ]
     records: dict[str, list[PathRecord]] = {}
     for rule, fused in maps.items():
         cost = fused.cost(setting.risk_weight)
@@ -207,7 +220,9 @@ def evaluate_flight(
             return plan(cost, start, goal).path  # noqa: B023 - called inside this iteration
 
         results = evaluate_paths(drawn, plan_fn, fused.class_cost, world_cost)
-        records[rule] = [PathRecord(setting, 0, 0, r._replace(path=None)) for r in results]
+        records[rule] = [
+            PathRecord(setting, 0, 0, r if r.pair == 0 else r._replace(path=None)) for r in results
+        ]
     baseline = records.get('latest')
     out = []
     for rule, fused in maps.items():
@@ -217,6 +232,7 @@ def evaluate_flight(
             records[rule],
             [],
             baseline if rule != 'latest' else None,
+            optimal,
             seed=seed,
             ci_unit='path',
         )
@@ -232,49 +248,6 @@ def evaluate_flight(
         {rule: 1e3 * float(np.median(times)) for rule, times in fuse_times.items()},
         machine(),
         maps,
+        records,
+        flight.world_labels,
     )
-
-
-def flight_report(evaluation: FlightEvaluation) -> str:
-    """The fused-map results as Markdown: one column per fusion rule."""
-    results = evaluation.results
-    setting, frames = evaluation.setting, evaluation.frames
-
-    def row(name: str, values: Sequence[str]) -> str:
-        return f'| {name} | ' + ' | '.join(values) + ' |'
-
-    def diff(s: MethodSummary) -> str:
-        c = s.vs_deterministic
-        if c is None:
-            return '–'
-        d = c.surprise
-        return f'{d.mean:+.3f} [{d.low:+.3f}, {d.high:+.3f}]'
-
-    lines = [
-        f'# Fused maps of {evaluation.bag.name}: {setting.label()}',
-        '',
-        f'Frames: {frames.total} in the bag, {frames.evaluated} fused, '
-        f'{len(frames.skipped)} skipped. Per-frame pixel accuracy: '
-        f'{evaluation.frame_accuracy:.3f} in the images, '
-        f'{evaluation.projected_frame_accuracy:.3f} projected onto the world (each frame alone). '
-        f'Paths at least {evaluation.min_distance:.0f} cells '
-        'long.',
-        '',
-        row('Measure', [r.rule for r in results]),
-        '|' + '---|' * (len(results) + 1),
-        row('Fused pixel accuracy', [f'{r.accuracy:.3f}' for r in results]),
-        row('Coverage', [f'{r.coverage:.3f}' for r in results]),
-        row(
-            'Projection + fusion, ms/frame', [f'{evaluation.fuse_ms[r.rule]:.2f}' for r in results]
-        ),
-        row('Expected cost', [f'{r.summary.mean_expected_cost:.1f}' for r in results]),
-        row('Actual cost', [f'{r.summary.mean_actual_cost:.1f}' for r in results]),
-        row('Surprise factor', [f'{r.summary.mean_surprise:.3f}' for r in results]),
-        row('95% CI', [f'[{r.summary.ci95[0]:.3f}, {r.summary.ci95[1]:.3f}]' for r in results]),
-        row('Δ surprise vs latest [95% CI]', [diff(r.summary) for r in results]),
-        row('Failed paths', [f'{r.summary.failed_paths}/{r.summary.paths}' for r in results]),
-        '',
-    ]
-    lines += [f'- skipped frame {s.index}: {s.reason}' for s in frames.skipped]
-    lines += ['', 'Machine: ' + ', '.join(f'{k} {v}' for k, v in evaluation.machine.items())]
-    return '\n'.join(lines) + '\n'

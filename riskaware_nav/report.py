@@ -15,21 +15,31 @@ from riskaware_nav.classes import AEROSCAPES_CLASSES, colorize
 from riskaware_nav.evaluation import METHODS, REFERENCE, perception_name
 
 if TYPE_CHECKING:
-    from collections.abc import Callable, Sequence
+    from collections.abc import Callable, Iterable, Sequence
     from pathlib import Path
 
     from numpy.typing import NDArray
 
-    from riskaware_nav.evaluation import Evaluation, MethodSummary, Perception
+    from riskaware_nav.evaluation import (
+        Evaluation,
+        FrameAccount,
+        MethodSummary,
+        PathRecord,
+        Perception,
+    )
+    from riskaware_nav.mapping_eval import FlightEvaluation
 
 __all__ = [
     'controls_table',
+    'flight_report_json',
+    'flight_report_markdown',
     'headline',
     'perception_table',
     'report_json',
     'report_markdown',
     'summary_table',
     'title',
+    'write_flight_report',
     'write_report',
 ]
 
@@ -116,20 +126,14 @@ def report_json(evaluation: Evaluation) -> dict[str, Any]:
         },
         'machine': evaluation.machine,
         'models': evaluation.models,
-        'frames': {
-            'total': evaluation.frames.total,
-            'evaluated': evaluation.frames.evaluated,
-            'skipped': [
-                {'index': s.index, 'stamp': s.stamp_ns, 'reason': s.reason}
-                for s in evaluation.frames.skipped
-            ],
-        },
+        'frames': _frames_json(evaluation.frames),
         'results': [_result_json(s) for s in evaluation.summaries],
         'perception': [_perception_json(p) for p in evaluation.perception],
     }
 
 
-def _result_json(summary: MethodSummary) -> dict[str, Any]:
+def _result_json(summary: MethodSummary, baseline: str = 'deterministic') -> dict[str, Any]:
+    """One setting's path metrics; the paired comparison is keyed ``vs_<baseline>``."""
     setting = summary.setting
     comparison = summary.vs_deterministic
     return {
@@ -153,7 +157,7 @@ def _result_json(summary: MethodSummary) -> dict[str, Any]:
         'mean_surprise': _number(summary.mean_surprise),
         'ci95': [_number(v) for v in summary.ci95],
         'median_surprise': _number(summary.median_surprise),
-        'vs_deterministic': None
+        f'vs_{baseline}': None
         if comparison is None
         else {
             'surprise_difference': comparison.surprise.mean,
@@ -199,8 +203,14 @@ def summary_table(evaluation: Evaluation) -> str:
     return _table(headline(evaluation))
 
 
-def _table(rows: Sequence[MethodSummary]) -> str:
-    header = ['Measure', *(title(s) for s in rows)]
+def _table(
+    rows: Sequence[MethodSummary],
+    titles: Sequence[str] | None = None,
+    baseline: str = 'deterministic',
+    before: Sequence[tuple[str, Sequence[str]]] = (),
+) -> str:
+    """Table I's rows for ``rows``; ``before``: (name, cells) rows put first."""
+    header = ['Measure', *(titles if titles is not None else [title(s) for s in rows])]
 
     def row(name: str, cell: Callable[[MethodSummary], str]) -> str:
         return f'| {name} | ' + ' | '.join(cell(s) for s in rows) + ' |'
@@ -208,11 +218,12 @@ def _table(rows: Sequence[MethodSummary]) -> str:
     lines = [
         '| ' + ' | '.join(header) + ' |',
         '|' + '---|' * len(header),
+        *(f'| {name} | ' + ' | '.join(cells) + ' |' for name, cells in before),
         row('Actual cost', lambda s: _fmt(s.mean_actual_cost, 1)),
         row('95% CI', lambda s: _ci(*s.actual_cost_ci95, digits=1)),
         row('Actual / ground-truth optimal', lambda s: _fmt(s.actual_to_optimal)),
-        row('Δ actual cost vs deterministic [95% CI]', lambda s: _difference(s, 'actual_cost')),
-        row('Cheaper than deterministic (win rate)', _win_rate),
+        row(f'Δ actual cost vs {baseline} [95% CI]', lambda s: _difference(s, 'actual_cost')),
+        row(f'Cheaper than {baseline} (win rate)', _win_rate),
         row('Expected cost', lambda s: _fmt(s.mean_expected_cost, 1)),
         row('E − A (mean)', lambda s: _fmt(s.signed_error, 1)),
         row(
@@ -221,7 +232,7 @@ def _table(rows: Sequence[MethodSummary]) -> str:
         row('Surprise factor (mean)', lambda s: _fmt(s.mean_surprise)),
         row('95% CI', lambda s: _ci(*s.ci95)),
         row('Surprise (median)', lambda s: _fmt(s.median_surprise)),
-        row('Δ surprise vs deterministic [95% CI]', lambda s: _difference(s, 'surprise')),
+        row(f'Δ surprise vs {baseline} [95% CI]', lambda s: _difference(s, 'surprise')),
         row('Failed paths', lambda s: f'{s.failed_paths}/{s.paths}'),
     ]
     return '\n'.join(lines)
@@ -441,32 +452,34 @@ CSV_FIELDS = (
 )
 
 
-def _write_csv(evaluation: Evaluation, path: Path) -> None:
+def _write_csv(path: Path, fields: Sequence[str], rows: Iterable[Sequence[object]]) -> None:
     with path.open('w', newline='') as stream:
         writer = csv.writer(stream)
-        writer.writerow(CSV_FIELDS)
-        for record in evaluation.records:
-            r, s = record.result, record.setting
-            writer.writerow(
-                [
-                    record.frame_index,
-                    record.stamp_ns,
-                    s.method,
-                    s.base,
-                    s.measure,
-                    s.risk_weight,
-                    s.num_samples,
-                    s.num_bootstraps,
-                    r.pair,
-                    *r.start,
-                    *r.goal,
-                    '' if r.error else repr(r.expected_cost),
-                    '' if r.error else repr(r.actual_cost),
-                    '' if r.error else repr(r.surprise),
-                    r.cells,
-                    r.error or '',
-                ]
-            )
+        writer.writerow(fields)
+        writer.writerows(rows)
+
+
+def _csv_row(record: PathRecord) -> list[object]:
+    """One path of :data:`CSV_FIELDS`; a failed path has empty costs and its error."""
+    r, s = record.result, record.setting
+    return [
+        record.frame_index,
+        record.stamp_ns,
+        s.method,
+        s.base,
+        s.measure,
+        s.risk_weight,
+        s.num_samples,
+        s.num_bootstraps,
+        r.pair,
+        *r.start,
+        *r.goal,
+        '' if r.error else repr(r.expected_cost),
+        '' if r.error else repr(r.actual_cost),
+        '' if r.error else repr(r.surprise),
+        r.cells,
+        r.error or '',
+    ]
 
 
 # Plots
@@ -644,22 +657,199 @@ def _qualitative(evaluation: Evaluation) -> Figure | None:
     return figure
 
 
-def write_report(evaluation: Evaluation, out_dir: Path) -> list[Path]:
-    """Write report.json, report.md, paths.csv and the plots to ``out_dir``; return the paths."""
+def _write_files(
+    out_dir: Path,
+    figures: dict[str, Figure],
+    data: dict[str, Any],
+    markdown: Callable[[Sequence[Path]], str],
+    fields: Sequence[str],
+    rows: Iterable[Sequence[object]],
+) -> list[Path]:
+    """Write the plots, report.json, report.md and paths.csv to ``out_dir``; return the paths."""
     out_dir.mkdir(parents=True, exist_ok=True)
     plots: list[Path] = []
-    figures = _sweep_plots(evaluation)
-    qualitative = _qualitative(evaluation)
-    if qualitative is not None:
-        figures['qualitative'] = qualitative
     for name, figure in figures.items():
         path = out_dir / f'{name}.png'
         figure.savefig(path, dpi=110)
         plots.append(path)
     json_path = out_dir / 'report.json'
-    json_path.write_text(json.dumps(report_json(evaluation), indent=2, allow_nan=False) + '\n')
+    json_path.write_text(json.dumps(data, indent=2, allow_nan=False) + '\n')
     md_path = out_dir / 'report.md'
-    md_path.write_text(report_markdown(evaluation, plots))
+    md_path.write_text(markdown(plots))
     csv_path = out_dir / 'paths.csv'
-    _write_csv(evaluation, csv_path)
+    _write_csv(csv_path, fields, rows)
     return [json_path, md_path, csv_path, *plots]
+
+
+def write_report(evaluation: Evaluation, out_dir: Path) -> list[Path]:
+    """Write report.json, report.md, paths.csv and the plots to ``out_dir``; return the paths."""
+    figures = _sweep_plots(evaluation)
+    qualitative = _qualitative(evaluation)
+    if qualitative is not None:
+        figures['qualitative'] = qualitative
+    return _write_files(
+        out_dir,
+        figures,
+        report_json(evaluation),
+        lambda plots: report_markdown(evaluation, plots),
+        CSV_FIELDS,
+        (_csv_row(r) for r in evaluation.records),
+    )
+
+
+# The flight report (riskaware-nav evaluate-flight)
+
+FLIGHT_CSV_FIELDS = ('rule', *CSV_FIELDS)
+
+
+def _frames_json(frames: FrameAccount) -> dict[str, Any]:
+    return {
+        'total': frames.total,
+        'evaluated': frames.evaluated,
+        'skipped': [
+            {'index': s.index, 'stamp': s.stamp_ns, 'reason': s.reason} for s in frames.skipped
+        ],
+    }
+
+
+def flight_report_json(evaluation: FlightEvaluation) -> dict[str, Any]:
+    """Return the fused-map report as JSON-ready data: one result per fusion rule."""
+    setting = evaluation.setting
+    return {
+        'bag': str(evaluation.bag),
+        'settings': {
+            'method': setting.method,
+            'measure': setting.measure if setting.method != 'ground_truth' else None,
+            'risk_weight': setting.risk_weight,
+            'num_samples': setting.num_samples,
+            'num_bootstraps': setting.num_bootstraps,
+            'pairs': len(next(iter(evaluation.records.values()), [])),
+            'min_distance_cells': evaluation.min_distance,
+            'surprise': 'actual',
+            'ci': 'bootstrap over paths',
+            'baseline_rule': 'latest',
+        },
+        'machine': evaluation.machine,
+        'frames': _frames_json(evaluation.frames),
+        'frame_accuracy': evaluation.frame_accuracy,
+        'projected_frame_accuracy': evaluation.projected_frame_accuracy,
+        'results': [
+            {
+                'rule': r.rule,
+                'fused_pixel_accuracy': r.accuracy,
+                'coverage': r.coverage,
+                'fuse_ms': evaluation.fuse_ms[r.rule],
+                **_result_json(r.summary, 'latest'),
+            }
+            for r in evaluation.results
+        ],
+    }
+
+
+def flight_report_markdown(evaluation: FlightEvaluation, plots: Sequence[Path] = ()) -> str:
+    """Return the fused-map ``report.md``: one column per fusion rule, frames, plots, machine."""
+    results = evaluation.results
+    setting, frames = evaluation.setting, evaluation.frames
+    table = _table(
+        [r.summary for r in results],
+        [r.rule for r in results],
+        'latest',
+        [
+            ('Fused pixel accuracy', [_fmt(r.accuracy) for r in results]),
+            ('Coverage', [_fmt(r.coverage) for r in results]),
+            (
+                'Projection + fusion, ms/frame',
+                [_fmt(evaluation.fuse_ms[r.rule], 2) for r in results],
+            ),
+        ],
+    )
+    lines = [
+        f'# Fused maps of {evaluation.bag.name}: {setting.label()}',
+        '',
+        f'Bag `{evaluation.bag}`: {frames.total} frames, {frames.evaluated} fused, '
+        f'{len(frames.skipped)} skipped. Per-frame pixel accuracy: '
+        f'{evaluation.frame_accuracy:.3f} in the images, '
+        f'{evaluation.projected_frame_accuracy:.3f} projected onto the world (each frame alone).',
+        '',
+        'The same start/goal pairs for every rule, drawn on covered traversable cells at least '
+        f'{evaluation.min_distance:.0f} cells apart, planned on the fused C = L + λ·V̂ (unknown '
+        "cells impassable); expected E = Σ fused L, actual A = Σ the world's ground-truth class "
+        'cost; surprise = ' + SURPRISE_TEXT['actual'] + '. 95% CIs: a bootstrap over paths; Δ: '
+        "paired difference to the `latest` rule's paths; / optimal: over the ground-truth "
+        'optimal paths of the same pairs.',
+        '',
+        table,
+        '',
+        '## Frames',
+        '',
+    ]
+    if frames.skipped:
+        lines += ['| Frame | Stamp (ns) | Skipped because |', '|---|---|---|']
+        lines += [f'| {s.index} | {s.stamp_ns} | {s.reason} |' for s in frames.skipped]
+    else:
+        lines.append(f'All {frames.total} frames were fused.')
+    if plots:
+        lines += ['', '## Plots', '']
+        lines += [f'![{p.stem}]({p.name})' for p in plots]
+    lines += ['', '## Machine', '']
+    lines += [f'- {key}: {value}' for key, value in evaluation.machine.items()]
+    return '\n'.join(lines) + '\n'
+
+
+def _fused_maps(evaluation: FlightEvaluation, uncertainty: bool) -> Figure:
+    """The world truth beside each rule's fused labels (or V̂), with each rule's path of pair 0."""
+    step = max(1, max(evaluation.world_labels.shape) // 800)  # at most ~800 pixels a side
+    panels: list[tuple[str | None, str, NDArray[Any], str | None]] = [
+        (None, 'world ground truth', colorize(evaluation.world_labels[::step, ::step]), None)
+    ]
+    for rule, fused in evaluation.maps.items():
+        if uncertainty:
+            panels.append((rule, f'{rule}: fused V̂', fused.uncertainty[::step, ::step], 'inferno'))
+        else:
+            labels = colorize(fused.labels[::step, ::step])
+            panels.append((rule, f'{rule}: fused labels', labels, None))
+    paths = {
+        rule: records[0].result.path
+        for rule, records in evaluation.records.items()
+        if records and records[0].result.path is not None
+    }
+    colours = dict(
+        zip(evaluation.records, ('#1f77b4', '#ff7f0e', '#2ca02c', '#d62728'), strict=False)
+    )
+    figure = Figure(figsize=(4.2 * len(panels), 4.6), layout='constrained')
+    axes_row = figure.subplots(1, len(panels), squeeze=False)[0]
+    for axes, (own, caption, picture, colour_map) in zip(axes_row, panels, strict=True):
+        shown = axes.imshow(picture, cmap=colour_map)
+        axes.set_title(caption)
+        axes.set_axis_off()
+        if colour_map is not None:
+            figure.colorbar(shown, ax=axes, shrink=0.7)
+        for rule, path in paths.items():
+            if own in (None, rule):
+                cells = path / step
+                axes.plot(cells[:, 1], cells[:, 0], color=colours.get(rule), lw=1.5, label=rule)
+                axes.plot(cells[0, 1], cells[0, 0], 'wo', ms=6, mec='k')
+                axes.plot(cells[-1, 1], cells[-1, 0], 'w*', ms=10, mec='k')
+    handles, labels = axes_row[0].get_legend_handles_labels()
+    if labels:
+        figure.legend(handles, labels, loc='outside lower center', ncols=len(labels))
+    return figure
+
+
+def write_flight_report(evaluation: FlightEvaluation, out_dir: Path) -> list[Path]:
+    """Write the fused-map report.json, report.md, paths.csv and plots; return the paths."""
+    return _write_files(
+        out_dir,
+        {
+            'fused_maps': _fused_maps(evaluation, uncertainty=False),
+            'fused_uncertainty': _fused_maps(evaluation, uncertainty=True),
+        },
+        flight_report_json(evaluation),
+        lambda plots: flight_report_markdown(evaluation, plots),
+        FLIGHT_CSV_FIELDS,
+        (
+            [rule, *_csv_row(record)]
+            for rule, records in evaluation.records.items()
+            for record in records
+        ),
+    )

@@ -13,7 +13,12 @@ from riskaware_nav.fusion import FUSION_RULES
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Add the ``evaluate-flight`` options."""
     parser.add_argument('bag', type=Path, help='flight bag (riskaware-nav synth-flight)')
-    parser.add_argument('--out', type=Path, required=True, help='output folder for report.md')
+    parser.add_argument(
+        '--out',
+        type=Path,
+        required=True,
+        help='output folder for report.json, report.md, paths.csv and plots',
+    )
     parser.add_argument('--method', choices=METHODS, default='dropout')
     parser.add_argument('--risk-weight', type=float, default=8.0, metavar='λ')
     parser.add_argument('--samples', type=int, default=5, metavar='T', help='dropout passes')
@@ -26,8 +31,9 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Evaluate, write report.md and print it."""
-    from riskaware_nav.mapping_eval import evaluate_flight, flight_report
+    """Evaluate, write the report files and print report.md."""
+    from riskaware_nav.mapping_eval import evaluate_flight
+    from riskaware_nav.report import write_flight_report
 
     uses = {'dropout': (1, 0), 'bootstrap': (0, 1), 'combined': (1, 1)}.get(args.method, (0, 0))
     weight = 0.0 if args.method in ('ground_truth', 'deterministic') else args.risk_weight
@@ -44,8 +50,6 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         max_range=args.max_range,
     )
-    text = flight_report(evaluation)
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / 'report.md').write_text(text)
-    print(text)
+    written = write_flight_report(evaluation, args.out)
+    print(written[1].read_text(), end='')
     return 0
