@@ -15,7 +15,8 @@ instead (V̂ = 0), which measures what projection and resampling alone lose. Per
   any frame's footprint, so every path is longer than a single frame), planned on the fused
   C = L + λ·V̂ (unknown cells impassable), expected = Σ fused L, actual = Σ the world's
   ground-truth class cost (:func:`riskaware_nav.evaluation.evaluate_paths`, summarised by
-  :func:`riskaware_nav.evaluation.summarize`, paired with the ``latest`` rule's paths).
+  :func:`riskaware_nav.evaluation.summarize`, paired with the ``latest`` rule's paths and
+  with the ground-truth optimal paths of the same pairs, planned on the world's cost).
 """
 
 from __future__ import annotations
@@ -73,7 +74,8 @@ class FlightEvaluation:
     """The result of :func:`evaluate_flight`; ``fuse_ms``: median projection + fusion time.
 
     ``records``: every planned pair per rule (pair 0 keeps its path, for the plots);
-    ``world_labels``: the world's ground truth the fused maps are scored on.
+    ``world_labels``: the world's ground truth the fused maps are scored on; ``seed``: the
+    pairs' seed.
     """
 
     bag: Path
@@ -88,6 +90,7 @@ class FlightEvaluation:
     maps: dict[str, FusedMap]
     records: dict[str, list[PathRecord]]
     world_labels: NDArray[np.uint8]
+    seed: int
 
 
 def _accuracy(predicted: NDArray[np.uint8], truth: NDArray[np.uint8]) -> tuple[int, int]:
@@ -250,4 +253,5 @@ def evaluate_flight(
         maps,
         records,
         flight.world_labels,
+        seed,
     )

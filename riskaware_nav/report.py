@@ -413,19 +413,33 @@ def report_markdown(evaluation: Evaluation, plots: Sequence[Path] = ()) -> str:
             f'{_fmt(s.mean_surprise)} | {_ci(*s.ci95)} | {_fmt(s.median_surprise)} | '
             f'{_difference(s, "surprise")} | {_fmt(s.inference_ms, 1)} |'
         )
-    lines += ['', '## Frames', '']
+    lines += ['']
+    lines += _closing(
+        frames,
+        'evaluated',
+        plots,
+        'Machine and models',
+        {**evaluation.machine, **evaluation.models},
+    )
+    return '\n'.join(lines) + '\n'
+
+
+def _closing(
+    frames: FrameAccount, done: str, plots: Sequence[Path], heading: str, facts: dict[str, str]
+) -> list[str]:
+    """The report's last sections: the skipped frames, the plots, the machine (and models)."""
+    lines = ['## Frames', '']
     if frames.skipped:
         lines += ['| Frame | Stamp (ns) | Skipped because |', '|---|---|---|']
         lines += [f'| {s.index} | {s.stamp_ns} | {s.reason} |' for s in frames.skipped]
     else:
-        lines.append(f'All {frames.total} frames were evaluated.')
+        lines.append(f'All {frames.total} frames were {done}.')
     if plots:
         lines += ['', '## Plots', '']
         lines += [f'![{p.stem}]({p.name})' for p in plots]
-    lines += ['', '## Machine and models', '']
-    lines += [f'- {key}: {value}' for key, value in evaluation.machine.items()]
-    lines += [f'- {key}: {value}' for key, value in evaluation.models.items()]
-    return '\n'.join(lines) + '\n'
+    lines += ['', f'## {heading}', '']
+    lines += [f'- {key}: {value}' for key, value in facts.items()]
+    return lines
 
 
 # paths.csv
@@ -724,6 +738,7 @@ def flight_report_json(evaluation: FlightEvaluation) -> dict[str, Any]:
             'num_samples': setting.num_samples,
             'num_bootstraps': setting.num_bootstraps,
             'pairs': len(next(iter(evaluation.records.values()), [])),
+            'seed': evaluation.seed,
             'min_distance_cells': evaluation.min_distance,
             'surprise': 'actual',
             'ci': 'bootstrap over paths',
@@ -780,19 +795,8 @@ def flight_report_markdown(evaluation: FlightEvaluation, plots: Sequence[Path] =
         '',
         table,
         '',
-        '## Frames',
-        '',
+        *_closing(frames, 'fused', plots, 'Machine', evaluation.machine),
     ]
-    if frames.skipped:
-        lines += ['| Frame | Stamp (ns) | Skipped because |', '|---|---|---|']
-        lines += [f'| {s.index} | {s.stamp_ns} | {s.reason} |' for s in frames.skipped]
-    else:
-        lines.append(f'All {frames.total} frames were fused.')
-    if plots:
-        lines += ['', '## Plots', '']
-        lines += [f'![{p.stem}]({p.name})' for p in plots]
-    lines += ['', '## Machine', '']
-    lines += [f'- {key}: {value}' for key, value in evaluation.machine.items()]
     return '\n'.join(lines) + '\n'
 
 

@@ -60,6 +60,7 @@ def test_evaluate_flight_writes_the_per_frame_report_files(bag: Path, tmp_path: 
     assert data['frames'] == {'total': 4, 'evaluated': 4, 'skipped': []}
     assert data['frame_accuracy'] == evaluation.frame_accuracy
     assert data['settings']['method'] == 'ground_truth' and data['settings']['pairs'] == 4
+    assert data['settings']['seed'] == 3
     by_rule = {r['rule']: r for r in data['results']}
     assert list(by_rule) == [r.rule for r in evaluation.results]
     for result in evaluation.results:
