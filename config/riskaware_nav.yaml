@@ -54,21 +54,23 @@ planner_node:
 mapping_node:
   ros__parameters:
     fusion: bayesian             # latest | min_uncertainty (lowest V wins) | bayesian (start-up)
-    area_origin: [0.0, 0.0]      # map-frame (x, y) of the area's lower-left corner, m (start-up)
-    area_size: [100.0, 100.0]    # [width, height] of the area, m (start-up; memory: see README)
-    resolution: 0.2              # metres per fused cell (start-up)
-    frame_id: map                # frame of the poses and of the fused maps
+    area_origin: [0.0, 0.0]      # map-frame (x, y) of the area's lower-left corner, m, finite (start-up)
+    area_size: [100.0, 100.0]    # [width, height] of the area, each 0.001..1e5 m (start-up)
+    resolution: 0.2              # metres per fused cell, 0.001..1000 (start-up); area_size /
+                                 # resolution: at most 50 000 000 cells (9 bytes a cell for latest
+                                 # and min_uncertainty, 73 for bayesian: at most 3.65 GB)
+    frame_id: map                # frame of the poses and of the fused maps (not empty)
     pose_source: pose            # pose: PoseStamped of the optical frame on uav/camera/pose |
                                  # odometry: nav_msgs/Odometry on uav/odom + the mount below (start-up)
-    mount_translation: [0.0, 0.0, 0.0]  # optical frame in the odometry's child frame, m
-    mount_rotation: [0.70710678, -0.70710678, 0.0, 0.0]  # its rotation [x, y, z, w]; default:
-                                 # nadir camera of a FLU body, image top towards the nose
-    pose_tolerance: 0.05         # s between a frame's stamp and the nearest pose
-    max_speed: 30.0              # m/s; a pose farther from the last one is a jump (rejected)
-    max_range: 150.0             # m; ground farther from the point below the camera is dropped
-    publish_rate: 1.0            # Hz, fused maps (only when a frame was fused) (start-up)
-    unknown_cost: -1.0           # cost of never-seen cells in /fused/risk_costmap/full; < 0 = +inf
-    occupancy_max_cost: 250.0    # cost C published as 99 in /fused/risk_costmap
+    mount_translation: [0.0, 0.0, 0.0]  # optical frame in the odometry's child frame, each -1000..1000 m
+    mount_rotation: [0.70710678, -0.70710678, 0.0, 0.0]  # its rotation [x, y, z, w], a unit quaternion;
+                                 # default: nadir camera of a FLU body, image top towards the nose
+    pose_tolerance: 0.05         # s between a frame's stamp and the nearest pose, 0..60
+    max_speed: 30.0              # m/s, 0.001..1e4; a pose farther from the last one is a jump (rejected)
+    max_range: 150.0             # m, 0.001..1e5; ground farther from the point below the camera is dropped
+    publish_rate: 1.0            # Hz, 0.001..100, fused maps (only when a frame was fused)
+    unknown_cost: -1.0           # cost of never-seen cells in /fused/risk_costmap/full; < 0 = +inf, else >= 0.001
+    occupancy_max_cost: 250.0    # cost C published as 99 in /fused/risk_costmap, 1e-6..1e6
 
 # evaluator_node: replays a bag into the graph (lossless: one frame at a time, matched by stamp,
 # every map checked against the requested settings) and writes the report of

@@ -39,10 +39,20 @@ if TYPE_CHECKING:
     from riskaware_nav.grid import MapGeometry
     from riskaware_nav.projection import Projection
 
-__all__ = ['FUSION_RULES', 'FusedLayers', 'FusedMap', 'FusionError']
+__all__ = ['FUSION_RULES', 'FusedLayers', 'FusedMap', 'FusionError', 'bytes_per_cell']
 
 FUSION_RULES = ('latest', 'min_uncertainty', 'bayesian')
 """The rules, in the order of the compiled core's rule codes."""
+
+
+def _state_floats(num_classes: int) -> int:
+    """Floats per cell of the bayesian state: the votes, Σw, ΣwL, Σw(V̂² + L²), padded to 16."""
+    return -(-(num_classes + 3) // 16) * 16
+
+
+def bytes_per_cell(rule: str, num_classes: int) -> int:
+    """Bytes a :class:`FusedMap` holds per cell under ``rule`` (label, L and V̂, the state)."""
+    return 9 + (4 * _state_floats(num_classes) if rule == 'bayesian' else 0)
 
 
 def _load_core() -> ctypes.CDLL:
@@ -108,10 +118,8 @@ class FusedMap:
         self.uncertainty = np.full(shape, np.nan, np.float32)
         self.frames = 0
         if rule == 'bayesian':
-            # Per cell, together (one cache line for 12 classes): the class votes, Σw, ΣwL and
-            # Σw(V̂² + L²), padded to a multiple of 16 floats.
-            width = -(-(num_classes + 3) // 16) * 16
-            self._state = np.full((*shape, width), 0.0, np.float32)
+            # Per cell, together (one cache line for 12 classes).
+            self._state = np.full((*shape, _state_floats(num_classes)), 0.0, np.float32)
 
     @property
     def nbytes(self) -> int:

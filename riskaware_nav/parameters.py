@@ -14,12 +14,16 @@ from typing import Literal, NamedTuple, TypeAlias
 
 from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
 from riskaware_nav.compact import COMPRESSIONS
+from riskaware_nav.fusion import FUSION_RULES, bytes_per_cell
 from riskaware_nav.images import MAX_IMAGE_PIXELS
+from riskaware_nav.projection import PoseError, rotation_of
 from riskaware_nav.sampler import METHODS, PRECISIONS
 from riskaware_nav.uncertainty import MEASURES
 
 __all__ = [
+    'MAPPING_PARAMETERS',
     'MAX_COST',
+    'MAX_FUSED_CELLS',
     'MAX_MAP_SIDE',
     'MAX_NUM_BOOTSTRAPS',
     'MAX_NUM_SAMPLES',
@@ -29,6 +33,7 @@ __all__ = [
     'ParameterError',
     'Spec',
     'Value',
+    'area_problem',
     'check',
     'constraint',
 ]
@@ -300,3 +305,117 @@ PLANNER_PARAMETERS: tuple[Spec, ...] = (
     Spec('start', 'float_array', None, 'start (x, y) until /initialpose', 'm', length=2),
 )
 """planner_node's parameters (config/riskaware_nav.yaml documents each one)."""
+
+MAX_FUSED_CELLS = 50_000_000
+"""Most cells of mapping_node's fused map: 450 MB at 9 bytes a cell (``latest``,
+``min_uncertainty``), 3.65 GB at 73 (``bayesian``, 12 classes; :func:`fusion.bytes_per_cell`)."""
+
+
+def area_problem(area_size: Sequence[float], resolution: float, fusion: str) -> str | None:
+    """Why an area of ``area_size`` [width, height] m at ``resolution`` m is refused, or None."""
+    width, height = (round(side / resolution) for side in area_size)
+    if 1 <= width * height <= MAX_FUSED_CELLS and min(width, height) >= 1:
+        return None
+    per_cell = bytes_per_cell(fusion, len(AEROSCAPES_CLASSES))
+    return (
+        f'area_size {area_size[0]:g} × {area_size[1]:g} m at resolution {resolution:g} m is '
+        f'{width} × {height} cells, must be 1..{MAX_FUSED_CELLS} cells ({per_cell} bytes a '
+        f'cell with {fusion} fusion: at most {MAX_FUSED_CELLS * per_cell / 1e6:.0f} MB)'
+    )
+
+
+def _unit_quaternion_rule(value: Value) -> str | None:
+    try:
+        rotation_of(value)  # type: ignore[arg-type]
+    except PoseError as exc:
+        return str(exc)
+    return None
+
+
+def _unknown_cost_rule(value: Value) -> str | None:
+    cost = float(value)  # type: ignore[arg-type]
+    return None if cost < 0 or cost >= 1e-3 else 'must be < 0 (+inf) or >= 0.001'
+
+
+MAPPING_PARAMETERS: tuple[Spec, ...] = (
+    Spec('fusion', 'str', 'bayesian', 'fusion rule', choices=FUSION_RULES, read_only=True),
+    Spec(
+        'area_origin',
+        'float_array',
+        [0.0, 0.0],
+        "map (x, y) of the area's lower-left corner",
+        'm',
+        length=2,
+        read_only=True,
+    ),
+    Spec(
+        'area_size',
+        'float_array',
+        [100.0, 100.0],
+        '[width, height] of the fused area',
+        'm',
+        low=1e-3,
+        high=1e5,
+        length=2,
+        read_only=True,
+    ),
+    Spec(
+        'resolution',
+        'float',
+        0.2,
+        'fused cell size',
+        'm',
+        low=1e-3,
+        high=1e3,
+        read_only=True,
+        rule_text=f'at most {MAX_FUSED_CELLS} cells over area_size',
+    ),
+    Spec('frame_id', 'str', 'map', 'frame of the poses and the fused maps', rule=_frame_id_rule),
+    Spec(
+        'pose_source',
+        'str',
+        'pose',
+        'PoseStamped on uav/camera/pose or Odometry on uav/odom',
+        choices=('pose', 'odometry'),
+        read_only=True,
+    ),
+    Spec(
+        'mount_translation',
+        'float_array',
+        [0.0, 0.0, 0.0],
+        "optical frame's (x, y, z) in the odometry's child frame",
+        'm',
+        low=-1e3,
+        high=1e3,
+        length=3,
+    ),
+    Spec(
+        'mount_rotation',
+        'float_array',
+        [0.70710678, -0.70710678, 0.0, 0.0],
+        "optical frame's rotation [x, y, z, w] in the odometry's child frame",
+        low=-1.0,
+        high=1.0,
+        length=4,
+        rule=_unit_quaternion_rule,
+        rule_text='a unit quaternion',
+    ),
+    Spec(
+        'pose_tolerance', 'float', 0.05, 'most time between a frame and its pose', 's', 0.0, 60.0
+    ),
+    Spec('max_speed', 'float', 30.0, 'a faster pose change is a jump', 'm/s', 1e-3, 1e4),
+    Spec('max_range', 'float', 150.0, 'farther ground is dropped', 'm', 1e-3, 1e5),
+    Spec('publish_rate', 'float', 1.0, 'fused maps per second', 'Hz', 1e-3, 100.0),
+    Spec(
+        'unknown_cost',
+        'float',
+        -1.0,
+        'cost of never-seen cells in the full map; < 0 = +inf',
+        low=-MAX_COST,
+        high=MAX_COST,
+        rule=_unknown_cost_rule,
+        rule_text='< 0 or >= 0.001',
+    ),
+    Spec('occupancy_max_cost', 'float', 250.0, 'cost C published as 99', low=1e-6, high=MAX_COST),
+)
+"""mapping_node's parameters (config/riskaware_nav.yaml documents each one)."""

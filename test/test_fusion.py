@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from riskaware_nav.classes import IGNORE_LABEL
-from riskaware_nav.fusion import FusedMap, FusionError
+from riskaware_nav.fusion import FUSION_RULES, FusedMap, FusionError, bytes_per_cell
 from riskaware_nav.grid import MapGeometry
 from riskaware_nav.projection import (
     CameraModel,
@@ -93,6 +93,11 @@ def test_invalid_cells_and_bad_layers_leave_the_map_alone() -> None:
 def test_memory_is_fixed_by_the_area() -> None:
     assert FusedMap(AREA, 'latest', COSTS).nbytes == 16 * 9
     assert FusedMap(AREA, 'bayesian', COSTS).nbytes == 16 * (9 + 4 * 16)  # 3 + 3 padded
+    for rule in FUSION_RULES:  # what the mapping node's cell bound is stated in
+        for classes in (3, 12, 14):
+            fused = FusedMap(AREA, rule, np.ones(classes, np.float32))
+            assert fused.nbytes == 16 * bytes_per_cell(rule, classes)
+    assert bytes_per_cell('bayesian', 12) == 73 and bytes_per_cell('latest', 12) == 9
 
 
 def test_an_unknown_rule_is_refused() -> None:

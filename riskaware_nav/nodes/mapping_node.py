@@ -12,19 +12,20 @@ import numpy.typing as npt
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo
 from std_msgs.msg import Header
 
-from riskaware_nav.fusion import FUSION_RULES, FusedMap, FusionError
+from riskaware_nav.fusion import FusedMap, FusionError
 from riskaware_nav.grid import MapGeometry, cost_to_occupancy
 from riskaware_nav.msg import RiskCostMap
 from riskaware_nav.nodes._main import run_node
 from riskaware_nav.nodes.cdr import occupancy_grid_cdr, read_risk_costmap, risk_costmap_cdr
 from riskaware_nav.nodes.messages import MAP_QOS, costmap_layer, stamp_ns
+from riskaware_nav.nodes.parameters import declare_table
+from riskaware_nav.parameters import MAPPING_PARAMETERS, area_problem
 from riskaware_nav.poses import NoPoseError, PoseBuffer, PoseJumpError
 from riskaware_nav.projection import (
     CameraModel,
@@ -37,29 +38,10 @@ from riskaware_nav.projection import (
     project_layers,
 )
 
-#: Parameters and their defaults; config/riskaware_nav.yaml documents each one.
-PARAMETERS: dict[str, Any] = {
-    'fusion': 'bayesian',
-    'area_origin': [0.0, 0.0],
-    'area_size': [100.0, 100.0],
-    'resolution': 0.2,
-    'frame_id': 'map',
-    'pose_source': 'pose',
-    'mount_translation': [0.0, 0.0, 0.0],
-    'mount_rotation': [0.70710678, -0.70710678, 0.0, 0.0],
-    'pose_tolerance': 0.05,
-    'max_speed': 30.0,
-    'max_range': 150.0,
-    'publish_rate': 1.0,
-    'unknown_cost': -1.0,
-    'occupancy_max_cost': 250.0,
-}
 PENDING = 8
 """Frames that may wait for a pose newer than their stamp (poses can arrive after the map)."""
 POSE_WAIT = 1.0
 """Seconds a frame waits for such a pose before it is skipped (no_pose)."""
-STARTUP_ONLY = ('fusion', 'area_origin', 'area_size', 'resolution', 'pose_source', 'publish_rate')
-MAX_CELLS = 50_000_000
 SKIP_REASONS = (
     'malformed',
     'no_camera_info',
@@ -86,21 +68,10 @@ class MappingNode(Node):
 
     def __init__(self) -> None:
         super().__init__('mapping_node')
-        for name, default in PARAMETERS.items():
-            self.declare_parameter(name, default)
-        for name in PARAMETERS:
-            reason = self._invalid(name, self._value(name))
-            if reason:
-                raise ValueError(f'invalid parameter: {reason}')
+        declare_table(self, MAPPING_PARAMETERS, self._invalid)
         (x0, y0), (width_m, height_m) = self._value('area_origin'), self._value('area_size')
         res = self._value('resolution')
         self._area = MapGeometry(round(height_m / res), round(width_m / res), res, x0, y0)
-        if self._area.height * self._area.width > MAX_CELLS:
-            raise ValueError(
-                f'invalid parameter: area_size {width_m:g} × {height_m:g} m at resolution '
-                f'{res:g} m is {self._area.width} × {self._area.height} cells, more than '
-                f'{MAX_CELLS}'
-            )
         self._fused: FusedMap | None = None  # made from the first frame's class costs
         self._poses = PoseBuffer(self._value('pose_tolerance'), self._value('max_speed'))
         self._camera: CameraModel | None = None
@@ -133,9 +104,9 @@ class MappingNode(Node):
         else:
             self.create_subscription(Odometry, 'uav/odom', self._on_odometry, 100)
         self.create_subscription(CameraInfo, 'uav/camera/camera_info', self._on_camera_info, 1)
-        self.create_timer(1.0 / self._value('publish_rate'), self._publish)
+        self._publish_timer = self.create_timer(1.0 / self._value('publish_rate'), self._publish)
         self.create_timer(1.0, self._publish_diagnostics)
-        self.add_on_set_parameters_callback(self._check_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
         self.get_logger().info(
             f'ready: {self._value("fusion")} fusion of a {width_m:g} × {height_m:g} m area at '
             f'({x0:g}, {y0:g}), {self._area.width} × {self._area.height} cells of {res:g} m'
@@ -146,43 +117,22 @@ class MappingNode(Node):
     def _value(self, name: str) -> Any:
         return self.get_parameter(name).value
 
-    def _check_parameters(self, params: list[Parameter]) -> SetParametersResult:
+    def _invalid(self, name: str, value: Any) -> str | None:
+        """Why ``value`` is refused beyond the table: an area of too many cells, or None."""
+        if name != 'resolution':
+            return None
+        return area_problem(self._value('area_size'), value, self._value('fusion'))
+
+    def _apply_parameters(self, params: list[Parameter]) -> None:
+        """Apply accepted run-time changes that the node holds outside its parameters."""
         for p in params:
-            reason = self._invalid(p.name, p.value)
-            if reason:
-                return SetParametersResult(successful=False, reason=reason)
-        for p in params:  # accepted: the pose checks read their parameters here
             if p.name == 'pose_tolerance':
                 self._poses.tolerance = p.value
             elif p.name == 'max_speed':
                 self._poses.max_speed = p.value
-        return SetParametersResult(successful=True)
-
-    def _invalid(self, name: str, value: Any) -> str | None:
-        """Why a parameter value is rejected, or None."""
-        if name in STARTUP_ONLY and hasattr(self, '_area'):
-            return f'{name} is read at start-up only'
-        if name == 'fusion' and value not in FUSION_RULES:
-            return f'fusion must be one of {FUSION_RULES}, got {value!r}'
-        if name == 'pose_source' and value not in ('pose', 'odometry'):
-            return f"pose_source must be 'pose' or 'odometry', got {value!r}"
-        if name == 'area_origin' and (len(value) != 2 or not all(map(math.isfinite, value))):
-            return f'area_origin must be [x, y] in metres, got {list(value)}'
-        if name == 'area_size' and (len(value) != 2 or not all(0 < v < math.inf for v in value)):
-            return f'area_size must be [width, height] > 0 in metres, got {list(value)}'
-        if name == 'mount_translation' and len(value) != 3:
-            return f'mount_translation must be [x, y, z] in metres, got {list(value)}'
-        if name == 'mount_rotation':
-            try:
-                camera_pose([0.0, 0.0, 0.0], value)
-            except PoseError as exc:
-                return f'mount_rotation [x, y, z, w]: {exc}'
-        positive = ('resolution', 'max_speed', 'max_range', 'publish_rate', 'occupancy_max_cost')
-        if name in positive and not (0 < value < math.inf):
-            return f'{name} must be positive, got {value}'
-        if name == 'pose_tolerance' and not (0 <= value < math.inf):
-            return f'pose_tolerance must be >= 0 s, got {value}'
-        return None
+            elif p.name == 'publish_rate':
+                self._publish_timer.timer_period_ns = round(1e9 / p.value)
+                self._publish_timer.reset()
 
     # -- input ------------------------------------------------------------------------------
 
