@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +15,7 @@ from nav_msgs.msg import Path as PathMsg
 from riskaware_nav.msg import RiskCostMap
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
+from test_hardening import refusal_at_start_up, set_parameters
 
 from riskaware_nav.bags import Frame, read_frames
 from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
@@ -21,6 +23,7 @@ from riskaware_nav.flight import lawnmower, make_world, pinhole, read_flight, wr
 from riskaware_nav.grid import MapGeometry, grid_to_image
 from riskaware_nav.nodes.cdr import read_risk_costmap, risk_costmap_cdr
 from riskaware_nav.nodes.messages import MAP_QOS, image_msg, image_qos
+from riskaware_nav.parameters import MAX_FUSED_CELLS
 from riskaware_nav.projection import look_rotation, quaternion_of
 from ros_harness import Probe, Processes
 
@@ -199,6 +202,51 @@ def test_odometry_with_the_default_mount_places_frames_like_a_nadir_camera_pose(
     assert (values >= 0).sum() == 80 * 72
     vegetation = 99 * (5 + 8) / 250  # C = L + λ·V̂ = 5 + 8 · 1, as published
     assert (values[4:76, :16] == round(vegetation)).all()
+    assert node.alive()
+
+
+def test_bad_parameters_are_refused_at_start_up_as_at_run_time_and_the_node_goes_on(
+    probe: Probe, processes: Processes, tmp_path: Path
+) -> None:
+    node = processes.ros2_run(
+        'mapping_node', '--ros-args', '--params-file', str(mapping_params(tmp_path))
+    )
+    start_up = {
+        'resolution:=0': 'resolution must be a finite number in [0.001, 1000] m',
+        'fusion:=magic': "fusion must be one of latest, min_uncertainty, bayesian, got 'magic'",
+        'area_size:=[1e9, 1e9]': 'area_size must be 2 values, each a finite number in [0.001',
+        'area_size:=[10000.0, 10000.0]': (
+            f'is 50000 × 50000 cells, must be 1..{MAX_FUSED_CELLS} cells (73 bytes a cell'
+        ),
+        'max_range:=-1.0': 'max_range must be a finite number in [0.001, 100000] m, got -1.0',
+    }
+    with ThreadPoolExecutor(len(start_up)) as pool:  # each refusal starts a process
+        lines = dict(
+            zip(
+                start_up,
+                pool.map(lambda a: refusal_at_start_up('mapping_node', '-p', a), start_up),
+                strict=True,
+            )
+        )
+    for arg, text in start_up.items():
+        assert text in lines[arg], (arg, lines[arg])
+
+    # Run time: the same table refuses, read-only ones are refused, good values are taken.
+    cases = {
+        'max_range': (-1.0, lines['max_range:=-1.0'].partition('error: ')[2]),
+        'mount_rotation': ([1.0, 1.0, 0.0, 0.0], 'mount_rotation: orientation quaternion'),
+        'unknown_cost': (0.0, 'unknown_cost: must be < 0 (+inf) or >= 0.001, got 0.0'),
+        'fusion': ('latest', 'read-only parameter: fusion'),
+        'resolution': (0.1, 'read-only parameter: resolution'),
+        'pose_source': ('odometry', 'read-only parameter: pose_source'),
+    }
+    for name, (value, reason) in cases.items():
+        (result,) = set_parameters(probe, node, 'mapping_node', **{name: value})
+        assert not result.successful and reason in result.reason, (name, result.reason)
+    results = set_parameters(
+        probe, node, 'mapping_node', max_range=40.0, publish_rate=5.0, pose_tolerance=0.2
+    )
+    assert all(r.successful for r in results), results
     assert node.alive()
 
 
