@@ -247,6 +247,21 @@ def test_bad_parameters_are_refused_at_start_up_as_at_run_time_and_the_node_goes
         probe, node, 'mapping_node', max_range=40.0, publish_rate=5.0, pose_tolerance=0.2
     )
     assert all(r.successful for r in results), results
+    # The new pose_tolerance is applied: a frame 0.15 s from its pose (0.05 s at start-up) fuses.
+    frames = probe.node.create_publisher(RiskCostMap, '/risk_costmap/full', MAP_QOS)
+    poses = probe.node.create_publisher(PoseStamped, '/uav/camera/pose', 10)
+    infos = probe.node.create_publisher(CameraInfo, '/uav/camera/camera_info', 1)
+    diagnostics = probe.collect(DiagnosticArray, '/diagnostics')
+    for publisher in (frames, poses, infos):
+        probe.wait_for_subscriber(publisher, node)
+    infos.publish(camera_info(60, 80, 50.0))
+    probe.spin_for(0.3)
+    poses.publish(pose_msg(1.0, (20.0, 20.0, 30.0), NORTH_UP))
+    probe.spin_for(0.1)
+    frames.publish(frame_cdr(1.15))
+    probe.spin_until(
+        lambda: diagnostics_of(diagnostics).get('fused') == '1', 20, 'the frame fused', node
+    )
     assert node.alive()
 
 
