@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
@@ -25,7 +26,7 @@ from riskaware_nav.nodes.cdr import read_risk_costmap, risk_costmap_cdr
 from riskaware_nav.nodes.messages import MAP_QOS, image_msg, image_qos
 from riskaware_nav.parameters import MAX_FUSED_CELLS
 from riskaware_nav.projection import look_rotation, quaternion_of
-from ros_harness import Probe, Processes
+from ros_harness import NodeProcess, Probe, Processes
 
 NORTH_UP = (1.0, 0.0, 0.0, 0.0)  # a nadir camera, image top towards map +y
 
@@ -86,6 +87,19 @@ def diagnostics_of(arrays: list[DiagnosticArray]) -> dict[str, str]:
             if status.name == 'riskaware_nav: mapping_node':
                 return {kv.key: kv.value for kv in status.values}
     return {}
+
+
+def camera_inputs(probe: Probe, node: NodeProcess) -> tuple[Any, Any, list[DiagnosticArray]]:
+    """Publishers of frames and poses, matched, a sent CameraInfo, and the diagnostics."""
+    frames = probe.node.create_publisher(RiskCostMap, '/risk_costmap/full', MAP_QOS)
+    poses = probe.node.create_publisher(PoseStamped, '/uav/camera/pose', 10)
+    infos = probe.node.create_publisher(CameraInfo, '/uav/camera/camera_info', 1)
+    diagnostics = probe.collect(DiagnosticArray, '/diagnostics')
+    for publisher in (frames, poses, infos):
+        probe.wait_for_subscriber(publisher, node)
+    infos.publish(camera_info(60, 80, 50.0))
+    probe.spin_for(0.3)
+    return frames, poses, diagnostics
 
 
 def test_bad_frames_are_skipped_and_counted_by_reason_and_good_ones_still_fuse(
@@ -150,14 +164,7 @@ def test_a_frame_that_sees_no_cell_within_range_is_skipped_as_no_cells(
 ) -> None:
     params = mapping_params(tmp_path, max_range=10.0)
     node = processes.ros2_run('mapping_node', '--ros-args', '--params-file', str(params))
-    frames = probe.node.create_publisher(RiskCostMap, '/risk_costmap/full', MAP_QOS)
-    poses = probe.node.create_publisher(PoseStamped, '/uav/camera/pose', 10)
-    infos = probe.node.create_publisher(CameraInfo, '/uav/camera/camera_info', 1)
-    diagnostics = probe.collect(DiagnosticArray, '/diagnostics')
-    for publisher in (frames, poses, infos):
-        probe.wait_for_subscriber(publisher, node)
-    infos.publish(camera_info(60, 80, 50.0))
-    probe.spin_for(0.3)
+    frames, poses, diagnostics = camera_inputs(probe, node)
     # Pitched 53° towards +x+y from 30 m: the nearest ground it sees is 12 m away, inside the
     # 10 m range's bounding box but beyond the range.
     ahead = tuple(quaternion_of(look_rotation(math.pi / 4, math.radians(53))))
@@ -248,14 +255,7 @@ def test_bad_parameters_are_refused_at_start_up_as_at_run_time_and_the_node_goes
     )
     assert all(r.successful for r in results), results
     # The new pose_tolerance is applied: a frame 0.15 s from its pose (0.05 s at start-up) fuses.
-    frames = probe.node.create_publisher(RiskCostMap, '/risk_costmap/full', MAP_QOS)
-    poses = probe.node.create_publisher(PoseStamped, '/uav/camera/pose', 10)
-    infos = probe.node.create_publisher(CameraInfo, '/uav/camera/camera_info', 1)
-    diagnostics = probe.collect(DiagnosticArray, '/diagnostics')
-    for publisher in (frames, poses, infos):
-        probe.wait_for_subscriber(publisher, node)
-    infos.publish(camera_info(60, 80, 50.0))
-    probe.spin_for(0.3)
+    frames, poses, diagnostics = camera_inputs(probe, node)
     poses.publish(pose_msg(1.0, (20.0, 20.0, 30.0), NORTH_UP))
     probe.spin_for(0.1)
     frames.publish(frame_cdr(1.15))
