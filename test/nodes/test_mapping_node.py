@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
@@ -14,6 +16,7 @@ from nav_msgs.msg import Path as PathMsg
 from riskaware_nav.msg import RiskCostMap
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
+from test_hardening import refusal_at_start_up, set_parameters
 
 from riskaware_nav.bags import Frame, read_frames
 from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
@@ -21,8 +24,9 @@ from riskaware_nav.flight import lawnmower, make_world, pinhole, read_flight, wr
 from riskaware_nav.grid import MapGeometry, grid_to_image
 from riskaware_nav.nodes.cdr import read_risk_costmap, risk_costmap_cdr
 from riskaware_nav.nodes.messages import MAP_QOS, image_msg, image_qos
+from riskaware_nav.parameters import MAX_FUSED_CELLS
 from riskaware_nav.projection import look_rotation, quaternion_of
-from ros_harness import Probe, Processes
+from ros_harness import NodeProcess, Probe, Processes
 
 NORTH_UP = (1.0, 0.0, 0.0, 0.0)  # a nadir camera, image top towards map +y
 
@@ -83,6 +87,19 @@ def diagnostics_of(arrays: list[DiagnosticArray]) -> dict[str, str]:
             if status.name == 'riskaware_nav: mapping_node':
                 return {kv.key: kv.value for kv in status.values}
     return {}
+
+
+def camera_inputs(probe: Probe, node: NodeProcess) -> tuple[Any, Any, list[DiagnosticArray]]:
+    """Publishers of frames and poses, matched, a sent CameraInfo, and the diagnostics."""
+    frames = probe.node.create_publisher(RiskCostMap, '/risk_costmap/full', MAP_QOS)
+    poses = probe.node.create_publisher(PoseStamped, '/uav/camera/pose', 10)
+    infos = probe.node.create_publisher(CameraInfo, '/uav/camera/camera_info', 1)
+    diagnostics = probe.collect(DiagnosticArray, '/diagnostics')
+    for publisher in (frames, poses, infos):
+        probe.wait_for_subscriber(publisher, node)
+    infos.publish(camera_info(60, 80, 50.0))
+    probe.spin_for(0.3)
+    return frames, poses, diagnostics
 
 
 def test_bad_frames_are_skipped_and_counted_by_reason_and_good_ones_still_fuse(
@@ -147,14 +164,7 @@ def test_a_frame_that_sees_no_cell_within_range_is_skipped_as_no_cells(
 ) -> None:
     params = mapping_params(tmp_path, max_range=10.0)
     node = processes.ros2_run('mapping_node', '--ros-args', '--params-file', str(params))
-    frames = probe.node.create_publisher(RiskCostMap, '/risk_costmap/full', MAP_QOS)
-    poses = probe.node.create_publisher(PoseStamped, '/uav/camera/pose', 10)
-    infos = probe.node.create_publisher(CameraInfo, '/uav/camera/camera_info', 1)
-    diagnostics = probe.collect(DiagnosticArray, '/diagnostics')
-    for publisher in (frames, poses, infos):
-        probe.wait_for_subscriber(publisher, node)
-    infos.publish(camera_info(60, 80, 50.0))
-    probe.spin_for(0.3)
+    frames, poses, diagnostics = camera_inputs(probe, node)
     # Pitched 53° towards +x+y from 30 m: the nearest ground it sees is 12 m away, inside the
     # 10 m range's bounding box but beyond the range.
     ahead = tuple(quaternion_of(look_rotation(math.pi / 4, math.radians(53))))
@@ -199,6 +209,59 @@ def test_odometry_with_the_default_mount_places_frames_like_a_nadir_camera_pose(
     assert (values >= 0).sum() == 80 * 72
     vegetation = 99 * (5 + 8) / 250  # C = L + λ·V̂ = 5 + 8 · 1, as published
     assert (values[4:76, :16] == round(vegetation)).all()
+    assert node.alive()
+
+
+def test_bad_parameters_are_refused_at_start_up_as_at_run_time_and_the_node_goes_on(
+    probe: Probe, processes: Processes, tmp_path: Path
+) -> None:
+    node = processes.ros2_run(
+        'mapping_node', '--ros-args', '--params-file', str(mapping_params(tmp_path))
+    )
+    start_up = {
+        'resolution:=0': 'resolution must be a finite number in [0.001, 1000] m',
+        'fusion:=magic': "fusion must be one of latest, min_uncertainty, bayesian, got 'magic'",
+        'area_size:=[1e9, 1e9]': 'area_size must be 2 values, each a finite number in [0.001',
+        'area_size:=[10000.0, 10000.0]': (
+            f'is 50000 × 50000 cells, must be 1..{MAX_FUSED_CELLS} cells (73 bytes a cell'
+        ),
+        'max_range:=-1.0': 'max_range must be a finite number in [0.001, 100000] m, got -1.0',
+    }
+    with ThreadPoolExecutor(len(start_up)) as pool:  # each refusal starts a process
+        lines = dict(
+            zip(
+                start_up,
+                pool.map(lambda a: refusal_at_start_up('mapping_node', '-p', a), start_up),
+                strict=True,
+            )
+        )
+    for arg, text in start_up.items():
+        assert text in lines[arg], (arg, lines[arg])
+
+    # Run time: the same table refuses, read-only ones are refused, good values are taken.
+    cases = {
+        'max_range': (-1.0, lines['max_range:=-1.0'].partition('error: ')[2]),
+        'mount_rotation': ([1.0, 1.0, 0.0, 0.0], 'mount_rotation: orientation quaternion'),
+        'unknown_cost': (0.0, 'unknown_cost: must be < 0 (+inf) or >= 0.001, got 0.0'),
+        'fusion': ('latest', 'read-only parameter: fusion'),
+        'resolution': (0.1, 'read-only parameter: resolution'),
+        'pose_source': ('odometry', 'read-only parameter: pose_source'),
+    }
+    for name, (value, reason) in cases.items():
+        (result,) = set_parameters(probe, node, 'mapping_node', **{name: value})
+        assert not result.successful and reason in result.reason, (name, result.reason)
+    results = set_parameters(
+        probe, node, 'mapping_node', max_range=40.0, publish_rate=5.0, pose_tolerance=0.2
+    )
+    assert all(r.successful for r in results), results
+    # The new pose_tolerance is applied: a frame 0.15 s from its pose (0.05 s at start-up) fuses.
+    frames, poses, diagnostics = camera_inputs(probe, node)
+    poses.publish(pose_msg(1.0, (20.0, 20.0, 30.0), NORTH_UP))
+    probe.spin_for(0.1)
+    frames.publish(frame_cdr(1.15))
+    probe.spin_until(
+        lambda: diagnostics_of(diagnostics).get('fused') == '1', 20, 'the frame fused', node
+    )
     assert node.alive()
 
 
