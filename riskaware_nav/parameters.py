@@ -16,9 +16,8 @@ from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
 from riskaware_nav.compact import COMPRESSIONS
 from riskaware_nav.fusion import FUSION_RULES, bytes_per_cell
 from riskaware_nav.images import MAX_IMAGE_PIXELS
+from riskaware_nav.names import MEASURES, METHODS, PRECISION_NAMES
 from riskaware_nav.projection import PoseError, rotation_of
-from riskaware_nav.sampler import METHODS, PRECISIONS
-from riskaware_nav.uncertainty import MEASURES
 
 __all__ = [
     'MAPPING_PARAMETERS',
@@ -215,7 +214,12 @@ SEGMENTATION_PARAMETERS: tuple[Spec, ...] = (
         read_only=True,
     ),
     Spec(
-        'precision', 'str', 'float32', 'autocast precision', choices=(*PRECISIONS,), read_only=True
+        'precision',
+        'str',
+        'float32',
+        'autocast precision',
+        choices=PRECISION_NAMES,
+        read_only=True,
     ),
     Spec('max_batch', 'int', 0, 'passes per batch; 0 = per device', low=0, high=1024),
     Spec('seed', 'int', 0, 'seed of the dropout masks', low=0, high=2**31 - 1, read_only=True),

@@ -39,6 +39,7 @@ from riskaware_nav.checkpoint import (
     shipped_bootstrap_checkpoints,
 )
 from riskaware_nav.model import SegNet, fold_batchnorm, mask_generator
+from riskaware_nav.names import METHODS, PRECISION_NAMES
 from riskaware_nav.uncertainty import (
     ConfidenceEstimate,
     RunningConfidence,
@@ -53,8 +54,9 @@ if TYPE_CHECKING:
 
 __all__ = ['METHODS', 'PRECISIONS', 'SamplerError', 'Segmentation', 'Segmenter']
 
-METHODS = ('deterministic', 'dropout', 'bootstrap', 'combined')
-PRECISIONS = {'float32': torch.float32, 'float16': torch.float16, 'bfloat16': torch.bfloat16}
+PRECISIONS = dict(
+    zip(PRECISION_NAMES, (torch.float32, torch.float16, torch.bfloat16), strict=True)
+)
 """Names of the ``precision`` option; the two 16-bit ones run the models under autocast."""
 DEFAULT_MAX_BATCH = {'cpu': 5, 'cuda': 16}
 """Passes per chunk by device type (see BENCHMARKS.md). On CPUs only the low-resolution dropout

@@ -16,6 +16,8 @@ import numpy as np
 import torch
 import torch.nn.functional as F  # noqa: N812
 
+from riskaware_nav.names import MEASURES
+
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
@@ -30,17 +32,6 @@ __all__ = [
     'confidence_estimate',
     'probabilities',
 ]
-
-MEASURES = ('cost_std', 'entropy', 'mutual_information', 'cost_variance', 'max_prob')
-"""Uncertainty measures V̂; ``cost_std`` (the paper's) is the default everywhere.
-
-- ``cost_std``: mean over classes c of the population std over t of ``cost[c]·O(p, c, t)``.
-- ``cost_variance``: the same with the variance instead of the std (cost units squared).
-- ``entropy``: predictive entropy H[Ô(p, ·)] of the mean softmax (nats).
-- ``mutual_information``: BALD, H[Ô(p, ·)] − mean over t of H[O(p, ·, t)] (nats).
-- ``max_prob``: L(p)·(1 − max over c of Ô(p, c)), the cost weighted by one minus the top
-  probability (cost units; non-zero from a single, deterministic pass).
-"""
 
 
 class UncertaintyError(ValueError):

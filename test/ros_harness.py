@@ -152,14 +152,41 @@ class Probe:
         self.spin_until(lambda: len(received) >= count, timeout, f'{count} message(s)', *nodes)
         return received
 
-    def call(self, client: Any, request: Any, *nodes: NodeProcess, timeout: float = 20.0) -> Any:
-        """Call a service and wait for its response."""
+    def call(
+        self,
+        client: Any,
+        request: Any,
+        *nodes: NodeProcess,
+        timeout: float = 20.0,
+        resend_after: float = 5.0,
+    ) -> Any:
+        """Call a service and wait for its response, sending the request again if none comes.
+
+        A service that answers before it has matched the client's response reader drops the
+        response (Fast DDS: "failed to send response"), which happens right after discovery.
+        """
         self.spin_until(
             lambda: client.service_is_ready(), timeout, f'service {client.srv_name}', *nodes
         )
-        future = client.call_async(request)
-        self.spin_until(future.done, timeout, f'response of {client.srv_name}', *nodes)
-        return future.result()
+        deadline = time.monotonic() + timeout
+        while True:
+            future = client.call_async(request)
+            resend = min(time.monotonic() + resend_after, deadline)
+            self.spin_until(
+                lambda: future.done() or time.monotonic() > resend,  # noqa: B023 - this loop's
+                timeout,
+                f'response of {client.srv_name}',
+                *nodes,
+            )
+            if future.done():
+                return future.result()
+            client.remove_pending_request(future)
+            if time.monotonic() > deadline:
+                logs = '\n'.join(f'--- {n.executable} ---\n{n.output}' for n in nodes)
+                raise AssertionError(
+                    f'timed out after {timeout} s waiting for a response of {client.srv_name}'
+                    f'\n{logs}'
+                )
 
 
 class Processes:

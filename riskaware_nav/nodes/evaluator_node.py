@@ -90,6 +90,8 @@ LIST_PARAMETERS = ('controls', 'non_traversable')
 """String-list parameters, empty by default: controls and class names planned impassable."""
 
 
+RESEND_S = 5.0
+"""Seconds without a service response before the request is sent again."""
 SUMMARY_ACK_TIMEOUT_S = 5.0
 """How long the evaluator waits for its subscribers to acknowledge the summary."""
 DISCOVERY_S = 3.0
@@ -186,16 +188,25 @@ class EvaluatorNode(Node):
             self._arrived.notify_all()
 
     def _call(self, client: Any, request: Any, timeout: float) -> Any:
-        """Call a service from the worker thread and wait for the response."""
+        """Call a service from the worker thread and wait for the response.
+
+        The request is sent again every RESEND_S without a response: a service that answers
+        before it has matched this client's response reader drops the response (Fast DDS:
+        "failed to send response"), which happens right after discovery.
+        """
         deadline = time.monotonic() + timeout
         while not client.service_is_ready():
             self._check_alive(deadline, f'service {client.srv_name}')
             time.sleep(0.05)
-        future = client.call_async(request)
-        while not future.done():
-            self._check_alive(deadline, f'a response of {client.srv_name}')
-            time.sleep(0.002)
-        return future.result()
+        while True:
+            future = client.call_async(request)
+            resend = time.monotonic() + RESEND_S
+            while not future.done() and time.monotonic() < resend:
+                self._check_alive(deadline, f'a response of {client.srv_name}')
+                time.sleep(0.002)
+            if future.done():
+                return future.result()
+            client.remove_pending_request(future)
 
     def _check_alive(self, deadline: float, what: str) -> None:
         if not rclpy.ok(context=self.context):

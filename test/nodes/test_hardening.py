@@ -111,7 +111,12 @@ def planner(rclpy_session: None) -> Iterator[Planner]:
     probe = Probe('hardening_planner_probe')
     graph = Planner(probe, node)
     graph.full.publish(full_map(wall_map()))
-    probe.spin_until(graph.answers, 20, 'a plan on the wall map', node)
+    try:
+        probe.spin_until(graph.answers, 20, 'a plan on the wall map', node)
+    except AssertionError:
+        node.stop()  # not left running into the next test module
+        probe.node.destroy_node()
+        raise
     yield graph
     status = node.stop()
     probe.node.destroy_node()
