@@ -72,29 +72,32 @@ mapping_node:
 
 # evaluator_node: replays a bag into the graph (lossless: one frame at a time, matched by stamp,
 # every map checked against the requested settings) and writes the report of
-# `riskaware-nav evaluate` for the same bag and seed (the same evaluation loop).
+# `riskaware-nav evaluate` for the same bag and seed (the same evaluation loop). Every parameter is
+# read once at start-up (read-only); a value outside its range stops the node with one line.
 evaluator_node:
   ros__parameters:
     bag: ''                     # rosbag2 bag to replay (required), e.g. bags/aeroscapes_synth_val
     image_topic: /uav/camera/image_raw  # the bag's image topic (Image or CompressedImage)
     label_topic: /uav/camera/labels     # the bag's ground-truth labels (mono8 class indices)
     output_dir: evaluation      # report.json, report.md, paths.csv and plots go here
-    methods: [ground_truth, deterministic, max_prob, dropout, bootstrap]  # also: combined
+    methods: [ground_truth, deterministic, max_prob, dropout, bootstrap]  # also: combined (>= 1)
     controls: [placebo, constant, oracle]  # per risk-aware setting; also: kappa0 (lambda = 0 rows)
-    risk_weights: [8.0]         # lambda values swept for the risk-aware methods
-    samples: [5]                # T values swept (dropout, combined)
-    bootstraps: [5]             # K values swept (bootstrap, combined)
+    risk_weights: [8.0]         # lambda values swept for the risk-aware methods (each 0..1e6)
+    samples: [5]                # T values swept (dropout, combined; each 1..100)
+    bootstraps: [5]             # K values swept (bootstrap, combined; each 1..50)
     measure: cost_std           # uncertainty measure set on the segmentation node (see above)
-    # class costs and impassable classes of the evaluation, set on the segmentation node too
+    # class costs (each 0.001..1e6) and impassable classes of the evaluation, set on the
+    # segmentation node too
     class_costs: [20.0, 140.0, 130.0, 90.0, 7.0, 80.0, 120.0, 100.0, 110.0, 5.0, 1.0, 150.0]
     # non_traversable: [Person, Car]
     surprise: actual            # actual: |E-A|/A (the paper's) | expected: |E-A|/E | log: |log(E/A)|
     ci_unit: frame              # bootstrap CIs resample frames with their pairs | path
-    pairs: 10                   # random start/goal pairs per frame (the same for every method)
-    seed: 0                     # seed of the pairs
-    unlabelled_cost: -1.0       # cost of unlabelled (255) ground truth; < 0 = Background's
-    result_timeout: 30.0        # seconds to wait for a frame's cost map before resending it
-    max_resends: 2              # resends before the frame is reported skipped (timeout)
+    pairs: 10                   # start/goal pairs per frame, 1..1000 (the same for every method)
+    seed: 0                     # seed of the pairs (0..2^31-1)
+    unlabelled_cost: -1.0       # cost of unlabelled (255) ground truth (0.001..1e6); < 0: Background's
+    result_timeout: 30.0        # s (0.1..3600) to wait for a frame's cost map (then it is resent)
+                                # or for a plan
+    max_resends: 2              # resends (0..100) before the frame is reported skipped (timeout)
     segmentation_node: segmentation_node  # whose parameters the sweep sets (relative name)
     frame_id: map               # frame of the ground-truth maps (on evaluation/ground_truth_map)
     shutdown_when_done: true    # exit after writing the report

@@ -9,20 +9,28 @@ from __future__ import annotations
 
 import math
 import numbers
+import re
 from collections.abc import Callable, Sequence
 from typing import Literal, NamedTuple, TypeAlias
 
+from riskaware_nav.bags import IMAGE_TOPIC, LABEL_TOPIC
 from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
 from riskaware_nav.compact import COMPRESSIONS
+from riskaware_nav.evaluation import CI_UNITS, CONTROLS
+from riskaware_nav.evaluation import METHODS as EVALUATED_METHODS
 from riskaware_nav.images import MAX_IMAGE_PIXELS
+from riskaware_nav.metrics import SURPRISE_DEFINITIONS
 from riskaware_nav.sampler import METHODS, PRECISIONS
 from riskaware_nav.uncertainty import MEASURES
 
 __all__ = [
+    'EVALUATOR_PARAMETERS',
     'MAX_COST',
     'MAX_MAP_SIDE',
     'MAX_NUM_BOOTSTRAPS',
     'MAX_NUM_SAMPLES',
+    'MAX_PAIRS',
+    'MIN_COST',
     'PLANNER_PARAMETERS',
     'SEGMENTATION_PARAMETERS',
     'Kind',
@@ -146,6 +154,10 @@ MAX_MAP_SIDE = 4096
 """Largest ``map_size`` height or width, in cells."""
 MAX_COST = 1e6
 """Largest class cost, risk weight and unknown-cell cost."""
+MIN_COST = 1e-3
+"""Smallest class cost and unknown-cell cost: A* needs positive costs."""
+MAX_PAIRS = 1000
+"""Largest number of start/goal pairs per frame of an evaluation (each is one A* per setting)."""
 
 
 def _map_size_rule(value: Value) -> str | None:
@@ -161,8 +173,23 @@ def _device_rule(value: Value) -> str | None:
     return 'must be auto, cpu, cuda or cuda:N'
 
 
-def _frame_id_rule(value: Value) -> str | None:
+def _not_empty_rule(value: Value) -> str | None:
     return None if value else 'must not be empty'
+
+
+_NODE_NAME = re.compile(r'/?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*')
+
+
+def _node_name_rule(value: Value) -> str | None:
+    if isinstance(value, str) and _NODE_NAME.fullmatch(value):
+        return None
+    return 'must be a ROS node name (tokens of letters, digits and _, not starting with a digit)'
+
+
+def _unlabelled_cost_rule(value: Value) -> str | None:
+    if isinstance(value, (int, float)) and 0 <= value < MIN_COST:
+        return f'must be < 0 (the cost of Background) or >= {MIN_COST:g}'
+    return None
 
 
 def _connectivity_rule(value: Value) -> str | None:
@@ -180,7 +207,7 @@ SEGMENTATION_PARAMETERS: tuple[Spec, ...] = (
         'float_array',
         [float(c) for c in DEFAULT_CLASS_COSTS],
         'traversal cost L per Aeroscapes class',
-        low=1e-3,
+        low=MIN_COST,
         high=MAX_COST,
         length=len(AEROSCAPES_CLASSES),
     ),
@@ -214,7 +241,7 @@ SEGMENTATION_PARAMETERS: tuple[Spec, ...] = (
     ),
     Spec('max_batch', 'int', 0, 'passes per batch; 0 = per device', low=0, high=1024),
     Spec('seed', 'int', 0, 'seed of the dropout masks', low=0, high=2**31 - 1, read_only=True),
-    Spec('frame_id', 'str', 'map', 'frame of the published maps', rule=_frame_id_rule),
+    Spec('frame_id', 'str', 'map', 'frame of the published maps', rule=_not_empty_rule),
     Spec('resolution', 'float', 0.1, 'ground sample distance', 'm/pixel', low=1e-6, high=1e6),
     Spec(
         'origin', 'float_array', [0.0, 0.0], "map (x, y) of the image's bottom-left", 'm', length=2
@@ -296,7 +323,92 @@ PLANNER_PARAMETERS: tuple[Spec, ...] = (
     ),
     Spec('diagonal', 'str', 'uniform', 'cost of a diagonal step', choices=('uniform', 'sqrt2')),
     Spec('allow_unknown', 'bool', False, 'plan through unknown OccupancyGrid cells'),
-    Spec('unknown_cost', 'float', 50.0, 'cost of an unknown cell', low=1e-3, high=MAX_COST),
+    Spec('unknown_cost', 'float', 50.0, 'cost of an unknown cell', low=MIN_COST, high=MAX_COST),
     Spec('start', 'float_array', None, 'start (x, y) until /initialpose', 'm', length=2),
 )
 """planner_node's parameters (config/riskaware_nav.yaml documents each one)."""
+
+_SEGMENTATION = {spec.name: spec for spec in SEGMENTATION_PARAMETERS}
+
+EVALUATOR_PARAMETERS: tuple[Spec, ...] = tuple(
+    spec._replace(read_only=True)  # the evaluator reads them once, at start-up
+    for spec in (
+        Spec('bag', 'str', '', 'rosbag2 bag to replay (required)'),
+        Spec('image_topic', 'str', IMAGE_TOPIC, "the bag's image topic", rule=_not_empty_rule),
+        Spec('label_topic', 'str', LABEL_TOPIC, "the bag's label topic", rule=_not_empty_rule),
+        Spec('output_dir', 'str', 'evaluation', 'folder of the report', rule=_not_empty_rule),
+        Spec(
+            'methods',
+            'str_array',
+            ['ground_truth', 'deterministic', 'dropout', 'bootstrap'],
+            'the compared methods',
+            choices=EVALUATED_METHODS,
+            rule=_not_empty_rule,
+        ),
+        Spec('controls', 'str_array', [], 'controls of each risk-aware setting', choices=CONTROLS),
+        Spec(
+            'risk_weights',
+            'float_array',
+            [8.0],
+            'lambda values swept',
+            low=0.0,
+            high=MAX_COST,
+            rule=_not_empty_rule,
+        ),
+        Spec(
+            'samples',
+            'int_array',
+            [5],
+            'T values swept',
+            low=1,
+            high=MAX_NUM_SAMPLES,
+            rule=_not_empty_rule,
+        ),
+        Spec(
+            'bootstraps',
+            'int_array',
+            [5],
+            'K values swept',
+            low=1,
+            high=MAX_NUM_BOOTSTRAPS,
+            rule=_not_empty_rule,
+        ),
+        _SEGMENTATION['uncertainty_measure']._replace(name='measure'),
+        _SEGMENTATION['class_costs'],
+        _SEGMENTATION['non_traversable'],
+        Spec('surprise', 'str', 'actual', 'surprise definition', choices=SURPRISE_DEFINITIONS),
+        Spec('ci_unit', 'str', 'frame', 'bootstrap resampling unit', choices=CI_UNITS),
+        Spec('pairs', 'int', 10, 'start/goal pairs per frame', low=1, high=MAX_PAIRS),
+        Spec('seed', 'int', 0, 'seed of the pairs', low=0, high=2**31 - 1),
+        Spec(
+            'unlabelled_cost',
+            'float',
+            -1.0,
+            "cost of unlabelled ground truth; < 0 = Background's",
+            high=MAX_COST,
+            rule=_unlabelled_cost_rule,
+            rule_text=f"< 0 (Background's) or in [{MIN_COST:g}, {MAX_COST:g}]",
+        ),
+        Spec(
+            'result_timeout',
+            'float',
+            30.0,
+            "wait for a frame's cost map (then it is resent) or a plan",
+            's',
+            low=0.1,
+            high=3600.0,
+        ),
+        Spec('max_resends', 'int', 2, 'resends before a frame is skipped', low=0, high=100),
+        Spec(
+            'segmentation_node',
+            'str',
+            'segmentation_node',
+            'whose parameters the sweep sets (relative name)',
+            rule=_node_name_rule,
+            rule_text='a ROS node name',
+        ),
+        Spec('frame_id', 'str', 'map', 'frame of the ground-truth maps', rule=_not_empty_rule),
+        Spec('shutdown_when_done', 'bool', True, 'exit after writing the report'),
+    )
+)
+"""evaluator_node's parameters, all start-up only (config/riskaware_nav.yaml documents each)."""

@@ -14,6 +14,7 @@ the setting's pairs through the planner's plan_path service. Ground truth, contr
 
 from __future__ import annotations
 
+import array
 import math
 import threading
 import time
@@ -25,7 +26,6 @@ import numpy.typing as npt
 import rclpy
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.srv import GetPlan
-from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.srv import SetParameters
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -33,8 +33,8 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
-from riskaware_nav.bags import IMAGE_TOPIC, LABEL_TOPIC, check_bag
-from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
+from riskaware_nav.bags import check_bag
+from riskaware_nav.classes import AEROSCAPES_CLASSES
 from riskaware_nav.evaluation import (
     Evaluation,
     EvaluationConfig,
@@ -59,36 +59,11 @@ from riskaware_nav.nodes.messages import (
     risk_costmap_msg,
     stamp_ns,
 )
+from riskaware_nav.nodes.parameters import declare_table
+from riskaware_nav.parameters import EVALUATOR_PARAMETERS
 from riskaware_nav.planner import NoPathError
 from riskaware_nav.report import summary_table, write_report
 from riskaware_nav.sampler import Segmentation
-
-#: Parameters and their defaults; config/riskaware_nav.yaml documents each one.
-PARAMETERS: dict[str, Any] = {
-    'bag': '',
-    'image_topic': IMAGE_TOPIC,
-    'label_topic': LABEL_TOPIC,
-    'output_dir': 'evaluation',
-    'methods': ['ground_truth', 'deterministic', 'dropout', 'bootstrap'],
-    'risk_weights': [8.0],
-    'samples': [5],
-    'bootstraps': [5],
-    'measure': 'cost_std',
-    'surprise': 'actual',
-    'ci_unit': 'frame',
-    'class_costs': [float(c) for c in DEFAULT_CLASS_COSTS],
-    'pairs': 10,
-    'seed': 0,
-    'unlabelled_cost': -1.0,
-    'result_timeout': 30.0,
-    'max_resends': 2,
-    'segmentation_node': 'segmentation_node',
-    'frame_id': 'map',
-    'shutdown_when_done': True,
-}
-LIST_PARAMETERS = ('controls', 'non_traversable')
-"""String-list parameters, empty by default: controls and class names planned impassable."""
-
 
 SUMMARY_ACK_TIMEOUT_S = 5.0
 """How long the evaluator waits for its subscribers to acknowledge the summary."""
@@ -106,19 +81,14 @@ class EvaluatorNode(Node):
 
     def __init__(self) -> None:
         super().__init__('evaluator_node')
-        for name, default in PARAMETERS.items():
-            self.declare_parameter(name, default)
-        for name in LIST_PARAMETERS:
-            self.declare_parameter(name, [], ParameterDescriptor(dynamic_typing=True))
-        p = {name: self.get_parameter(name).value for name in PARAMETERS}
-        p.update({name: list(self.get_parameter(name).value) for name in LIST_PARAMETERS})
+        declare_table(self, EVALUATOR_PARAMETERS)
+        p = {spec.name: self.get_parameter(spec.name).value for spec in EVALUATOR_PARAMETERS}
+        p.update({k: list(v) for k, v in p.items() if isinstance(v, (array.array, tuple))})
         if not p['bag']:
             raise ValueError('the bag parameter is required (-p bag:=PATH)')
         self._bag = Path(p['bag'])
         check_bag(self._bag, image_topic=p['image_topic'], label_topic=p['label_topic'])
-        unknown = sorted(set(p['non_traversable']) - set(AEROSCAPES_CLASSES))
-        if unknown:
-            raise ValueError(f'non_traversable: unknown classes {unknown}')
+        p['non_traversable'] = [name for name in p['non_traversable'] if name]  # [''] is empty
         self._config = EvaluationConfig(
             settings=tuple(
                 settings(
