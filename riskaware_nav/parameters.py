@@ -77,6 +77,11 @@ class Spec(NamedTuple):
     rule_text: str = ''
 
 
+def _number(bound: float) -> str:
+    """A bound as written in a message: an integer exactly, a float short."""
+    return str(bound) if isinstance(bound, int) else f'{bound:g}'
+
+
 def constraint(spec: Spec) -> str:
     """The allowed values of a parameter in words, with its unit (for messages and docs)."""
     unit = f' {spec.unit}' if spec.unit else ''
@@ -93,9 +98,9 @@ def constraint(spec: Spec) -> str:
     elif spec.kind in ('int', 'float', 'int_array', 'float_array'):
         kind = 'an integer' if spec.kind.startswith('int') else 'a finite number'
         if spec.low is not None and spec.high is not None:
-            bounds = f' in [{spec.low:g}, {spec.high:g}]{unit}'
+            bounds = f' in [{_number(spec.low)}, {_number(spec.high)}]{unit}'
         elif spec.low is not None:
-            bounds = f' >= {spec.low:g}{unit}'
+            bounds = f' >= {_number(spec.low)}{unit}'
         else:
             bounds = f', in {spec.unit}' if spec.unit else ''
         parts.append(('each ' if array else '') + kind + bounds)
