@@ -128,7 +128,7 @@ class EvaluatorNode(Node):
         )
         self._planner = self.create_client(GetPlan, 'plan_path')
         # Relative: resolved in this node's namespace, and remappable.
-        self._parameters = self.create_client(
+        self._segmentation_parameters = self.create_client(
             SetParameters, f'{p["segmentation_node"]}/set_parameters'
         )
         self._worker = threading.Thread(target=self._run, name='evaluation', daemon=True)
@@ -188,7 +188,7 @@ class EvaluatorNode(Node):
         request_msg = SetParameters.Request(
             parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
         )
-        response = self._call(self._parameters, request_msg, 60.0)
+        response = self._call(self._segmentation_parameters, request_msg, 60.0)
         rejected = [r.reason for r in response.results if not r.successful]
         if rejected:
             raise EvaluationAbortedError(f'segmentation node rejected {values}: {rejected}')
