@@ -28,6 +28,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.srv import GetPlan
 from rcl_interfaces.srv import SetParameters
 from rclpy.duration import Duration
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image
@@ -70,6 +71,9 @@ SUMMARY_ACK_TIMEOUT_S = 5.0
 DISCOVERY_S = 3.0
 """The evaluator lives at least this long: a summary published sooner may precede the discovery
 of subscribers that started with it (DDS discovery takes up to a second or so on loopback)."""
+
+
+RCLError = rclpy_implementation.RCLError
 
 
 class EvaluationAbortedError(RuntimeError):
@@ -158,10 +162,14 @@ class EvaluatorNode(Node):
     def _call(self, client: Any, request: Any, timeout: float) -> Any:
         """Call a service from the worker thread and wait for the response."""
         deadline = time.monotonic() + timeout
-        while not client.service_is_ready():
+        try:
+            while not client.service_is_ready():
+                self._check_alive(deadline, f'service {client.srv_name}')
+                time.sleep(0.05)
+            future = client.call_async(request)
+        except RCLError:  # ROS shut down (SIGINT) between two checks
             self._check_alive(deadline, f'service {client.srv_name}')
-            time.sleep(0.05)
-        future = client.call_async(request)
+            raise
         while not future.done():
             self._check_alive(deadline, f'a response of {client.srv_name}')
             time.sleep(0.002)
