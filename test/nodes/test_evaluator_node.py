@@ -13,13 +13,16 @@ from typing import Any
 
 import pytest
 import yaml
+from rcl_interfaces.srv import DescribeParameters
 from riskaware_nav.msg import EvaluationSummary, RiskCostMap
+from test_hardening import refusal_at_start_up, set_parameters
 
 from riskaware_nav.bags import LabelledImage, write_bag
 from riskaware_nav.classes import AEROSCAPES_CLASSES
 from riskaware_nav.nodes.messages import MAP_QOS
+from riskaware_nav.parameters import EVALUATOR_PARAMETERS, check
 from riskaware_nav.synth import render_scene
-from ros_harness import Probe, Processes, resolve_executable, ros_env
+from ros_harness import NodeProcess, Probe, Processes, resolve_executable, ros_env
 
 TOOLS = Path(__file__).resolve().parents[1] / 'tools'
 
@@ -190,3 +193,54 @@ def test_a_bag_without_images_is_a_clear_error(tmp_path: Path) -> None:
     assert result.returncode != 0
     assert '/uav/camera/image_raw' in result.stderr and '/topic' in result.stderr
     assert 'Traceback' not in result.stderr
+
+
+EVALUATOR = {spec.name: spec for spec in EVALUATOR_PARAMETERS}
+PARAMS_FILE = Path(__file__).resolve().parents[2] / 'config' / 'riskaware_nav.yaml'
+
+
+@pytest.mark.parametrize(
+    ('argument', 'value', 'reason'),
+    [
+        ('pairs:=0', 0, 'pairs must be an integer in [1, 1000], got 0'),
+        ('methods:=[magic]', ['magic'], 'methods must be a list, each one of ground_truth, '),
+        ('result_timeout:=-1', -1, 'result_timeout must be a finite number in [0.1, 3600] s'),
+    ],
+)
+def test_a_bad_parameter_stops_the_node_at_start_up_with_the_tables_reason(
+    argument: str, value: object, reason: str
+) -> None:
+    line = refusal_at_start_up('evaluator_node', '-p', argument)
+    refusal = check(EVALUATOR[argument.partition(':=')[0]], value)  # type: ignore[arg-type]
+    assert refusal is not None and reason in refusal
+    assert line == f'EvaluatorNode: error: {refusal}'
+
+
+def test_the_shipped_params_file_starts_the_node_up_to_its_bag() -> None:
+    line = refusal_at_start_up('evaluator_node', '--params-file', str(PARAMS_FILE))
+    assert line.endswith('the bag parameter is required (-p bag:=PATH)')
+
+
+def test_the_parameters_are_described_and_read_only(
+    probe: Probe, small_bag: Path, tmp_path: Path
+) -> None:
+    # No segmentation node in its namespace: the evaluator waits for its set_parameters service.
+    args = ['-r', '__ns:=/evaluator_params', '-p', f'bag:={small_bag}']
+    node = NodeProcess.ros2_run(
+        'evaluator_node', '--ros-args', *args, '-p', f'output_dir:={tmp_path / "out"}'
+    )
+    try:
+        describe = probe.node.create_client(
+            DescribeParameters, '/evaluator_params/evaluator_node/describe_parameters'
+        )
+        (pairs,) = probe.call(
+            describe, DescribeParameters.Request(names=['pairs']), node
+        ).descriptors
+        assert pairs.read_only and pairs.additional_constraints == 'an integer in [1, 1000]'
+        (result,) = set_parameters(probe, node, 'evaluator_params/evaluator_node', pairs=5)
+        assert not result.successful and 'read-only' in result.reason
+    finally:
+        status = node.stop()
+    # Interrupted while it waits for the graph: an aborted evaluation, one line, no traceback.
+    assert status == 1 and 'evaluation aborted: ROS shut down' in node.output, node.output
+    assert 'Traceback' not in node.output, node.output
