@@ -44,8 +44,8 @@ from riskaware_nav.metrics import (
     paired_difference,
     surprise_factor,
 )
+from riskaware_nav.names import MEASURES
 from riskaware_nav.planner import PlanningError, plan
-from riskaware_nav.uncertainty import MEASURES
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Iterable, Mapping, Sequence

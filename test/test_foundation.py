@@ -235,3 +235,10 @@ def test_plain_colcon_build_of_a_workspace_with_this_repo(workspace: tuple[Path,
     assert str(prefix) in result.stdout
     for executable in EXECUTABLES:
         assert os.access(prefix / 'lib' / 'riskaware_nav' / executable, os.X_OK)
+
+
+@pytest.mark.parametrize('node', ['planner_node', 'mapping_node'])
+def test_nodes_without_a_network_do_not_load_torch(node: str) -> None:
+    # torch takes seconds to import: a planner would start slowly and die to an early SIGTERM.
+    code = f"import sys, riskaware_nav.nodes.{node}; assert 'torch' not in sys.modules"
+    subprocess.run([sys.executable, '-c', code], check=True, env=ros_env(), timeout=120)

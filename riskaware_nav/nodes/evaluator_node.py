@@ -14,6 +14,7 @@ the setting's pairs through the planner's plan_path service. Ground truth, contr
 
 from __future__ import annotations
 
+import array
 import math
 import threading
 import time
@@ -25,16 +26,16 @@ import numpy.typing as npt
 import rclpy
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.srv import GetPlan
-from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.srv import SetParameters
 from rclpy.duration import Duration
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
-from riskaware_nav.bags import IMAGE_TOPIC, LABEL_TOPIC, check_bag
-from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
+from riskaware_nav.bags import check_bag
+from riskaware_nav.classes import AEROSCAPES_CLASSES
 from riskaware_nav.evaluation import (
     Evaluation,
     EvaluationConfig,
@@ -59,36 +60,11 @@ from riskaware_nav.nodes.messages import (
     risk_costmap_msg,
     stamp_ns,
 )
+from riskaware_nav.nodes.parameters import declare_table
+from riskaware_nav.parameters import EVALUATOR_PARAMETERS
 from riskaware_nav.planner import NoPathError
 from riskaware_nav.report import summary_table, write_report
 from riskaware_nav.sampler import Segmentation
-
-#: Parameters and their defaults; config/riskaware_nav.yaml documents each one.
-PARAMETERS: dict[str, Any] = {
-    'bag': '',
-    'image_topic': IMAGE_TOPIC,
-    'label_topic': LABEL_TOPIC,
-    'output_dir': 'evaluation',
-    'methods': ['ground_truth', 'deterministic', 'dropout', 'bootstrap'],
-    'risk_weights': [8.0],
-    'samples': [5],
-    'bootstraps': [5],
-    'measure': 'cost_std',
-    'surprise': 'actual',
-    'ci_unit': 'frame',
-    'class_costs': [float(c) for c in DEFAULT_CLASS_COSTS],
-    'pairs': 10,
-    'seed': 0,
-    'unlabelled_cost': -1.0,
-    'result_timeout': 30.0,
-    'max_resends': 2,
-    'segmentation_node': 'segmentation_node',
-    'frame_id': 'map',
-    'shutdown_when_done': True,
-}
-LIST_PARAMETERS = ('controls', 'non_traversable')
-"""String-list parameters, empty by default: controls and class names planned impassable."""
-
 
 RESEND_S = 5.0
 """Seconds without a service response before the request is sent again."""
@@ -97,6 +73,9 @@ SUMMARY_ACK_TIMEOUT_S = 5.0
 DISCOVERY_S = 3.0
 """The evaluator lives at least this long: a summary published sooner may precede the discovery
 of subscribers that started with it (DDS discovery takes up to a second or so on loopback)."""
+
+
+RCLError = rclpy_implementation.RCLError
 
 
 class EvaluationAbortedError(RuntimeError):
@@ -108,19 +87,14 @@ class EvaluatorNode(Node):
 
     def __init__(self) -> None:
         super().__init__('evaluator_node')
-        for name, default in PARAMETERS.items():
-            self.declare_parameter(name, default)
-        for name in LIST_PARAMETERS:
-            self.declare_parameter(name, [], ParameterDescriptor(dynamic_typing=True))
-        p = {name: self.get_parameter(name).value for name in PARAMETERS}
-        p.update({name: list(self.get_parameter(name).value) for name in LIST_PARAMETERS})
+        declare_table(self, EVALUATOR_PARAMETERS)
+        p = {spec.name: self.get_parameter(spec.name).value for spec in EVALUATOR_PARAMETERS}
+        p.update({k: list(v) for k, v in p.items() if isinstance(v, (array.array, tuple))})
         if not p['bag']:
             raise ValueError('the bag parameter is required (-p bag:=PATH)')
         self._bag = Path(p['bag'])
         check_bag(self._bag, image_topic=p['image_topic'], label_topic=p['label_topic'])
-        unknown = sorted(set(p['non_traversable']) - set(AEROSCAPES_CLASSES))
-        if unknown:
-            raise ValueError(f'non_traversable: unknown classes {unknown}')
+        p['non_traversable'] = [name for name in p['non_traversable'] if name]  # [''] is empty
         self._config = EvaluationConfig(
             settings=tuple(
                 settings(
@@ -160,7 +134,7 @@ class EvaluatorNode(Node):
         )
         self._planner = self.create_client(GetPlan, 'plan_path')
         # Relative: resolved in this node's namespace, and remappable.
-        self._parameters = self.create_client(
+        self._segmentation_parameters = self.create_client(
             SetParameters, f'{p["segmentation_node"]}/set_parameters'
         )
         self._worker = threading.Thread(target=self._run, name='evaluation', daemon=True)
@@ -195,18 +169,22 @@ class EvaluatorNode(Node):
         "failed to send response"), which happens right after discovery.
         """
         deadline = time.monotonic() + timeout
-        while not client.service_is_ready():
+        try:
+            while not client.service_is_ready():
+                self._check_alive(deadline, f'service {client.srv_name}')
+                time.sleep(0.05)
+            while True:
+                future = client.call_async(request)
+                resend = time.monotonic() + RESEND_S
+                while not future.done() and time.monotonic() < resend:
+                    self._check_alive(deadline, f'a response of {client.srv_name}')
+                    time.sleep(0.002)
+                if future.done():
+                    return future.result()
+                client.remove_pending_request(future)
+        except RCLError:  # ROS shut down (SIGINT) between two checks
             self._check_alive(deadline, f'service {client.srv_name}')
-            time.sleep(0.05)
-        while True:
-            future = client.call_async(request)
-            resend = time.monotonic() + RESEND_S
-            while not future.done() and time.monotonic() < resend:
-                self._check_alive(deadline, f'a response of {client.srv_name}')
-                time.sleep(0.002)
-            if future.done():
-                return future.result()
-            client.remove_pending_request(future)
+            raise
 
     def _check_alive(self, deadline: float, what: str) -> None:
         if not rclpy.ok(context=self.context):
@@ -229,7 +207,7 @@ class EvaluatorNode(Node):
         request_msg = SetParameters.Request(
             parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
         )
-        response = self._call(self._parameters, request_msg, 60.0)
+        response = self._call(self._segmentation_parameters, request_msg, 60.0)
         rejected = [r.reason for r in response.results if not r.successful]
         if rejected:
             raise EvaluationAbortedError(f'segmentation node rejected {values}: {rejected}')
