@@ -102,6 +102,7 @@ METHODS = ('ground_truth', 'deterministic', 'max_prob', 'dropout', 'bootstrap', 
 """The compared methods: planning on the ground truth, risk-neutral, the one-pass baseline and
 three risk-aware ones."""
 STOCHASTIC = ('dropout', 'bootstrap', 'combined')
+"""The methods with T or K stochastic outputs: they get controls and κ = 0 rows."""
 CONTROLS = ('placebo', 'constant', 'oracle', 'kappa0')
 """Controls of each stochastic setting (see the module docstring)."""
 CI_UNITS = ('frame', 'path')

@@ -12,7 +12,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from riskaware_nav.classes import AEROSCAPES_CLASSES, colorize
-from riskaware_nav.evaluation import METHODS, REFERENCE, perception_name
+from riskaware_nav.evaluation import METHODS, REFERENCE, STOCHASTIC, perception_name
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Iterable, Sequence
@@ -243,7 +243,7 @@ def controls_table(evaluation: Evaluation) -> str:
     lines = []
     for summary in headline(evaluation):
         s = summary.setting
-        if s.method not in ('dropout', 'bootstrap', 'combined'):
+        if s.method not in STOCHASTIC:
             continue
         related = [
             other
@@ -268,7 +268,7 @@ def title(summary: MethodSummary) -> str:
     if s.base:
         name = f'{name} of {TITLES[s.base]}'
     rest = s.label().split(' ', 1)[1]
-    if s.method in ('dropout', 'bootstrap', 'combined') and s.risk_weight == 0:
+    if s.method in STOCHASTIC and s.risk_weight == 0:
         return f'{name} κ=0 (' + rest.replace('λ=0', '').strip() + ')'
     return f'{name} ({rest})'
 
