@@ -64,16 +64,16 @@ install(DIRECTORY riskaware_nav/
   PATTERN "*.so" EXCLUDE
 )
 
-# The planner's compiled core: plain C, loaded with ctypes by riskaware_nav/planner.py.
-add_library(riskaware_nav_astar MODULE riskaware_nav/_astar.c)
+# The planner's compiled core: plain C, loaded with ctypes by riskaware_nav/planning/planner.py.
+add_library(riskaware_nav_astar MODULE riskaware_nav/planning/_astar.c)
 set_target_properties(riskaware_nav_astar PROPERTIES OUTPUT_NAME _astar PREFIX "" C_STANDARD 99)
 if(NOT CMAKE_BUILD_TYPE AND NOT MSVC)
   target_compile_options(riskaware_nav_astar PRIVATE -O2)  # colcon builds without a build type
 endif()
-install(TARGETS riskaware_nav_astar LIBRARY DESTINATION ${PYTHON_INSTALL_DIR}/riskaware_nav)
+install(TARGETS riskaware_nav_astar LIBRARY DESTINATION ${PYTHON_INSTALL_DIR}/riskaware_nav/planning)
 
-# The fusion's compiled core, loaded by riskaware_nav/fusion.py.
-add_library(riskaware_nav_fusion MODULE riskaware_nav/_fusion.c)
+# The fusion's compiled core, loaded by riskaware_nav/maps/fusion.py.
+add_library(riskaware_nav_fusion MODULE riskaware_nav/maps/_fusion.c)
 set_target_properties(riskaware_nav_fusion PROPERTIES OUTPUT_NAME _fusion PREFIX "" C_STANDARD 99)
 if(NOT CMAKE_BUILD_TYPE AND NOT MSVC)
   target_compile_options(riskaware_nav_fusion PRIVATE -O2)
@@ -81,7 +81,7 @@ endif()
 if(NOT MSVC)
   target_link_libraries(riskaware_nav_fusion m)
 endif()
-install(TARGETS riskaware_nav_fusion LIBRARY DESTINATION ${PYTHON_INSTALL_DIR}/riskaware_nav)
+install(TARGETS riskaware_nav_fusion LIBRARY DESTINATION ${PYTHON_INSTALL_DIR}/riskaware_nav/maps)
 
 install(PROGRAMS
   scripts/segmentation_node

@@ -19,12 +19,16 @@ class BuildCtypesLibrary(build_ext):
 setup(
     packages=find_packages(include=['riskaware_nav', 'riskaware_nav.*']),
     package_data={'riskaware_nav': ['py.typed', 'weights/*']},
-    # The planner's and the fusion's compiled cores (riskaware_nav/planner.py, fusion.py).
+    # The planner's and the fusion's compiled cores (planning/planner.py, maps/fusion.py).
     ext_modules=[
-        Extension('riskaware_nav._astar', ['riskaware_nav/_astar.c'], export_symbols=['ra_astar']),
         Extension(
-            'riskaware_nav._fusion',
-            ['riskaware_nav/_fusion.c'],
+            'riskaware_nav.planning._astar',
+            ['riskaware_nav/planning/_astar.c'],
+            export_symbols=['ra_astar'],
+        ),
+        Extension(
+            'riskaware_nav.maps._fusion',
+            ['riskaware_nav/maps/_fusion.c'],
             export_symbols=['ra_fuse'],
             libraries=['m'],
         ),

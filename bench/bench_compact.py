@@ -2,7 +2,7 @@
 
 Every frame of each bag is segmented with the shipped weights (dropout T=5 and bootstrap K=5,
 λ = 8, cost_std), at the image's 360×480 and at link.yaml's 120×160. The map is encoded as
-the segmentation node does (riskaware_nav.compact, zlib) and decoded; exact A* (the project
+the segmentation node does (riskaware_nav.maps.compact, zlib) and decoded; exact A* (the project
 planner) then plans the same random start/goal pairs on the float32 C and on the decoded C'.
 The planning error of a pair is the relative excess of the C'-path's cost, measured on the
 exact C, over the optimum: (C(path') − C(path*)) / C(path*), ≥ 0 up to the planner's ties.
@@ -23,17 +23,17 @@ from pathlib import Path
 
 import numpy as np
 
-from riskaware_nav.bags import read_frames
-from riskaware_nav.checkpoint import (
+from riskaware_nav.io.bags import read_frames
+from riskaware_nav.maps.compact import compact_cost, cost_error_bound, decode_layers, encode_layers
+from riskaware_nav.maps.costmap import risk_aware_cost
+from riskaware_nav.perception.checkpoint import (
     DROPOUT_CHECKPOINT,
     default_weights_dir,
     shipped_bootstrap_checkpoints,
 )
-from riskaware_nav.classes import DEFAULT_CLASS_COSTS
-from riskaware_nav.compact import compact_cost, cost_error_bound, decode_layers, encode_layers
-from riskaware_nav.costmap import risk_aware_cost
-from riskaware_nav.planner import plan
-from riskaware_nav.sampler import Segmenter
+from riskaware_nav.perception.sampler import Segmenter
+from riskaware_nav.planning.planner import plan
+from riskaware_nav.semantics.classes import DEFAULT_CLASS_COSTS
 
 BAGS = Path(__file__).resolve().parents[1] / 'bags'
 RISK_WEIGHT = 8.0

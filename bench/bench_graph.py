@@ -44,7 +44,7 @@ from std_msgs.msg import Header
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
 from riskaware_nav.msg import RiskCostMap
 
-from riskaware_nav.grid import point_to_pixel
+from riskaware_nav.maps.grid import point_to_pixel
 from riskaware_nav.nodes.cdr import CdrReader, RiskCostMapFields, read_risk_costmap
 from riskaware_nav.nodes.messages import (
     MAP_QOS,
@@ -53,8 +53,8 @@ from riskaware_nav.nodes.messages import (
     image_msg,
     image_qos,
 )
-from riskaware_nav.planner import plan
-from riskaware_nav.synth import render_scene
+from riskaware_nav.planning.planner import plan
+from riskaware_nav.synthesis.synth import render_scene
 from ros_harness import NodeProcess, Probe
 
 START = (1.0, 1.0)

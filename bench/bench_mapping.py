@@ -2,7 +2,7 @@
 
 One run: a 200 m × 200 m world at 0.1 m (a 2000 × 2000 fused map), a lawnmower flight at 60 m
 with 360 × 480 frames (70° horizontal field of view, 10° pitch), written as a flight bag and
-evaluated with ``riskaware_nav.mapping_eval.evaluate_flight`` (the shipped weights, MC dropout
+evaluated with ``riskaware_nav.evaluation.flight.evaluate_flight`` (the shipped weights, MC dropout
 T = 5, λ = 8) under every fusion rule. Prints, measured in this run:
 
 - projection + fusion of one frame into the 2000 × 2000 map, median ms per rule over the flight
@@ -32,20 +32,26 @@ import cv2
 import numpy as np
 import pyastar2d
 
-from riskaware_nav.allocator import keep_freed_memory
-from riskaware_nav.bags import read_frames
-from riskaware_nav.classes import DEFAULT_CLASS_COSTS
-from riskaware_nav.evaluation import Setting, load_segmenter
-from riskaware_nav.flight import lawnmower, make_world, pinhole, read_flight, write_flight_bag
-from riskaware_nav.fusion import FUSION_RULES, FusedMap
-from riskaware_nav.mapping_eval import evaluate_flight
-from riskaware_nav.planner import plan
-from riskaware_nav.projection import (
+from riskaware_nav.evaluation.flight import evaluate_flight
+from riskaware_nav.evaluation.loop import Setting, load_segmenter
+from riskaware_nav.io.bags import read_frames
+from riskaware_nav.maps.fusion import FUSION_RULES, FusedMap
+from riskaware_nav.maps.projection import (
     CameraModel,
     CameraPose,
     camera_pose,
     ground_homography,
     project_layers,
+)
+from riskaware_nav.nodes.allocator import keep_freed_memory
+from riskaware_nav.planning.planner import plan
+from riskaware_nav.semantics.classes import DEFAULT_CLASS_COSTS
+from riskaware_nav.synthesis.flight import (
+    lawnmower,
+    make_world,
+    pinhole,
+    read_flight,
+    write_flight_bag,
 )
 
 TARGET_MS = 10.0

@@ -1,4 +1,4 @@
-"""Planner speed and optimality: riskaware_nav.planner vs heapq A*, pyastar2d, skimage MCP.
+"""Planner speed and optimality: riskaware_nav.planning vs heapq A*, pyastar2d, skimage MCP.
 
 Random risk-like maps (smooth blobs of the Aeroscapes class costs 1..150 plus λ·V̂-like noise,
 float32) at 360×480, 720×960 and 1440×1920; the same random (start, goal) pairs for every
@@ -33,8 +33,8 @@ from skimage.graph import MCP
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
 from grid_dijkstra import optimal_costs, path_cost
-from riskaware_nav.classes import DEFAULT_CLASS_COSTS
-from riskaware_nav.planner import plan
+from riskaware_nav.planning.planner import plan
+from riskaware_nav.semantics.classes import DEFAULT_CLASS_COSTS
 
 SIZES = ((360, 480), (720, 960), (1440, 1920))
 PAIRS_PER_MAP = 10

@@ -37,13 +37,17 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from riskaware_nav import uncertainty
-from riskaware_nav.allocator import keep_freed_memory
-from riskaware_nav.checkpoint import LoadedModel, ModelMeta, preprocess
-from riskaware_nav.classes import DEFAULT_CLASS_COSTS
-from riskaware_nav.model import SegNet, bayesian_segnet
-from riskaware_nav.sampler import Segmenter
-from riskaware_nav.uncertainty import RunningConfidence, confidence_estimate, probabilities
+from riskaware_nav.nodes.allocator import keep_freed_memory
+from riskaware_nav.perception import uncertainty
+from riskaware_nav.perception.checkpoint import LoadedModel, ModelMeta, preprocess
+from riskaware_nav.perception.model import SegNet, bayesian_segnet
+from riskaware_nav.perception.sampler import Segmenter
+from riskaware_nav.perception.uncertainty import (
+    RunningConfidence,
+    confidence_estimate,
+    probabilities,
+)
+from riskaware_nav.semantics.classes import DEFAULT_CLASS_COSTS
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Iterator, Sequence
@@ -344,7 +348,9 @@ def sweep(args: argparse.Namespace, image: np.ndarray) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
     pinned = args.allocator == 'pinned' and keep_freed_memory()
-    allocator = 'pinned (riskaware_nav.allocator, as the nodes)' if pinned else 'glibc default'
+    allocator = (
+        'pinned (riskaware_nav.nodes.allocator, as the nodes)' if pinned else 'glibc default'
+    )
     if args.threads:
         torch.set_num_threads(args.threads)
     image = np.random.default_rng(0).integers(0, 256, size=(*args.size, 3), dtype=np.uint8)

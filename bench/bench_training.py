@@ -23,11 +23,11 @@ from pathlib import Path
 import torch
 import torch.multiprocessing as mp
 
-from riskaware_nav.checkpoint import ModelMeta
-from riskaware_nav.classes import NUM_CLASSES
 from riskaware_nav.cli import image_size
-from riskaware_nav.distributed import process_group, ranks_from_env
-from riskaware_nav.training import TrainConfig, prepare_run, resolve_device, train_epoch
+from riskaware_nav.perception.checkpoint import ModelMeta
+from riskaware_nav.semantics.classes import NUM_CLASSES
+from riskaware_nav.training.distributed import process_group, ranks_from_env
+from riskaware_nav.training.loop import TrainConfig, prepare_run, resolve_device, train_epoch
 
 
 def _free_port() -> int:

@@ -1,6 +1,6 @@
 # The risk-aware cost map in a link-sized form: C(p) = class_costs[labels(p)] + risk_weight * V(p).
 #
-# riskaware_nav/compact.py documents the encoding. Both byte layers hold info.width * info.height
+# riskaware_nav/maps/compact.py documents the encoding. Both byte layers hold info.width * info.height
 # cells in nav_msgs/OccupancyGrid order (index = j * info.width + i, grid row j = 0 is the
 # image's bottom row), compressed as `compression` says. V is quantised: its cells are within
 # uncertainty_step / 2 of the segmentation node's, so each cost is within

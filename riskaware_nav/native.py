@@ -11,13 +11,13 @@ import riskaware_nav
 __all__ = ['load_library']
 
 
-def load_library(name: str, what: str) -> ctypes.CDLL:
-    """Load the library ``name`` (e.g. ``_astar``) from any folder of the riskaware_nav package.
+def load_library(subpackage: str, name: str, what: str) -> ctypes.CDLL:
+    """Load the library ``name`` (e.g. ``_astar``) of ``subpackage`` from the package's folders.
 
     ImportError naming ``what`` it is (e.g. 'the planner core') and how to build it when it is
     not built.
     """
-    folders = [Path(folder) for folder in riskaware_nav.__path__]
+    folders = [Path(folder) / subpackage for folder in riskaware_nav.__path__]
     names = [name + suffix for suffix in importlib.machinery.EXTENSION_SUFFIXES]
     found = [folder / file for folder in folders for file in names if (folder / file).is_file()]
     if not found:

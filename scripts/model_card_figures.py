@@ -21,11 +21,15 @@ import cv2
 import numpy as np
 import torch
 
-from riskaware_nav.checkpoint import DROPOUT_CHECKPOINT, bootstrap_checkpoint, default_weights_dir
-from riskaware_nav.classes import AEROSCAPES_CLASSES, IGNORE_LABEL, NUM_CLASSES
-from riskaware_nav.data import load_sample, read_ids
-from riskaware_nav.sampler import Segmenter
-from riskaware_nav.training import scores
+from riskaware_nav.perception.checkpoint import (
+    DROPOUT_CHECKPOINT,
+    bootstrap_checkpoint,
+    default_weights_dir,
+)
+from riskaware_nav.perception.sampler import Segmenter
+from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, IGNORE_LABEL, NUM_CLASSES
+from riskaware_nav.training.dataset import load_sample, read_ids
+from riskaware_nav.training.loop import scores
 
 
 def _auroc(wrong: np.ndarray, right: np.ndarray) -> float:

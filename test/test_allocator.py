@@ -11,7 +11,7 @@ import pytest
 LOOP = """
 import resource, sys
 import numpy as np
-from riskaware_nav.allocator import keep_freed_memory
+from riskaware_nav.nodes.allocator import keep_freed_memory
 if sys.argv[1] == 'pinned':
     assert keep_freed_memory()
 sizes = [1 << 20, 3 << 20, 6 << 20, 12 << 20, 24 << 20]

@@ -22,7 +22,8 @@ from rosbags.typesys.stores.ros2_jazzy import sensor_msgs__msg__CompressedImage 
 from rosbags.typesys.stores.ros2_jazzy import sensor_msgs__msg__Image as Image
 from rosbags.typesys.stores.ros2_jazzy import std_msgs__msg__Header as Header
 
-from riskaware_nav.bags import (
+from riskaware_nav.cli import main
+from riskaware_nav.io.bags import (
     CAMERA_INFO_TOPIC,
     IMAGE_TOPIC,
     LABEL_TOPIC,
@@ -34,7 +35,6 @@ from riskaware_nav.bags import (
     read_frames,
     write_bag,
 )
-from riskaware_nav.cli import main
 from test_images import huge_png
 
 REPO = Path(__file__).resolve().parents[1]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from riskaware_nav.checkpoint import (
+from riskaware_nav.perception.checkpoint import (
     DROPOUT_CHECKPOINT,
     CheckpointError,
     ModelMeta,
@@ -16,8 +16,8 @@ from riskaware_nav.checkpoint import (
     preprocess,
     save_checkpoint,
 )
-from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
-from riskaware_nav.model import bayesian_segnet, segnet
+from riskaware_nav.perception.model import bayesian_segnet, segnet
+from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
 
 TINY = 1 / 16
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from riskaware_nav.classes import (
+from riskaware_nav.semantics.classes import (
     AEROSCAPES_CLASSES,
     DEFAULT_CLASS_COSTS,
     IGNORE_LABEL,

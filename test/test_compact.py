@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from riskaware_nav.classes import DEFAULT_CLASS_COSTS
-from riskaware_nav.compact import (
+from riskaware_nav.maps.compact import (
     CompactLayers,
     CompactMapError,
     compact_cost,
@@ -14,7 +13,8 @@ from riskaware_nav.compact import (
     decode_layers,
     encode_layers,
 )
-from riskaware_nav.costmap import risk_aware_cost
+from riskaware_nav.maps.costmap import risk_aware_cost
+from riskaware_nav.semantics.classes import DEFAULT_CLASS_COSTS
 
 
 def _layers(shape=(36, 48), seed=0):

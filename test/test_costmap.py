@@ -3,8 +3,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from riskaware_nav.classes import AEROSCAPES_CLASSES
-from riskaware_nav.costmap import CostMapError, risk_aware_cost
+from riskaware_nav.maps.costmap import CostMapError, risk_aware_cost
+from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES
 
 CAR = AEROSCAPES_CLASSES.index('Car')
 ROAD = AEROSCAPES_CLASSES.index('Road')

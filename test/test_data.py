@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import torch
 
-from riskaware_nav.checkpoint import ModelMeta
-from riskaware_nav.classes import IGNORE_LABEL
-from riskaware_nav.data import (
+from riskaware_nav.perception.checkpoint import ModelMeta
+from riskaware_nav.semantics.classes import IGNORE_LABEL
+from riskaware_nav.training.dataset import (
     AeroscapesDataset,
     DatasetError,
     dataset_split,

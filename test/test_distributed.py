@@ -11,9 +11,9 @@ import pytest
 import torch
 
 import riskaware_nav
-from riskaware_nav.checkpoint import load_checkpoint
 from riskaware_nav.cli import main
-from riskaware_nav.synth import write_dataset
+from riskaware_nav.perception.checkpoint import load_checkpoint
+from riskaware_nav.synthesis.synth import write_dataset
 
 SIZE = (32, 48)
 TOOL = Path(__file__).parent / 'tools' / 'ddp_train.py'

@@ -7,8 +7,8 @@ import pytest
 import torch
 import torch.nn.functional as F  # noqa: N812
 
-from riskaware_nav.encoder_weights import EncoderWeightsError, load_encoder_weights
-from riskaware_nav.model import segnet
+from riskaware_nav.perception.model import segnet
+from riskaware_nav.training.encoder_weights import EncoderWeightsError, load_encoder_weights
 from torchvision_vgg import VGG16_CFG, VGG19_CFG, vgg_state
 
 pytestmark = pytest.mark.usefixtures('one_torch_thread', 'torch_seed')

@@ -13,10 +13,7 @@ import numpy as np
 import pytest
 import torch
 
-from riskaware_nav.bags import IMAGE_TOPIC, LABEL_TOPIC, LabelledImage, write_bag
-from riskaware_nav.checkpoint import ModelMeta, save_checkpoint
-from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
-from riskaware_nav.evaluation import (
+from riskaware_nav.evaluation.loop import (
     EvaluationConfig,
     EvaluationError,
     MapAnswer,
@@ -34,9 +31,12 @@ from riskaware_nav.evaluation import (
     settings,
     summarize,
 )
-from riskaware_nav.planner import NoPathError, plan
-from riskaware_nav.report import write_report
-from riskaware_nav.sampler import Segmentation
+from riskaware_nav.io.bags import IMAGE_TOPIC, LABEL_TOPIC, LabelledImage, write_bag
+from riskaware_nav.perception.checkpoint import ModelMeta, save_checkpoint
+from riskaware_nav.perception.sampler import Segmentation
+from riskaware_nav.planning.planner import NoPathError, plan
+from riskaware_nav.report.writer import write_report
+from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
 from test_bags import FIXTURES, raw_image, write_raw
 
 REPO = Path(__file__).resolve().parents[1]
@@ -152,7 +152,7 @@ def test_a_pair_without_a_path_is_recorded_as_failed() -> None:
 
 
 def _record(setting: Setting, frame: int, pair: int, expected: float, actual: float):
-    from riskaware_nav.evaluation import PathResult
+    from riskaware_nav.evaluation.loop import PathResult
 
     surprise = abs(expected - actual) / actual
     result = PathResult(pair, (0, 0), (1, 1), expected, actual, surprise, 2, None, None)

@@ -9,9 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from riskaware_nav.bags import check_bag, read_frames, write_bag
-from riskaware_nav.evaluation import EvaluationConfig, Setting, load_segmenter
-from riskaware_nav.experiments import (
+from riskaware_nav.evaluation.experiments import (
     BOOTSTRAPS,
     RISK_WEIGHTS,
     SAMPLES,
@@ -20,6 +18,8 @@ from riskaware_nav.experiments import (
     run_experiments,
     split_summaries,
 )
+from riskaware_nav.evaluation.loop import EvaluationConfig, Setting, load_segmenter
+from riskaware_nav.io.bags import check_bag, read_frames, write_bag
 from test_evaluation import checkpoints, cli, scene  # noqa: F401 - checkpoints is a fixture
 
 

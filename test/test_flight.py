@@ -8,9 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from riskaware_nav.bags import BagError, LabelledImage, read_frames, write_bag
-from riskaware_nav.classes import IGNORE_LABEL
-from riskaware_nav.flight import (
+from riskaware_nav.io.bags import BagError, LabelledImage, read_frames, write_bag
+from riskaware_nav.maps.projection import ProjectionError, rotation_of
+from riskaware_nav.semantics.classes import IGNORE_LABEL
+from riskaware_nav.synthesis.flight import (
     Waypoint,
     freeform,
     lawnmower,
@@ -20,7 +21,6 @@ from riskaware_nav.flight import (
     render_frame,
     write_flight_bag,
 )
-from riskaware_nav.projection import ProjectionError, rotation_of
 
 
 @pytest.fixture(scope='module')

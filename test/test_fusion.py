@@ -7,10 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from riskaware_nav.classes import IGNORE_LABEL
-from riskaware_nav.fusion import FUSION_RULES, FusedMap, FusionError, bytes_per_cell
-from riskaware_nav.grid import MapGeometry
-from riskaware_nav.projection import (
+from riskaware_nav.maps.fusion import FUSION_RULES, FusedMap, FusionError, bytes_per_cell
+from riskaware_nav.maps.grid import MapGeometry
+from riskaware_nav.maps.projection import (
     CameraModel,
     Projection,
     Window,
@@ -19,6 +18,7 @@ from riskaware_nav.projection import (
     project_layers,
     quaternion_of,
 )
+from riskaware_nav.semantics.classes import IGNORE_LABEL
 
 AREA = MapGeometry(4, 4, 1.0, 0.0, 0.0)
 COSTS = np.array([20.0, 5.0, math.inf], np.float32)  # class 2 is not traversable

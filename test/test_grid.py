@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from riskaware_nav.grid import (
+from riskaware_nav.maps.grid import (
     GeometryError,
     MapGeometry,
     OffMapError,

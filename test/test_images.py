@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from riskaware_nav.images import (
+from riskaware_nav.io.images import (
     ImageError,
     compressed_size,
     decode_compressed,

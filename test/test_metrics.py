@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from riskaware_nav.metrics import (
+from riskaware_nav.evaluation.metrics import (
     Calibration,
     MetricError,
     PairedDifference,
@@ -21,7 +21,7 @@ from riskaware_nav.metrics import (
     surprise_factor,
     surprise_value,
 )
-from riskaware_nav.planner import plan
+from riskaware_nav.planning.planner import plan
 
 EXPECTED = np.array([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]])
 ACTUAL = np.array([[1.0, 10.0, 3.0], [4.0, 5.0, 1.0]])

@@ -5,7 +5,7 @@ import pytest
 import torch
 from torch import nn
 
-from riskaware_nav.model import (
+from riskaware_nav.perception.model import (
     ARCHITECTURES,
     DROPOUT_LAYERS,
     MCDropout,

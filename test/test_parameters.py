@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from riskaware_nav.evaluation import CONTROLS, EvaluationConfig, settings
-from riskaware_nav.parameters import (
+from riskaware_nav.evaluation.loop import CONTROLS, EvaluationConfig, settings
+from riskaware_nav.nodes.tables import (
     EVALUATOR_PARAMETERS,
     MAPPING_PARAMETERS,
     MAX_FUSED_CELLS,

@@ -16,9 +16,15 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from numpy.typing import NDArray
 
-import riskaware_nav.planner
+import riskaware_nav.planning.planner
 from grid_dijkstra import optimal_costs, path_cost
-from riskaware_nav.planner import NoPathError, PlanningError, PlanResult, check_cost_map, plan
+from riskaware_nav.planning.planner import (
+    NoPathError,
+    PlanningError,
+    PlanResult,
+    check_cost_map,
+    plan,
+)
 
 INF = math.inf
 MODELS = [(8, 'uniform'), (8, 'sqrt2'), (4, 'uniform')]
@@ -264,7 +270,7 @@ def test_a_missing_core_is_a_clear_import_error(tmp_path: Path) -> None:
     package = tmp_path / 'riskaware_nav'
     package.mkdir()
     for module in ('__init__.py', 'native.py', 'planner.py'):
-        shutil.copy(Path(riskaware_nav.planner.__file__).with_name(module), package)
+        shutil.copy(Path(riskaware_nav.planning.planner.__file__).with_name(module), package)
     env = {**os.environ, 'PYTHONPATH': str(tmp_path)}  # no colcon install, no source tree
     result = subprocess.run(
         [sys.executable, '-c', 'import riskaware_nav.planner'],

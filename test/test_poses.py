@@ -6,8 +6,8 @@ import functools
 
 import pytest
 
-from riskaware_nav.poses import NoPoseError, PoseBuffer, PoseJumpError
-from riskaware_nav.projection import PoseError, camera_pose
+from riskaware_nav.maps.poses import NoPoseError, PoseBuffer, PoseJumpError
+from riskaware_nav.maps.projection import PoseError, camera_pose
 
 UP = (1.0, 0.0, 0.0, 0.0)
 S = 10**9

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from riskaware_nav.grid import MapGeometry
-from riskaware_nav.projection import (
+from riskaware_nav.maps.grid import MapGeometry
+from riskaware_nav.maps.projection import (
     CameraModel,
     OutsideAreaError,
     PoseError,

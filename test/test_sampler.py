@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from riskaware_nav.checkpoint import (
+from riskaware_nav.perception.checkpoint import (
     DROPOUT_CHECKPOINT,
     CheckpointError,
     LoadedModel,
@@ -17,10 +17,10 @@ from riskaware_nav.checkpoint import (
     save_checkpoint,
     shipped_bootstrap_checkpoints,
 )
-from riskaware_nav.classes import DEFAULT_CLASS_COSTS
-from riskaware_nav.model import bayesian_segnet, mask_generator, segnet
-from riskaware_nav.sampler import METHODS, SamplerError, Segmentation, Segmenter
-from riskaware_nav.uncertainty import confidence_estimate
+from riskaware_nav.perception.model import bayesian_segnet, mask_generator, segnet
+from riskaware_nav.perception.sampler import METHODS, SamplerError, Segmentation, Segmenter
+from riskaware_nav.perception.uncertainty import confidence_estimate
+from riskaware_nav.semantics.classes import DEFAULT_CLASS_COSTS
 
 TINY = 1 / 16
 INPUT = (64, 96)

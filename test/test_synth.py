@@ -4,9 +4,9 @@ import cv2
 import numpy as np
 import pytest
 
-from riskaware_nav.classes import AEROSCAPES_CLASSES, IGNORE_LABEL, KENTLAND_CLASSES
 from riskaware_nav.cli import main
-from riskaware_nav.synth import SynthError, render_scene, write_dataset
+from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, IGNORE_LABEL, KENTLAND_CLASSES
+from riskaware_nav.synthesis.synth import SynthError, render_scene, write_dataset
 
 SMALL = (90, 120)
 

@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 import torch
 
-from riskaware_nav.checkpoint import load_checkpoint
 from riskaware_nav.cli import main
-from riskaware_nav.data import dataset_split
-from riskaware_nav.synth import write_dataset
-from riskaware_nav.training import (
+from riskaware_nav.perception.checkpoint import load_checkpoint
+from riskaware_nav.synthesis.synth import write_dataset
+from riskaware_nav.training.dataset import dataset_split
+from riskaware_nav.training.loop import (
     TrainConfig,
     TrainingError,
     bootstrap_ids,

@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from riskaware_nav.classes import DEFAULT_CLASS_COSTS
-from riskaware_nav.uncertainty import (
+from riskaware_nav.perception.uncertainty import (
     MEASURES,
     ConfidenceEstimate,
     RunningConfidence,
@@ -14,6 +13,7 @@ from riskaware_nav.uncertainty import (
     confidence_estimate,
     probabilities,
 )
+from riskaware_nav.semantics.classes import DEFAULT_CLASS_COSTS
 
 
 def _softmax(rng: np.random.Generator, t: int, c: int = 12, h: int = 5, w: int = 7) -> np.ndarray:

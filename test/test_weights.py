@@ -8,17 +8,17 @@ import pytest
 import torch
 from torch.utils.data import DataLoader
 
-from riskaware_nav.checkpoint import (
+from riskaware_nav.perception.checkpoint import (
     DROPOUT_CHECKPOINT,
     bootstrap_checkpoint,
     default_weights_dir,
     load_checkpoint,
     shipped_bootstrap_checkpoints,
 )
-from riskaware_nav.classes import AEROSCAPES_CLASSES
-from riskaware_nav.data import AeroscapesDataset
-from riskaware_nav.synth import write_dataset
-from riskaware_nav.training import evaluate
+from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES
+from riskaware_nav.synthesis.synth import write_dataset
+from riskaware_nav.training.dataset import AeroscapesDataset
+from riskaware_nav.training.loop import evaluate
 
 WEIGHTS = default_weights_dir()
 MEMBERS = max(5, len(shipped_bootstrap_checkpoints()))  # at least the five the card promises

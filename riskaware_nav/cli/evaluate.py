@@ -5,9 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from riskaware_nav.bags import IMAGE_TOPIC, LABEL_TOPIC, check_bag
-from riskaware_nav.classes import AEROSCAPES_CLASSES
-from riskaware_nav.evaluation import (
+from riskaware_nav.evaluation.loop import (
     CI_UNITS,
     CONTROLS,
     METHODS,
@@ -17,8 +15,10 @@ from riskaware_nav.evaluation import (
     load_segmenter,
     settings,
 )
-from riskaware_nav.metrics import SURPRISE_DEFINITIONS
-from riskaware_nav.uncertainty import MEASURES
+from riskaware_nav.evaluation.metrics import SURPRISE_DEFINITIONS
+from riskaware_nav.io.bags import IMAGE_TOPIC, LABEL_TOPIC, check_bag
+from riskaware_nav.perception.uncertainty import MEASURES
+from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES
 
 
 def add_model_arguments(parser: argparse.ArgumentParser) -> None:
@@ -96,7 +96,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Evaluate the bag, write the report and print the summary table."""
-    from riskaware_nav.report import summary_table, write_report
+    from riskaware_nav.report.writer import summary_table, write_report
 
     config = EvaluationConfig(
         settings=tuple(

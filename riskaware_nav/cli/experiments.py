@@ -5,17 +5,17 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from riskaware_nav.bags import check_bag
 from riskaware_nav.cli.evaluate import add_model_arguments
-from riskaware_nav.evaluation import EvaluationConfig, EvaluationError, load_segmenter
-from riskaware_nav.experiments import (
+from riskaware_nav.evaluation.experiments import (
     BUNDLED_BAGS,
     DEFAULT_PAIRS,
     choose_risk_weights,
     experiment_settings,
     run_experiments,
 )
-from riskaware_nav.report import summary_table
+from riskaware_nav.evaluation.loop import EvaluationConfig, EvaluationError, load_segmenter
+from riskaware_nav.io.bags import check_bag
+from riskaware_nav.report.writer import summary_table
 
 
 def _default_bags() -> list[Path]:

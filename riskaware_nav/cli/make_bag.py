@@ -6,7 +6,8 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from riskaware_nav.bags import (
+from riskaware_nav.cli import image_size
+from riskaware_nav.io.bags import (
     CAMERA_INFO_TOPIC,
     IMAGE_TOPIC,
     LABEL_TOPIC,
@@ -15,7 +16,6 @@ from riskaware_nav.bags import (
     LabelledImage,
     write_bag,
 )
-from riskaware_nav.cli import image_size
 
 if TYPE_CHECKING:
     from collections.abc import Iterator
@@ -26,7 +26,7 @@ def _aeroscapes(
 ) -> Iterator[LabelledImage]:
     """Yield the labelled images of an Aeroscapes-layout folder, resized to ``size`` if given."""
     # Imported here, not at the top: the data module brings torch, which reading bags never needs.
-    from riskaware_nav.data import check_layout, load_sample, read_ids
+    from riskaware_nav.training.dataset import check_layout, load_sample, read_ids
 
     check_layout(data)
     for name in read_ids(data, split)[:limit]:

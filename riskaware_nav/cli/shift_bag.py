@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from riskaware_nav.bags import STORAGES, check_bag
-from riskaware_nav.shift import shift_bag
+from riskaware_nav.io.bags import STORAGES, check_bag
+from riskaware_nav.synthesis.shift import shift_bag
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:

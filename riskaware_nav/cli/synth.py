@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from riskaware_nav.classes import AEROSCAPES_CLASSES
 from riskaware_nav.cli import image_size
-from riskaware_nav.synth import DOMAINS, write_dataset
+from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES
+from riskaware_nav.synthesis.synth import DOMAINS, write_dataset
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:

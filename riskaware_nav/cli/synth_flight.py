@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from riskaware_nav.bags import STORAGES, BagError
 from riskaware_nav.cli import image_size
-from riskaware_nav.flight import (
+from riskaware_nav.io.bags import STORAGES, BagError
+from riskaware_nav.synthesis.flight import (
     POSE_TOPIC,
     TRAJECTORIES,
     WORLD_LABEL_TOPIC,
@@ -17,7 +17,7 @@ from riskaware_nav.flight import (
     pinhole,
     write_flight_bag,
 )
-from riskaware_nav.synth import DOMAINS
+from riskaware_nav.synthesis.synth import DOMAINS
 
 
 def _metres(text: str) -> tuple[float, float]:

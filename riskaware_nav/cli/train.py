@@ -14,13 +14,13 @@ from typing import Any
 
 import torch
 
-from riskaware_nav.checkpoint import bootstrap_checkpoint
-from riskaware_nav.classes import AEROSCAPES_CLASSES
 from riskaware_nav.cli import image_size
-from riskaware_nav.data import SPLITS, dataset_split
-from riskaware_nav.distributed import broadcast, process_group, ranks_from_env
-from riskaware_nav.model import ARCHITECTURES
-from riskaware_nav.training import (
+from riskaware_nav.perception.checkpoint import bootstrap_checkpoint
+from riskaware_nav.perception.model import ARCHITECTURES
+from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES
+from riskaware_nav.training.dataset import SPLITS, dataset_split
+from riskaware_nav.training.distributed import broadcast, process_group, ranks_from_env
+from riskaware_nav.training.loop import (
     PRECISIONS,
     TrainConfig,
     bootstrap_ids,

@@ -10,7 +10,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
-from riskaware_nav.allocator import keep_freed_memory
+from riskaware_nav.nodes.allocator import keep_freed_memory
 
 
 def cap_openmp_spinning() -> None:
@@ -29,7 +29,7 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
     if '-h' in args or '--help' in args:
         print(make_node.__doc__ or '')
         return 0
-    keep_freed_memory()  # steady per-frame latency (riskaware_nav/allocator.py)
+    keep_freed_memory()  # steady per-frame latency (riskaware_nav/nodes/allocator.py)
     rclpy.init(args=args)
     # The executor exists before the node: a signal while rclpy.spin() still built one would
     # leave a half-made executor whose __del__ prints a traceback (rclpy 7.1).

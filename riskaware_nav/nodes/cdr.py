@@ -24,15 +24,15 @@ from builtin_interfaces.msg import Time
 from nav_msgs.msg import MapMetaData
 from std_msgs.msg import Header
 
-from riskaware_nav.compact import CompactLayers, encode_layers
-from riskaware_nav.grid import image_to_grid, path_poses
+from riskaware_nav.maps.compact import CompactLayers, encode_layers
+from riskaware_nav.maps.grid import image_to_grid, path_poses
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
     import numpy.typing as npt
 
-    from riskaware_nav.grid import MapGeometry
+    from riskaware_nav.maps.grid import MapGeometry
 
 __all__ = [
     'CdrReader',
@@ -195,7 +195,7 @@ def risk_costmap_cdr(
     """A serialized riskaware_nav/RiskCostMap from image-shaped arrays.
 
     The fields go in the order of ``msg/RiskCostMap.msg``, the layers flipped into grid order
-    (riskaware_nav.grid); ``class_costs`` are per class (+inf = not traversable).
+    (riskaware_nav.maps.grid); ``class_costs`` are per class (+inf = not traversable).
     """
     writer = _costmap_head(header, geometry, method, measure, num_samples, risk_weight)
     for layer in (class_cost, uncertainty, cost):
@@ -224,7 +224,7 @@ def compact_risk_costmap_cdr(
 ) -> bytes:
     """A serialized riskaware_nav/CompactRiskCostMap from image-shaped labels and V̂.
 
-    The layers are encoded by :func:`riskaware_nav.compact.encode_layers` in grid order;
+    The layers are encoded by :func:`riskaware_nav.maps.compact.encode_layers` in grid order;
     ``class_costs`` are per class (+inf = not traversable).
     """
     layers = encode_layers(labels[::-1], uncertainty[::-1], compression)  # rows in grid order

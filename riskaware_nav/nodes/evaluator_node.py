@@ -34,9 +34,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
-from riskaware_nav.bags import check_bag
-from riskaware_nav.classes import AEROSCAPES_CLASSES
-from riskaware_nav.evaluation import (
+from riskaware_nav.evaluation.loop import (
     Evaluation,
     EvaluationConfig,
     MapAnswer,
@@ -47,7 +45,8 @@ from riskaware_nav.evaluation import (
     run_evaluation,
     settings,
 )
-from riskaware_nav.grid import MapGeometry, cell_centre, point_to_pixel
+from riskaware_nav.io.bags import check_bag
+from riskaware_nav.maps.grid import MapGeometry, cell_centre, point_to_pixel
 from riskaware_nav.msg import EvaluationSummary, MethodResult, RiskCostMap
 from riskaware_nav.nodes._main import run_node
 from riskaware_nav.nodes.cdr import read_image
@@ -61,10 +60,11 @@ from riskaware_nav.nodes.messages import (
     stamp_ns,
 )
 from riskaware_nav.nodes.parameters import declare_table
-from riskaware_nav.parameters import EVALUATOR_PARAMETERS
-from riskaware_nav.planner import NoPathError
-from riskaware_nav.report import summary_table, write_report
-from riskaware_nav.sampler import Segmentation
+from riskaware_nav.nodes.tables import EVALUATOR_PARAMETERS
+from riskaware_nav.perception.sampler import Segmentation
+from riskaware_nav.planning.planner import NoPathError
+from riskaware_nav.report.writer import summary_table, write_report
+from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES
 
 RESEND_S = 5.0
 """Seconds without a service response before the request is sent again."""

@@ -15,8 +15,8 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
-from riskaware_nav.allocator import keep_freed_memory
 from riskaware_nav.nodes._main import cap_openmp_spinning
+from riskaware_nav.nodes.allocator import keep_freed_memory
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:

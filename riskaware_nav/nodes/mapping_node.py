@@ -18,16 +18,10 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo
 from std_msgs.msg import Header
 
-from riskaware_nav.fusion import FusedMap, FusionError
-from riskaware_nav.grid import MapGeometry, cost_to_occupancy
-from riskaware_nav.msg import RiskCostMap
-from riskaware_nav.nodes._main import run_node
-from riskaware_nav.nodes.cdr import occupancy_grid_cdr, read_risk_costmap, risk_costmap_cdr
-from riskaware_nav.nodes.messages import MAP_QOS, costmap_layer, stamp_ns
-from riskaware_nav.nodes.parameters import declare_table
-from riskaware_nav.parameters import MAPPING_PARAMETERS, area_problem
-from riskaware_nav.poses import NoPoseError, PoseBuffer, PoseJumpError
-from riskaware_nav.projection import (
+from riskaware_nav.maps.fusion import FusedMap, FusionError
+from riskaware_nav.maps.grid import MapGeometry, cost_to_occupancy
+from riskaware_nav.maps.poses import NoPoseError, PoseBuffer, PoseJumpError
+from riskaware_nav.maps.projection import (
     CameraModel,
     OutsideAreaError,
     PoseError,
@@ -37,6 +31,12 @@ from riskaware_nav.projection import (
     mounted_pose,
     project_layers,
 )
+from riskaware_nav.msg import RiskCostMap
+from riskaware_nav.nodes._main import run_node
+from riskaware_nav.nodes.cdr import occupancy_grid_cdr, read_risk_costmap, risk_costmap_cdr
+from riskaware_nav.nodes.messages import MAP_QOS, costmap_layer, stamp_ns
+from riskaware_nav.nodes.parameters import declare_table
+from riskaware_nav.nodes.tables import MAPPING_PARAMETERS, area_problem
 
 PENDING = 8
 """Frames that may wait for a pose newer than their stamp (poses can arrive after the map)."""

@@ -20,8 +20,8 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
-from riskaware_nav.compact import compact_cost, decode_layers
-from riskaware_nav.grid import MapGeometry, check_geometry, grid_to_image, path_poses
+from riskaware_nav.maps.compact import compact_cost, decode_layers
+from riskaware_nav.maps.grid import MapGeometry, check_geometry, grid_to_image, path_poses
 from riskaware_nav.msg import RiskCostMap
 from riskaware_nav.nodes.cdr import (
     CompactRiskCostMapFields,
@@ -103,7 +103,7 @@ def risk_costmap_msg(header: Header, geometry: MapGeometry, **fields: Any) -> Ri
 def occupancy_grid_msg(
     header: Header, geometry: MapGeometry, values: npt.NDArray[np.int8]
 ) -> OccupancyGrid:
-    """An OccupancyGrid from image-shaped values (see riskaware_nav.grid for the value rule).
+    """An OccupancyGrid from image-shaped values (see riskaware_nav.maps.grid for the value rule).
 
     Read back from :func:`riskaware_nav.nodes.cdr.occupancy_grid_cdr`, which the node publishes.
     """

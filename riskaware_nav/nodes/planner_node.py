@@ -13,7 +13,7 @@ from nav_msgs.srv import GetPlan
 from rclpy.node import Node
 from std_msgs.msg import Header
 
-from riskaware_nav.grid import MapGeometry, OffMapError, occupancy_to_cost, point_to_pixel
+from riskaware_nav.maps.grid import MapGeometry, OffMapError, occupancy_to_cost, point_to_pixel
 from riskaware_nav.msg import CompactRiskCostMap, RiskCostMap
 from riskaware_nav.nodes._main import run_node
 from riskaware_nav.nodes.cdr import path_cdr, read_compact_risk_costmap, read_risk_costmap
@@ -27,8 +27,8 @@ from riskaware_nav.nodes.messages import (
     stamp_ns,
 )
 from riskaware_nav.nodes.parameters import declare_table
-from riskaware_nav.parameters import PLANNER_PARAMETERS
-from riskaware_nav.planner import NoPathError, PlanningError, check_cost_map, plan
+from riskaware_nav.nodes.tables import PLANNER_PARAMETERS
+from riskaware_nav.planning.planner import NoPathError, PlanningError, check_cost_map, plan
 
 #: In ``auto``, a map of the current map's frame (same stamp) replaces it only if it is at
 #: least as precise: the full map's C, then the compact map's, then the OccupancyGrid's.

@@ -17,15 +17,9 @@ from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from std_msgs.msg import Header
 
-from riskaware_nav.checkpoint import (
-    DROPOUT_CHECKPOINT,
-    default_weights_dir,
-    shipped_bootstrap_checkpoints,
-)
-from riskaware_nav.classes import AEROSCAPES_CLASSES, colorize
-from riskaware_nav.costmap import risk_aware_cost
-from riskaware_nav.grid import MapGeometry, check_geometry, cost_to_occupancy
-from riskaware_nav.images import ImageError, decode_compressed, decode_image
+from riskaware_nav.io.images import ImageError, decode_compressed, decode_image
+from riskaware_nav.maps.costmap import risk_aware_cost
+from riskaware_nav.maps.grid import MapGeometry, check_geometry, cost_to_occupancy
 from riskaware_nav.msg import CompactRiskCostMap, RiskCostMap
 from riskaware_nav.nodes._main import run_node
 from riskaware_nav.nodes.cdr import (
@@ -37,8 +31,14 @@ from riskaware_nav.nodes.cdr import (
 from riskaware_nav.nodes.messages import MAP_QOS, image_msg, image_qos
 from riskaware_nav.nodes.parameters import declare_table
 from riskaware_nav.nodes.publisher_thread import PublisherThread
-from riskaware_nav.parameters import SEGMENTATION_PARAMETERS, ParameterError
-from riskaware_nav.sampler import Segmenter
+from riskaware_nav.nodes.tables import SEGMENTATION_PARAMETERS, ParameterError
+from riskaware_nav.perception.checkpoint import (
+    DROPOUT_CHECKPOINT,
+    default_weights_dir,
+    shipped_bootstrap_checkpoints,
+)
+from riskaware_nav.perception.sampler import Segmenter
+from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, colorize
 
 NAMES = tuple(spec.name for spec in SEGMENTATION_PARAMETERS)
 MIN_FOCAL_PX, MAX_FOCAL_PX = 1.0, 1e7

@@ -8,7 +8,7 @@ import pytest
 import torch
 import yaml
 
-from riskaware_nav.checkpoint import ModelMeta, save_checkpoint
+from riskaware_nav.perception.checkpoint import ModelMeta, save_checkpoint
 
 TINY_INPUT = (32, 48)
 

@@ -12,9 +12,8 @@ from riskaware_nav.msg import CompactRiskCostMap, RiskCostMap
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
-from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
-from riskaware_nav.compact import decode_layers
-from riskaware_nav.grid import MapGeometry, grid_to_image
+from riskaware_nav.maps.compact import decode_layers
+from riskaware_nav.maps.grid import MapGeometry, grid_to_image
 from riskaware_nav.nodes.cdr import (
     compact_risk_costmap_cdr,
     occupancy_grid_cdr,
@@ -25,6 +24,7 @@ from riskaware_nav.nodes.cdr import (
     risk_costmap_cdr,
 )
 from riskaware_nav.nodes.messages import path_msg
+from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
 
 GEOMETRY = MapGeometry(height=40, width=60, resolution=0.25, origin_x=-1.5, origin_y=2.0)
 # Frame ids of every length modulo 8 move the padding before the poses' doubles.

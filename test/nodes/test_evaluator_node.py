@@ -17,11 +17,11 @@ from rcl_interfaces.srv import DescribeParameters
 from riskaware_nav.msg import EvaluationSummary, RiskCostMap
 from test_hardening import refusal_at_start_up, set_parameters
 
-from riskaware_nav.bags import LabelledImage, write_bag
-from riskaware_nav.classes import AEROSCAPES_CLASSES
+from riskaware_nav.io.bags import LabelledImage, write_bag
 from riskaware_nav.nodes.messages import MAP_QOS
-from riskaware_nav.parameters import EVALUATOR_PARAMETERS, check
-from riskaware_nav.synth import render_scene
+from riskaware_nav.nodes.tables import EVALUATOR_PARAMETERS, check
+from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES
+from riskaware_nav.synthesis.synth import render_scene
 from ros_harness import NodeProcess, Probe, Processes, resolve_executable, ros_env
 
 TOOLS = Path(__file__).resolve().parents[1] / 'tools'

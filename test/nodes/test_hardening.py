@@ -25,9 +25,9 @@ from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from test_planner_node import GEOMETRY, full_map, header, pose, wall_map
 from test_segmentation_node import Graph, compressed_msg, image_msg, scene
 
-from riskaware_nav.grid import cost_to_occupancy
+from riskaware_nav.maps.grid import cost_to_occupancy
 from riskaware_nav.nodes.messages import MAP_QOS, image_qos, occupancy_grid_msg
-from riskaware_nav.parameters import PLANNER_PARAMETERS, SEGMENTATION_PARAMETERS, Spec, check
+from riskaware_nav.nodes.tables import PLANNER_PARAMETERS, SEGMENTATION_PARAMETERS, Spec, check
 from ros_harness import NodeProcess, Probe, Processes, resolve_executable, ros_env
 from test_images import huge_png
 

@@ -18,14 +18,20 @@ from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
 from test_hardening import refusal_at_start_up, set_parameters
 
-from riskaware_nav.bags import Frame, read_frames
-from riskaware_nav.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
-from riskaware_nav.flight import lawnmower, make_world, pinhole, read_flight, write_flight_bag
-from riskaware_nav.grid import MapGeometry, grid_to_image
+from riskaware_nav.io.bags import Frame, read_frames
+from riskaware_nav.maps.grid import MapGeometry, grid_to_image
+from riskaware_nav.maps.projection import look_rotation, quaternion_of
 from riskaware_nav.nodes.cdr import read_risk_costmap, risk_costmap_cdr
 from riskaware_nav.nodes.messages import MAP_QOS, image_msg, image_qos
-from riskaware_nav.parameters import MAX_FUSED_CELLS
-from riskaware_nav.projection import look_rotation, quaternion_of
+from riskaware_nav.nodes.tables import MAX_FUSED_CELLS
+from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
+from riskaware_nav.synthesis.flight import (
+    lawnmower,
+    make_world,
+    pinhole,
+    read_flight,
+    write_flight_bag,
+)
 from ros_harness import NodeProcess, Probe, Processes
 
 NORTH_UP = (1.0, 0.0, 0.0, 0.0)  # a nadir camera, image top towards map +y

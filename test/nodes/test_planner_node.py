@@ -13,7 +13,7 @@ from rclpy.serialization import serialize_message
 from riskaware_nav.msg import CompactRiskCostMap, RiskCostMap
 from std_msgs.msg import Header
 
-from riskaware_nav.grid import MapGeometry, cell_centre, cost_to_occupancy
+from riskaware_nav.maps.grid import MapGeometry, cell_centre, cost_to_occupancy
 from riskaware_nav.nodes.cdr import compact_risk_costmap_cdr
 from riskaware_nav.nodes.messages import MAP_QOS, occupancy_grid_msg, risk_costmap_msg
 from ros_harness import Probe, Processes

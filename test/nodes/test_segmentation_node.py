@@ -20,8 +20,8 @@ from rclpy.serialization import serialize_message
 from riskaware_nav.msg import CompactRiskCostMap, RiskCostMap
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
-from riskaware_nav.compact import cost_error_bound
-from riskaware_nav.grid import grid_to_image
+from riskaware_nav.maps.compact import cost_error_bound
+from riskaware_nav.maps.grid import grid_to_image
 from riskaware_nav.nodes.cdr import read_compact_risk_costmap
 from riskaware_nav.nodes.messages import MAP_QOS, compact_costmap_cost, costmap_layer, image_qos
 from ros_harness import NodeProcess, Probe, Processes, resolve_executable, ros_env

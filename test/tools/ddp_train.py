@@ -11,9 +11,9 @@ from pathlib import Path
 
 import torch
 
-from riskaware_nav.data import dataset_split
-from riskaware_nav.distributed import process_group, ranks_from_env
-from riskaware_nav.training import TrainConfig, train
+from riskaware_nav.training.dataset import dataset_split
+from riskaware_nav.training.distributed import process_group, ranks_from_env
+from riskaware_nav.training.loop import TrainConfig, train
 
 
 def main() -> None:

@@ -25,7 +25,7 @@ from std_msgs.msg import Header
 
 from riskaware_nav.nodes._main import run_node
 from riskaware_nav.nodes.messages import image_msg, image_qos
-from riskaware_nav.synth import render_scene
+from riskaware_nav.synthesis.synth import render_scene
 
 
 class UavCamera(Node):

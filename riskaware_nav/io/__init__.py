@@ -1,0 +1,1 @@
+"""rosbag2 bags and image encodings (no torch)."""

@@ -1,0 +1,136 @@
+"""The compact risk map: labels and a quantised V̂, sized for a radio link.
+
+A 360×480 RiskCostMap carries four layers (L, V̂, C float32 and the labels): 2.2 MB. The
+planner needs only C = L + λ·V̂, and L is a function of the labels (L(p) = class_costs[label],
++inf for a non-traversable class), so the compact form sends
+
+- the labels, uint8 (exact, so L is exact);
+- V̂ quantised to uint8 in steps of ``uncertainty_step = max V̂ / 255`` of that map, each
+  row delta-coded (the difference to its left neighbour, modulo 256), which makes it compress.
+
+Both byte layers are compressed with ``zlib`` (or sent as they are, ``none``). Decoded,
+V̂' = step · q with |V̂' − V̂| ≤ step / 2, so every cell's cost is within
+``λ · step / 2 = λ · max V̂ / 510`` of C (:func:`cost_error_bound`) and a path's cost within
+that times its number of cells. Everything else of C is exact.
+"""
+
+from __future__ import annotations
+
+import zlib
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+
+from riskaware_nav.maps.costmap import risk_aware_cost
+
+if TYPE_CHECKING:
+    import numpy.typing as npt
+
+__all__ = [
+    'COMPRESSIONS',
+    'CompactLayers',
+    'CompactMapError',
+    'compact_cost',
+    'cost_error_bound',
+    'decode_layers',
+    'encode_layers',
+]
+
+COMPRESSIONS = ('zlib', 'none')
+LEVELS = 255
+"""Quantisation levels of V̂ (uint8)."""
+
+
+class CompactMapError(ValueError):
+    """Compact layers that do not decode into a map."""
+
+
+class CompactLayers(NamedTuple):
+    """The encoded layers of a compact map (one H×W array each, before compression)."""
+
+    labels: bytes
+    uncertainty: bytes
+    uncertainty_step: float
+    compression: str
+
+
+def encode_layers(
+    labels: npt.NDArray[np.uint8],
+    uncertainty: npt.NDArray[np.floating],
+    compression: str = 'zlib',
+) -> CompactLayers:
+    """Encode H×W labels and V̂ (finite, ≥ 0) into compact layers."""
+    if compression not in COMPRESSIONS:
+        raise CompactMapError(f'compression must be one of {COMPRESSIONS}, got {compression!r}')
+    if labels.shape != uncertainty.shape or labels.ndim != 2:
+        raise CompactMapError(
+            f'labels {labels.shape} and uncertainty {uncertainty.shape} must be the same H×W shape'
+        )
+    spread = np.asarray(uncertainty, dtype=np.float32)
+    top = float(spread.max()) if spread.size else 0.0
+    if not np.isfinite(top) or (spread.size and float(spread.min()) < 0):
+        raise CompactMapError('uncertainty must be finite and non-negative')
+    step = top / LEVELS if top > 0 else 0.0
+    quantised = (
+        np.rint(spread / np.float32(step)).astype(np.uint8)
+        if step > 0
+        else np.zeros(spread.shape, np.uint8)
+    )
+    deltas = np.diff(quantised, axis=1, prepend=np.uint8(0))  # uint8: modulo 256
+    return CompactLayers(
+        _compress(np.ascontiguousarray(labels, dtype=np.uint8).tobytes(), compression),
+        _compress(deltas.tobytes(), compression),
+        step,
+        compression,
+    )
+
+
+def decode_layers(
+    layers: CompactLayers, height: int, width: int
+) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.float32]]:
+    """The H×W labels and V̂ of compact layers."""
+    if layers.compression not in COMPRESSIONS:
+        raise CompactMapError(f'unknown compression {layers.compression!r}')
+    if not (np.isfinite(layers.uncertainty_step) and layers.uncertainty_step >= 0):
+        raise CompactMapError(f'bad uncertainty_step {layers.uncertainty_step}')
+    planes = []
+    for name, data in (('labels', layers.labels), ('uncertainty', layers.uncertainty)):
+        raw = _decompress(data, layers.compression, name)
+        if len(raw) != height * width:
+            raise CompactMapError(f'{name} has {len(raw)} cells, expected {width} × {height}')
+        planes.append(np.frombuffer(raw, np.uint8).reshape(height, width))
+    quantised = np.cumsum(planes[1], axis=1, dtype=np.uint8)  # undoes the deltas modulo 256
+    return planes[0], quantised.astype(np.float32) * np.float32(layers.uncertainty_step)
+
+
+def compact_cost(
+    labels: npt.NDArray[np.uint8],
+    uncertainty: npt.NDArray[np.float32],
+    class_costs: npt.NDArray[np.float32],
+    risk_weight: float,
+) -> npt.NDArray[np.float32]:
+    """C = class_costs[label] + λ·V̂ (Eq. 1) of decoded layers; +inf class costs stay +inf."""
+    if labels.size and int(labels.max()) >= len(class_costs):
+        raise CompactMapError(
+            f'label {int(labels.max())} has no class cost ({len(class_costs)} classes)'
+        )
+    class_cost = np.asarray(class_costs, dtype=np.float32)[labels]
+    return risk_aware_cost(class_cost, uncertainty, risk_weight)
+
+
+def cost_error_bound(uncertainty_step: float, risk_weight: float) -> float:
+    """The largest |C' − C| of a cell decoded from compact layers: λ · step / 2."""
+    return risk_weight * uncertainty_step / 2
+
+
+def _compress(data: bytes, compression: str) -> bytes:
+    return zlib.compress(data, 1) if compression == 'zlib' else data
+
+
+def _decompress(data: bytes, compression: str, name: str) -> bytes:
+    if compression == 'none':
+        return bytes(data)
+    try:
+        return zlib.decompress(data)
+    except zlib.error as exc:
+        raise CompactMapError(f'{name}: corrupt zlib data ({exc})') from None

@@ -1,0 +1,226 @@
+"""Exact A* path planning on a risk-aware cost map.
+
+The path cost is the sum of the costs of all cells on the path, start and goal included (the
+paper: "the path cost is found by summing up the cost associated with every pixel along the
+path"). With ``diagonal='sqrt2'`` a diagonal step into a cell costs √2 times that cell's cost.
+Cells of cost ``+inf`` are impassable. The search runs in a compiled C core (``_astar.c``,
+loaded with ctypes, which releases the GIL meanwhile): A* that accumulates in float64 with an
+admissible, consistent heuristic (the grid distance to the goal × the map's minimum cost),
+so the returned cost is the optimum of the cost model.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import numbers
+import operator
+from typing import TYPE_CHECKING, Literal, NamedTuple
+
+import numpy as np
+
+from riskaware_nav.native import load_library
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike, NDArray
+
+__all__ = ['NoPathError', 'PlanResult', 'PlanningError', 'check_cost_map', 'plan']
+
+_CORE_NAME = '_astar'
+_MAX_CELLS = 2**31 - 1  # the core indexes cells with int32
+
+
+class PlanningError(ValueError):
+    """Bad input to the planner: the map, start, goal or an option."""
+
+
+class NoPathError(PlanningError):
+    """No passable path connects the start to the goal."""
+
+
+class PlanResult(NamedTuple):
+    """A planned path: (row, col) cells from start to goal, and the path's cost."""
+
+    path: NDArray[np.int64]
+    cost: float
+
+
+def _load_core() -> ctypes.CDLL:
+    """Load the compiled core and declare its function."""
+    core = load_library('planning', _CORE_NAME, 'the planner core')
+    core.ra_astar.restype = ctypes.c_int64
+    core.ra_astar.argtypes = [
+        ctypes.c_void_p,  # cost
+        ctypes.c_int32,  # is_float32
+        ctypes.c_int32,  # rows
+        ctypes.c_int32,  # cols
+        ctypes.c_int32,  # start
+        ctypes.c_int32,  # goal
+        ctypes.c_void_p,  # targets (or NULL)
+        ctypes.c_int32,  # connectivity
+        ctypes.c_int32,  # sqrt2_diagonal
+        ctypes.c_double,  # h_scale
+        ctypes.c_void_p,  # path
+        ctypes.POINTER(ctypes.c_double),  # path_cost
+    ]
+    return core
+
+
+_CORE = _load_core()
+
+
+def _as_cost_map(cost: ArrayLike) -> tuple[NDArray[np.floating], float]:
+    """Return the map as a C-contiguous float32/float64 array and its minimum cost."""
+    array = np.asarray(cost)
+    if array.ndim != 2:
+        msg = f'cost map must be 2-D, got shape {array.shape}'
+        raise PlanningError(msg)
+    if array.size == 0:
+        msg = f'cost map is empty (shape {array.shape})'
+        raise PlanningError(msg)
+    if array.size > _MAX_CELLS:
+        msg = f'cost map has {array.size} cells, more than the planner supports ({_MAX_CELLS})'
+        raise PlanningError(msg)
+    if array.dtype.kind not in 'iuf':
+        msg = f'cost map must be numeric, got dtype {array.dtype}'
+        raise PlanningError(msg)
+    dtype = np.float32 if array.dtype == np.float32 else np.float64
+    array = np.ascontiguousarray(array, dtype=dtype)
+    lowest = float(array.min())  # NaN when any cost is NaN
+    if math.isnan(lowest):
+        msg = 'cost map contains NaN'
+        raise PlanningError(msg)
+    if lowest <= 0:
+        msg = f'cost map has zero or negative costs (minimum {lowest}); costs must be > 0'
+        raise PlanningError(msg)
+    return array, lowest
+
+
+def check_cost_map(cost: ArrayLike) -> None:
+    """Raise PlanningError unless :func:`plan` accepts the map (2-D, numeric, > 0 or +inf)."""
+    _as_cost_map(cost)
+
+
+def _as_cell(cell: tuple[int, int], shape: tuple[int, ...], name: str) -> tuple[int, int]:
+    """Validate a (row, col) cell against the map's shape."""
+    try:
+        row, col = (operator.index(value) for value in cell)
+    except (TypeError, ValueError):
+        msg = f'{name} must be a (row, col) pair of integers, got {cell!r}'
+        raise PlanningError(msg) from None
+    if not (0 <= row < shape[0] and 0 <= col < shape[1]):
+        msg = f'{name} {(row, col)} is outside the {shape[0]}×{shape[1]} map'
+        raise PlanningError(msg)
+    return row, col
+
+
+def _tolerance_targets(
+    cost: NDArray[np.floating], goal: tuple[int, int], tolerance: float
+) -> NDArray[np.uint8]:
+    """Mark the passable cells within ``tolerance`` cells (Euclidean) of the goal."""
+    rows, cols = cost.shape
+    reach = math.floor(tolerance)
+    r0, r1 = max(goal[0] - reach, 0), min(goal[0] + reach + 1, rows)
+    c0, c1 = max(goal[1] - reach, 0), min(goal[1] + reach + 1, cols)
+    dr = np.arange(r0, r1)[:, None] - goal[0]
+    dc = np.arange(c0, c1)[None, :] - goal[1]
+    targets = np.zeros(cost.shape, dtype=np.uint8)
+    window = (dr * dr + dc * dc <= tolerance * tolerance) & np.isfinite(cost[r0:r1, c0:c1])
+    targets[r0:r1, c0:c1] = window
+    return targets
+
+
+def _search(
+    cost: NDArray[np.floating],
+    start: int,
+    goal: int,
+    targets: NDArray[np.uint8] | None,
+    connectivity: int,
+    sqrt2: bool,
+    h_scale: float,
+) -> PlanResult | None:
+    """Run the compiled search (to ``targets`` when given); None when no path exists."""
+    path = np.empty(cost.size, dtype=np.int32)
+    path_cost = ctypes.c_double()
+    length = _CORE.ra_astar(
+        cost.ctypes.data,
+        cost.dtype == np.float32,
+        cost.shape[0],
+        cost.shape[1],
+        start,
+        goal,
+        None if targets is None else targets.ctypes.data,
+        connectivity,
+        sqrt2,
+        h_scale,
+        path.ctypes.data,
+        ctypes.byref(path_cost),
+    )
+    if length == -1:
+        msg = f'out of memory planning on a {cost.shape[0]}×{cost.shape[1]} map'
+        raise MemoryError(msg)
+    if length == -2:
+        msg = 'cost map costs span too wide a range: float64 path sums absorb the small ones'
+        raise PlanningError(msg)
+    if length == 0:
+        return None
+    rows, cols = np.divmod(path[length - 1 :: -1].astype(np.int64), cost.shape[1])
+    return PlanResult(np.stack([rows, cols], axis=1), path_cost.value)
+
+
+def plan(
+    cost: ArrayLike,
+    start: tuple[int, int],
+    goal: tuple[int, int],
+    *,
+    connectivity: Literal[4, 8] = 8,
+    diagonal: Literal['uniform', 'sqrt2'] = 'uniform',
+    tolerance: float = 0.0,
+) -> PlanResult:
+    """Plan the cheapest path from ``start`` to ``goal`` on an image-shaped cost map.
+
+    cost: H×W costs, > 0 or ``+inf`` (impassable); float32 maps are read without a copy.
+    start, goal: (row, col) cells. connectivity: 4 or 8 neighbours. diagonal: a diagonal
+    step costs the entered cell's cost (``'uniform'``) or √2 times it (``'sqrt2'``).
+    tolerance: when the goal is impassable or unreachable, plan instead to the
+    cheapest-to-reach passable cell within this many cells of it (NavFn semantics); the path
+    then ends at that cell.
+
+    Raises PlanningError (a ValueError) on bad input, NoPathError when no path exists.
+    """
+    if connectivity not in (4, 8):
+        msg = f'connectivity must be 4 or 8, got {connectivity!r}'
+        raise PlanningError(msg)
+    if diagonal not in ('uniform', 'sqrt2'):
+        msg = f"diagonal must be 'uniform' or 'sqrt2', got {diagonal!r}"
+        raise PlanningError(msg)
+    if not (isinstance(tolerance, numbers.Real) and 0 <= tolerance < math.inf):
+        msg = f'tolerance must be a finite number >= 0, got {tolerance!r}'
+        raise PlanningError(msg)
+    array, lowest = _as_cost_map(cost)
+    start_cell = _as_cell(start, array.shape, 'start')
+    goal_cell = _as_cell(goal, array.shape, 'goal')
+    if not math.isfinite(array[start_cell]):
+        msg = f'start {start_cell} is in an impassable cell'
+        raise PlanningError(msg)
+    goal_blocked = not math.isfinite(array[goal_cell])
+    if goal_blocked and tolerance == 0:
+        msg = f'goal {goal_cell} is in an impassable cell'
+        raise PlanningError(msg)
+    cols = array.shape[1]
+    start_idx = start_cell[0] * cols + start_cell[1]
+    goal_idx = goal_cell[0] * cols + goal_cell[1]
+    sqrt2 = diagonal == 'sqrt2'
+    if not goal_blocked:
+        result = _search(array, start_idx, goal_idx, None, connectivity, sqrt2, lowest)
+        if result is not None:
+            return result
+    if tolerance > 0:
+        targets = _tolerance_targets(array, goal_cell, tolerance)
+        result = _search(array, start_idx, goal_idx, targets, connectivity, sqrt2, 0.0)
+        if result is not None:
+            return result
+        msg = f'no path from {start_cell} to within {tolerance} cells of {goal_cell}'
+        raise NoPathError(msg)
+    msg = f'no path from {start_cell} to {goal_cell}'
+    raise NoPathError(msg)

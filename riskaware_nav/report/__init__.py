@@ -1,0 +1,1 @@
+"""Reports of an evaluation: JSON, markdown tables, CSV and plots (no torch)."""
