@@ -57,7 +57,11 @@ def test_the_node_and_the_command_write_the_same_report_for_the_same_bag_and_see
     segmentation_params: Path,
     tiny_weights: dict[str, Any],
     tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
 ) -> None:
+    # One torch thread in the node and in the command: on some CPUs the kernels' results
+    # depend on the thread count (softmax values 1e-10 apart, so ECE and AUROC too).
+    monkeypatch.setenv('OMP_NUM_THREADS', '1')
     # The whole graph in a namespace: the evaluator's set_parameters client is relative.
     namespace = ['-r', '__ns:=/robot1']
     summaries = probe.collect(EvaluationSummary, '/robot1/evaluation/summary', MAP_QOS)
@@ -115,7 +119,7 @@ def test_the_node_and_the_command_write_the_same_report_for_the_same_bag_and_see
         capture_output=True,
         text=True,
         timeout=300,
-        env={**os.environ, 'OMP_NUM_THREADS': '1'},  # one torch thread, as in the node
+        env=dict(os.environ),
     )
     assert result.returncode == 0, result.stderr
     cli = json.loads((offline / 'report.json').read_text())
