@@ -29,7 +29,7 @@ from riskaware_nav.perception.checkpoint import (
 from riskaware_nav.perception.sampler import Segmenter
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, IGNORE_LABEL, NUM_CLASSES
 from riskaware_nav.training.dataset import load_sample, read_ids
-from riskaware_nav.training.loop import scores
+from riskaware_nav.training.scores import scores
 
 
 def _auroc(wrong: np.ndarray, right: np.ndarray) -> float:

@@ -7,5 +7,6 @@ source scripts/env.sh
 echo "ROS_DOMAIN_ID=$ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE"
 ruff check .
 ruff format --check .
+lint-imports --no-cache  # the layering contract ([importlinter] in setup.cfg)
 mypy riskaware_nav --exclude 'riskaware_nav/nodes/'
 python -m pytest "$@"

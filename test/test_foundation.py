@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import ast
 import math
 import os
 import re
@@ -21,9 +20,6 @@ from ros_harness import Probe, Processes, resolve_executable, ros_env
 REPO = Path(__file__).resolve().parents[1]
 TOOLS = Path(__file__).parent / 'tools'
 EXECUTABLES = ('segmentation_node', 'planner_node', 'evaluator_node', 'mapping_node')
-CORE_MODULES = sorted(
-    p.stem for p in (REPO / 'riskaware_nav').glob('*.py') if p.stem != '__init__'
-)
 
 
 @pytest.mark.parametrize('executable', EXECUTABLES)
@@ -51,29 +47,6 @@ def test_cli_is_on_the_path_of_the_install() -> None:
         'evaluate-flight',
     ):
         assert command in result.stdout
-
-
-def test_core_modules_never_import_rclpy() -> None:
-    for name in CORE_MODULES:
-        tree = ast.parse((REPO / 'riskaware_nav' / f'{name}.py').read_text())
-        imported = {
-            alias.name.split('.')[0]
-            for node in ast.walk(tree)
-            if isinstance(node, ast.Import)
-            for alias in node.names
-        } | {
-            (node.module or '').split('.')[0]
-            for node in ast.walk(tree)
-            if isinstance(node, ast.ImportFrom)
-        }
-        assert 'rclpy' not in imported, f'riskaware_nav/{name}.py imports rclpy'
-    code = (
-        'import importlib, sys\n'
-        f'for name in {CORE_MODULES!r}:\n'
-        "    importlib.import_module('riskaware_nav.' + name)\n"
-        "assert 'rclpy' not in sys.modules, sorted(m for m in sys.modules if 'rcl' in m)\n"
-    )
-    subprocess.run([sys.executable, '-c', code], check=True, cwd=REPO, timeout=120)
 
 
 def test_custom_message_crosses_processes_field_for_field(
@@ -235,10 +208,3 @@ def test_plain_colcon_build_of_a_workspace_with_this_repo(workspace: tuple[Path,
     assert str(prefix) in result.stdout
     for executable in EXECUTABLES:
         assert os.access(prefix / 'lib' / 'riskaware_nav' / executable, os.X_OK)
-
-
-@pytest.mark.parametrize('node', ['planner_node', 'mapping_node'])
-def test_nodes_without_a_network_do_not_load_torch(node: str) -> None:
-    # torch takes seconds to import: a planner would start slowly and die to an early SIGTERM.
-    code = f"import sys, riskaware_nav.nodes.{node}; assert 'torch' not in sys.modules"
-    subprocess.run([sys.executable, '-c', code], check=True, env=ros_env(), timeout=120)

@@ -18,7 +18,7 @@ from riskaware_nav.perception.checkpoint import (
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES
 from riskaware_nav.synthesis.synth import write_dataset
 from riskaware_nav.training.dataset import AeroscapesDataset
-from riskaware_nav.training.loop import evaluate
+from riskaware_nav.training.scores import evaluate
 
 WEIGHTS = default_weights_dir()
 MEMBERS = max(5, len(shipped_bootstrap_checkpoints()))  # at least the five the card promises

@@ -1,1 +1,19 @@
 """A* on a cost map, with a compiled C core loaded with ctypes (no torch)."""
+
+from __future__ import annotations
+
+from riskaware_nav.planning.planner import (
+    NoPathError,
+    PlanningError,
+    PlanResult,
+    check_cost_map,
+    plan,
+)
+
+__all__ = [
+    'NoPathError',
+    'PlanResult',
+    'PlanningError',
+    'check_cost_map',
+    'plan',
+]

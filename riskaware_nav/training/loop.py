@@ -48,6 +48,7 @@ from riskaware_nav.training.distributed import (
     ranks_from_env,
 )
 from riskaware_nav.training.encoder_weights import load_encoder_weights
+from riskaware_nav.training.scores import Evaluation, evaluate
 
 if TYPE_CHECKING:
     from collections.abc import Iterable, Sequence
@@ -56,18 +57,15 @@ if TYPE_CHECKING:
 
 __all__ = [
     'PRECISIONS',
-    'Evaluation',
     'Run',
     'TrainConfig',
     'Trained',
     'TrainingError',
     'bootstrap_ids',
-    'evaluate',
     'median_frequency_weights',
     'prepare_run',
     'resolve_device',
     'resolve_precision',
-    'scores',
     'state_path',
     'train',
     'train_epoch',
@@ -163,15 +161,6 @@ class Trained(NamedTuple):
     model: SegNet
 
 
-class Evaluation(NamedTuple):
-    """Pixel accuracy, mean IoU and per-class IoU (None: class absent) over a data set."""
-
-    pixel_accuracy: float
-    mean_iou: float
-    class_iou: tuple[float | None, ...]
-    confusion: NDArray[np.int64]
-
-
 def resolve_device(device: str, local_rank: int = 0) -> torch.device:
     """``auto`` is CUDA when present, else the CPU; ``cuda`` is the local rank's GPU."""
     if device == 'auto':
@@ -218,47 +207,6 @@ def median_frequency_weights(
     weights[seen] = (np.median(frequency[seen]) / frequency[seen]) ** power
     clipped: NDArray[np.float32] = np.minimum(weights, max_weight).astype(np.float32)
     return clipped
-
-
-@torch.no_grad()
-def evaluate(
-    model: SegNet,
-    loader: DataLoader[Any],
-    device: torch.device,
-    *,
-    precision: torch.dtype | None = None,
-    ranks: Ranks = SINGLE_PROCESS,
-) -> Evaluation:
-    """Deterministic (eval-mode) pixel accuracy and IoU of ``model`` on ``loader``.
-
-    In a distributed run each rank passes its share of the data; the counts are summed.
-    """
-    model.eval()
-    n = model.num_classes
-    confusion = torch.zeros(n * n, dtype=torch.int64, device=device)
-    for images, labels in loader:
-        labels = labels.to(device, non_blocking=True)
-        with torch.autocast(device.type, dtype=precision, enabled=precision is not None):
-            predicted = model(images.to(device, non_blocking=True)).argmax(dim=1)
-        keep = labels != IGNORE_LABEL
-        confusion += torch.bincount(labels[keep] * n + predicted[keep], minlength=n * n)
-    return scores(all_sum(confusion, ranks).view(n, n).cpu().numpy())
-
-
-def scores(matrix: NDArray[np.int64]) -> Evaluation:
-    """Pixel accuracy and IoUs of a confusion matrix (rows: true class, columns: predicted)."""
-    n = matrix.shape[0]
-    correct = np.diag(matrix)
-    union = matrix.sum(axis=0) + matrix.sum(axis=1) - correct
-    present = matrix.sum(axis=1) > 0
-    iou = tuple(float(correct[c] / union[c]) if present[c] else None for c in range(n))
-    seen = [v for v in iou if v is not None]
-    return Evaluation(
-        float(correct.sum() / max(1, matrix.sum())),
-        float(np.mean(seen)) if seen else 0.0,
-        iou,
-        matrix,
-    )
 
 
 def state_path(out: Path) -> Path:
