@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from riskaware_nav.evaluation.loop import CONTROLS, EvaluationConfig, settings
+from riskaware_nav.evaluation import CONTROLS, EvaluationConfig, settings
+from riskaware_nav.nodes.parameter_spec import Spec, check, constraint
 from riskaware_nav.nodes.tables import (
     EVALUATOR_PARAMETERS,
     MAPPING_PARAMETERS,
@@ -18,10 +19,7 @@ from riskaware_nav.nodes.tables import (
     MAX_NUM_SAMPLES,
     PLANNER_PARAMETERS,
     SEGMENTATION_PARAMETERS,
-    Spec,
     area_problem,
-    check,
-    constraint,
 )
 
 SEGMENTATION = {spec.name: spec for spec in SEGMENTATION_PARAMETERS}

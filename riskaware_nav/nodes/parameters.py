@@ -11,7 +11,7 @@ from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from riskaware_nav.nodes.tables import ParameterError, Spec, check, constraint
+from riskaware_nav.nodes.parameter_spec import ParameterError, Spec, check, constraint
 
 TYPES = {
     'bool': Parameter.Type.BOOL,

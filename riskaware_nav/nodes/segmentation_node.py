@@ -29,9 +29,10 @@ from riskaware_nav.nodes.cdr import (
     risk_costmap_cdr,
 )
 from riskaware_nav.nodes.messages import MAP_QOS, image_msg, image_qos
+from riskaware_nav.nodes.parameter_spec import ParameterError
 from riskaware_nav.nodes.parameters import declare_table
 from riskaware_nav.nodes.publisher_thread import PublisherThread
-from riskaware_nav.nodes.tables import SEGMENTATION_PARAMETERS, ParameterError
+from riskaware_nav.nodes.tables import SEGMENTATION_PARAMETERS
 from riskaware_nav.perception.checkpoint import (
     DROPOUT_CHECKPOINT,
     default_weights_dir,

@@ -1,28 +1,30 @@
-"""Node parameters as one table each: type, default, allowed range, read-only, and their check.
+"""The four nodes' parameter tables (segmentation, planner, evaluator, mapping) and their limits.
 
-A node declares every parameter of its table (the ROS side turns a :class:`Spec` into a
-``ParameterDescriptor``) and validates start-up values and ``ros2 param set`` requests with the
-same :func:`check`, so both get the same one-line refusal, in the parameter's units.
+Each parameter is a :class:`~riskaware_nav.nodes.parameter_spec.Spec`: type, default, allowed
+range, read-only, checked by :func:`~riskaware_nav.nodes.parameter_spec.check`.
+config/riskaware_nav.yaml documents each one.
 """
 
 from __future__ import annotations
 
-import math
-import numbers
 import re
-from collections.abc import Callable, Sequence
-from typing import Literal, NamedTuple, TypeAlias
+from typing import TYPE_CHECKING
 
-from riskaware_nav.evaluation.loop import CI_UNITS, CONTROLS
-from riskaware_nav.evaluation.loop import METHODS as EVALUATED_METHODS
-from riskaware_nav.evaluation.metrics import SURPRISE_DEFINITIONS
+from riskaware_nav.evaluation import CI_UNITS, CONTROLS, SURPRISE_DEFINITIONS
+from riskaware_nav.evaluation import METHODS as EVALUATED_METHODS
 from riskaware_nav.io.bags import IMAGE_TOPIC, LABEL_TOPIC
 from riskaware_nav.io.images import MAX_IMAGE_PIXELS
 from riskaware_nav.maps.compact import COMPRESSIONS
 from riskaware_nav.maps.fusion import FUSION_RULES, bytes_per_cell
 from riskaware_nav.maps.projection import PoseError, rotation_of
+from riskaware_nav.nodes.parameter_spec import Spec, cost_or_negative, not_empty
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
 from riskaware_nav.semantics.names import MEASURES, METHODS, PRECISION_NAMES
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from riskaware_nav.nodes.parameter_spec import Value
 
 __all__ = [
     'EVALUATOR_PARAMETERS',
@@ -36,124 +38,8 @@ __all__ = [
     'MIN_COST',
     'PLANNER_PARAMETERS',
     'SEGMENTATION_PARAMETERS',
-    'Kind',
-    'ParameterError',
-    'Spec',
-    'Value',
     'area_problem',
-    'check',
-    'constraint',
 ]
-
-Kind = Literal['bool', 'int', 'float', 'str', 'int_array', 'float_array', 'str_array']
-"""A parameter's ROS type (``bool``, ``integer``, ``double``, ``string`` and their arrays)."""
-
-Value: TypeAlias = (
-    bool | int | float | str | list[bool] | list[int] | list[float] | list[str] | None
-)
-"""A parameter value; None for an unset one (no default)."""
-
-
-class ParameterError(ValueError):
-    """A parameter value outside its table's allowed values."""
-
-
-class Spec(NamedTuple):
-    """One parameter: its ROS type, default, what it means and which values it accepts."""
-
-    name: str
-    kind: Kind
-    default: Value
-    description: str
-    unit: str = ''
-    low: float | None = None
-    """Smallest allowed value (of the parameter, or of each element of an array)."""
-    high: float | None = None
-    """Largest allowed value (of the parameter, or of each element of an array)."""
-    choices: tuple[str, ...] = ()
-    length: int | None = None
-    """Required number of elements of an array."""
-    max_length: int | None = None
-    read_only: bool = False
-    """Read at start-up only: ``ros2 param set`` is refused."""
-    rule: Callable[[Value], str | None] | None = None
-    """A further check: why the (type- and range-checked) value is refused, or None."""
-    rule_text: str = ''
-
-
-def _number(bound: float) -> str:
-    """A bound as written in a message: an integer exactly, a float short."""
-    return str(bound) if isinstance(bound, int) else f'{bound:g}'
-
-
-def constraint(spec: Spec) -> str:
-    """The allowed values of a parameter in words, with its unit (for messages and docs)."""
-    unit = f' {spec.unit}' if spec.unit else ''
-    array = spec.kind.endswith('_array')
-    parts = []
-    if spec.length is not None:
-        parts.append(f'{spec.length} values')
-    elif array:
-        parts.append('a list' + (f' of at most {spec.max_length}' if spec.max_length else ''))
-    if spec.choices:
-        parts.append(
-            ('each ' if array else '') + 'one of ' + ', '.join(c or "''" for c in spec.choices)
-        )
-    elif spec.kind in ('int', 'float', 'int_array', 'float_array'):
-        kind = 'an integer' if spec.kind.startswith('int') else 'a finite number'
-        if spec.low is not None and spec.high is not None:
-            bounds = f' in [{_number(spec.low)}, {_number(spec.high)}]{unit}'
-        elif spec.low is not None:
-            bounds = f' >= {_number(spec.low)}{unit}'
-        else:
-            bounds = f', in {spec.unit}' if spec.unit else ''
-        parts.append(('each ' if array else '') + kind + bounds)
-    if spec.rule_text:
-        parts.append(spec.rule_text)
-    return ', '.join(parts) or f'a {spec.kind}'
-
-
-def _type_ok(kind: Kind, value: object) -> bool:
-    """Whether a value has the parameter's type (an integer is a valid double)."""
-    if kind.endswith('_array'):
-        return isinstance(value, (list, tuple)) and all(
-            _type_ok(kind[: -len('_array')], v)  # type: ignore[arg-type]
-            for v in value
-        )
-    if kind == 'bool':
-        return isinstance(value, bool)
-    if kind == 'int':
-        return isinstance(value, numbers.Integral) and not isinstance(value, bool)
-    if kind == 'float':
-        return isinstance(value, numbers.Real) and not isinstance(value, bool)
-    return isinstance(value, str)
-
-
-def check(spec: Spec, value: Value) -> str | None:
-    """Why ``value`` is refused for ``spec`` (one line naming the parameter and range), or None.
-
-    None (unset) is accepted for a parameter without a default.
-    """
-    if value is None and spec.default is None:
-        return None
-    if not _type_ok(spec.kind, value):
-        return f'{spec.name} must be {constraint(spec)}, got {value!r}'
-    elements: Sequence[object] = value if isinstance(value, (list, tuple)) else [value]
-    bad = spec.length is not None and len(elements) != spec.length
-    bad |= spec.max_length is not None and len(elements) > spec.max_length
-    for v in elements:
-        if isinstance(v, str):
-            bad |= bool(spec.choices) and v not in spec.choices
-        elif isinstance(v, (int, float)) and not isinstance(v, bool):
-            bad |= not math.isfinite(v)
-            bad |= spec.low is not None and not v >= spec.low
-            bad |= spec.high is not None and not v <= spec.high
-    if bad:
-        return f'{spec.name} must be {constraint(spec)}, got {value!r}'
-    if spec.rule is not None and (reason := spec.rule(value)) is not None:
-        return f'{spec.name}: {reason}, got {value!r}'
-    return None
-
 
 MAX_NUM_SAMPLES = 100
 """Largest T: 100 passes keep a frame's inference near a second at the shipped size on a CPU."""
@@ -182,10 +68,6 @@ def _device_rule(value: Value) -> str | None:
     return 'must be auto, cpu, cuda or cuda:N'
 
 
-def _not_empty_rule(value: Value) -> str | None:
-    return None if value else 'must not be empty'
-
-
 _NODE_NAME = re.compile(r'/?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*')
 
 
@@ -193,17 +75,6 @@ def _node_name_rule(value: Value) -> str | None:
     if isinstance(value, str) and _NODE_NAME.fullmatch(value):
         return None
     return 'must be a ROS node name (tokens of letters, digits and _, not starting with a digit)'
-
-
-def _cost_or_negative(meaning: str) -> Callable[[Value], str | None]:
-    """The rule of a cost where < 0 means ``meaning``: between 0 and MIN_COST is refused."""
-
-    def rule(value: Value) -> str | None:
-        if isinstance(value, (int, float)) and 0 <= value < MIN_COST:
-            return f'must be < 0 ({meaning}) or >= {MIN_COST:g}'
-        return None
-
-    return rule
 
 
 def _connectivity_rule(value: Value) -> str | None:
@@ -260,7 +131,7 @@ SEGMENTATION_PARAMETERS: tuple[Spec, ...] = (
     ),
     Spec('max_batch', 'int', 0, 'passes per batch; 0 = per device', low=0, high=1024),
     Spec('seed', 'int', 0, 'seed of the dropout masks', low=0, high=2**31 - 1, read_only=True),
-    Spec('frame_id', 'str', 'map', 'frame of the published maps', rule=_not_empty_rule),
+    Spec('frame_id', 'str', 'map', 'frame of the published maps', rule=not_empty),
     Spec('resolution', 'float', 0.1, 'ground sample distance', 'm/pixel', low=1e-6, high=1e6),
     Spec(
         'origin', 'float_array', [0.0, 0.0], "map (x, y) of the image's bottom-left", 'm', length=2
@@ -353,16 +224,16 @@ EVALUATOR_PARAMETERS: tuple[Spec, ...] = tuple(
     spec._replace(read_only=True)  # the evaluator reads them once, at start-up
     for spec in (
         Spec('bag', 'str', '', 'rosbag2 bag to replay (required)'),
-        Spec('image_topic', 'str', IMAGE_TOPIC, "the bag's image topic", rule=_not_empty_rule),
-        Spec('label_topic', 'str', LABEL_TOPIC, "the bag's label topic", rule=_not_empty_rule),
-        Spec('output_dir', 'str', 'evaluation', 'folder of the report', rule=_not_empty_rule),
+        Spec('image_topic', 'str', IMAGE_TOPIC, "the bag's image topic", rule=not_empty),
+        Spec('label_topic', 'str', LABEL_TOPIC, "the bag's label topic", rule=not_empty),
+        Spec('output_dir', 'str', 'evaluation', 'folder of the report', rule=not_empty),
         Spec(
             'methods',
             'str_array',
             ['ground_truth', 'deterministic', 'dropout', 'bootstrap'],
             'the compared methods',
             choices=EVALUATED_METHODS,
-            rule=_not_empty_rule,
+            rule=not_empty,
         ),
         Spec('controls', 'str_array', [], 'controls of each risk-aware setting', choices=CONTROLS),
         Spec(
@@ -372,7 +243,7 @@ EVALUATOR_PARAMETERS: tuple[Spec, ...] = tuple(
             'lambda values swept',
             low=0.0,
             high=MAX_COST,
-            rule=_not_empty_rule,
+            rule=not_empty,
         ),
         Spec(
             'samples',
@@ -381,7 +252,7 @@ EVALUATOR_PARAMETERS: tuple[Spec, ...] = tuple(
             'T values swept',
             low=1,
             high=MAX_NUM_SAMPLES,
-            rule=_not_empty_rule,
+            rule=not_empty,
         ),
         Spec(
             'bootstraps',
@@ -390,7 +261,7 @@ EVALUATOR_PARAMETERS: tuple[Spec, ...] = tuple(
             'K values swept',
             low=1,
             high=MAX_NUM_BOOTSTRAPS,
-            rule=_not_empty_rule,
+            rule=not_empty,
         ),
         _SEGMENTATION['uncertainty_measure']._replace(name='measure'),
         _SEGMENTATION['class_costs'],
@@ -405,7 +276,7 @@ EVALUATOR_PARAMETERS: tuple[Spec, ...] = tuple(
             -1.0,
             "cost of unlabelled ground truth; < 0 = Background's",
             high=MAX_COST,
-            rule=_cost_or_negative('the cost of Background'),
+            rule=cost_or_negative('the cost of Background', MIN_COST),
             rule_text=f"< 0 (Background's) or in [{MIN_COST:g}, {MAX_COST:g}]",
         ),
         Spec(
@@ -426,7 +297,7 @@ EVALUATOR_PARAMETERS: tuple[Spec, ...] = tuple(
             rule=_node_name_rule,
             rule_text='a ROS node name',
         ),
-        Spec('frame_id', 'str', 'map', 'frame of the ground-truth maps', rule=_not_empty_rule),
+        Spec('frame_id', 'str', 'map', 'frame of the ground-truth maps', rule=not_empty),
         Spec('shutdown_when_done', 'bool', True, 'exit after writing the report'),
     )
 )
@@ -491,7 +362,7 @@ MAPPING_PARAMETERS: tuple[Spec, ...] = (
         read_only=True,
         rule_text=f'at most {MAX_FUSED_CELLS} cells over area_size',
     ),
-    Spec('frame_id', 'str', 'map', 'frame of the poses and the fused maps', rule=_not_empty_rule),
+    Spec('frame_id', 'str', 'map', 'frame of the poses and the fused maps', rule=not_empty),
     Spec(
         'pose_source',
         'str',
@@ -534,7 +405,7 @@ MAPPING_PARAMETERS: tuple[Spec, ...] = (
         'cost of never-seen cells in the full map; < 0 = +inf',
         low=-MAX_COST,
         high=MAX_COST,
-        rule=_cost_or_negative('+inf'),
+        rule=cost_or_negative('+inf', MIN_COST),
         rule_text='< 0 or >= 0.001',
     ),
     Spec('occupancy_max_cost', 'float', 250.0, 'cost C published as 99', low=1e-6, high=MAX_COST),

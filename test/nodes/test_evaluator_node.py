@@ -19,7 +19,8 @@ from test_hardening import refusal_at_start_up, set_parameters
 
 from riskaware_nav.io.bags import LabelledImage, write_bag
 from riskaware_nav.nodes.messages import MAP_QOS
-from riskaware_nav.nodes.tables import EVALUATOR_PARAMETERS, check
+from riskaware_nav.nodes.parameter_spec import check
+from riskaware_nav.nodes.tables import EVALUATOR_PARAMETERS
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES
 from riskaware_nav.synthesis.synth import render_scene
 from ros_harness import NodeProcess, Probe, Processes, resolve_executable, ros_env

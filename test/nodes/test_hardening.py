@@ -27,7 +27,8 @@ from test_segmentation_node import Graph, compressed_msg, image_msg, scene
 
 from riskaware_nav.maps.grid import cost_to_occupancy
 from riskaware_nav.nodes.messages import MAP_QOS, image_qos, occupancy_grid_msg
-from riskaware_nav.nodes.tables import PLANNER_PARAMETERS, SEGMENTATION_PARAMETERS, Spec, check
+from riskaware_nav.nodes.parameter_spec import Spec, check
+from riskaware_nav.nodes.tables import PLANNER_PARAMETERS, SEGMENTATION_PARAMETERS
 from ros_harness import NodeProcess, Probe, Processes, resolve_executable, ros_env
 from test_images import huge_png
 
