@@ -1,6 +1,6 @@
 """Synthetic UAV flights: a large ground world, a camera trajectory, frames rendered from both.
 
-The world is a patchwork of scenes from :mod:`riskaware_nav.synthesis.scenery` (one per ``tile``
+The world is a patchwork of scenes from :mod:`riskaware_nav.synthesis.recipes` (one per ``tile``
 metres square, kinds drawn as the domain's style draws them) at a given resolution, object sizes
 in metres as in the synthetic data set (a car is about 4 m long). A camera frame is the world
 seen through the inverse of the ground homography
@@ -54,7 +54,8 @@ from riskaware_nav.maps.projection import (
     quaternion_of,
 )
 from riskaware_nav.semantics.classes import IGNORE_LABEL
-from riskaware_nav.synthesis.scenery import SCENE_KINDS, Canvas, compose
+from riskaware_nav.synthesis.canvas import Canvas
+from riskaware_nav.synthesis.recipes import SCENE_KINDS, compose
 from riskaware_nav.synthesis.synth import DOMAINS, SynthError, domain_style, sensor_effects
 
 if TYPE_CHECKING:

@@ -22,7 +22,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, IGNORE_LABEL, KENTLAND_CLASSES
-from riskaware_nav.synthesis.scenery import SCENE_KINDS, SKY, Canvas, Floats, Style, compose, noise
+from riskaware_nav.synthesis.canvas import SKY, Canvas, Floats, Style, noise
+from riskaware_nav.synthesis.recipes import SCENE_KINDS, compose
 
 __all__ = [
     'DOMAINS',
