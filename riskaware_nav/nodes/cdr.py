@@ -2,11 +2,12 @@
 
 rclpy builds a message as Python objects and serializes them field by field: a 600-pose
 nav_msgs/Path costs about 5 ms that way, a 360×480 RiskCostMap about 2 ms. The writers here
-produce, with numpy, the messages ``rclpy.serialization.serialize_message`` would (for
-``Publisher.publish(bytes)``): the same length, only the unspecified padding bytes may differ
-(the tests read them back with rclpy). :func:`read_risk_costmap` and :func:`read_image` read what
-a raw subscription delivers, the arrays as numpy views of the bytes: rclpy would take 0.4 ms for
-a 360×480 RiskCostMap and 1.3 ms for a 1280×720 rgb8 Image.
+produce, with numpy, the bytes ``rclpy.serialization.serialize_message`` would (for
+``Publisher.publish(bytes)``). The readers read what a raw subscription delivers with rosbags'
+type store, the arrays as numpy views of the bytes: rclpy would take 0.4 ms for a 360×480
+RiskCostMap and 1.3 ms for a 1280×720 rgb8 Image. rosbags writes the same bytes too, but
+bench/bench_cdr.py measures it 3 ms slower for the Path and 5 ms for a 360×480 RiskCostMap (one
+more copy of the message, which makes malloc trim and refault the heap every time).
 
 The format is ROS 2's default CDR: a 4-byte encapsulation header (little endian), then the
 fields in order, each primitive aligned to its size counted from the end of the header; a string
@@ -17,11 +18,16 @@ elements.
 from __future__ import annotations
 
 import struct
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
+from ament_index_python.packages import get_package_share_directory
 from builtin_interfaces.msg import Time
 from nav_msgs.msg import MapMetaData
+from rosbags.serde import SerdeError
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys.stores import ros2_jazzy
 from std_msgs.msg import Header
 
 from riskaware_nav.maps.compact import CompactLayers, encode_layers
@@ -31,12 +37,13 @@ if TYPE_CHECKING:
     from collections.abc import Sequence
 
     import numpy.typing as npt
+    from rosbags.typesys.store import Typestore
 
     from riskaware_nav.maps.grid import MapGeometry
 
 __all__ = [
+    'TYPESTORE',
     'CdrReader',
-    'CdrWriter',
     'CompactRiskCostMapFields',
     'ImageFields',
     'RiskCostMapFields',
@@ -51,6 +58,49 @@ __all__ = [
 
 CDR_LE = b'\x00\x01\x00\x00'
 """Encapsulation header of little-endian plain CDR."""
+
+RISK_COSTMAP = 'riskaware_nav/msg/RiskCostMap'
+COMPACT_RISK_COSTMAP = 'riskaware_nav/msg/CompactRiskCostMap'
+IMAGE = 'sensor_msgs/msg/Image'
+
+
+def _typestore() -> Typestore:
+    """ROS 2 Jazzy's types and this package's cost maps (from the installed msg files)."""
+    store = get_typestore(Stores.ROS2_JAZZY)
+    msg_dir = Path(get_package_share_directory('riskaware_nav')) / 'msg'
+    for typename in (RISK_COSTMAP, COMPACT_RISK_COSTMAP):
+        text = (msg_dir / f'{typename.rsplit("/", 1)[1]}.msg').read_text()
+        store.register(get_types_from_msg(text, typename))
+    return store
+
+
+TYPESTORE = _typestore()
+"""The rosbags type store that reads the messages."""
+
+
+def _deserialize(data: bytes, typename: str) -> Any:
+    """The rosbags message in ``data``; ValueError if it is not one (truncated, foreign)."""
+    try:
+        return TYPESTORE.deserialize_cdr(data, typename)
+    except SerdeError as exc:
+        raise ValueError(f'message truncated or not a {typename}: {exc}') from exc
+
+
+def _header(header: ros2_jazzy.std_msgs__msg__Header) -> Header:
+    stamp = Time(sec=header.stamp.sec, nanosec=header.stamp.nanosec)
+    return Header(stamp=stamp, frame_id=header.frame_id)
+
+
+def _map_info(info: ros2_jazzy.nav_msgs__msg__MapMetaData) -> MapMetaData:
+    stamp = info.map_load_time
+    msg = MapMetaData(map_load_time=Time(sec=stamp.sec, nanosec=stamp.nanosec))
+    msg.resolution, msg.width, msg.height = info.resolution, info.width, info.height
+    point, quaternion = info.origin.position, info.origin.orientation
+    position, orientation = msg.origin.position, msg.origin.orientation
+    position.x, position.y, position.z = point.x, point.y, point.z
+    orientation.x, orientation.y = quaternion.x, quaternion.y
+    orientation.z, orientation.w = quaternion.z, quaternion.w
+    return msg
 
 
 class CdrWriter:
@@ -84,7 +134,7 @@ class CdrWriter:
         if values.size:
             little = np.ascontiguousarray(values, dtype=values.dtype.newbyteorder('<'))
             self._align(little.itemsize)
-            self._put(memoryview(little).cast('B'))
+            self._put(little.data.cast('B'))
 
     def header(self, header: Header) -> None:
         """A std_msgs/Header field."""
@@ -240,7 +290,10 @@ def compact_risk_costmap_cdr(
 
 
 class CdrReader:
-    """Read message fields in CDR order from serialized bytes; ValueError when they run out."""
+    """Read a message's first fields in CDR order; ValueError when they run out.
+
+    For what needs a stamp without the rest (rosbags reads whole messages).
+    """
 
     def __init__(self, data: bytes) -> None:
         if data[: len(CDR_LE)] != CDR_LE:
@@ -251,59 +304,19 @@ class CdrReader:
     def scalar(self, fmt: str) -> Any:
         """A primitive in a little-endian :mod:`struct` format, e.g. ``'<I'`` or ``'<d'``."""
         size = struct.calcsize(fmt)
-        self._align(size)
-        return struct.unpack(fmt, self._take(size))[0]
-
-    def string(self) -> str:
-        """A string field."""
-        data = self._take(self.scalar('<I'))
-        return bytes(data[:-1]).decode()  # without the NUL
-
-    def strings(self) -> list[str]:
-        """A string[] field."""
-        return [self.string() for _ in range(self.scalar('<I'))]
-
-    def array(self, dtype: npt.DTypeLike) -> npt.NDArray[Any]:
-        """A sequence of primitives, as a read-only numpy view of the bytes."""
-        little = np.dtype(dtype).newbyteorder('<')
-        count = self.scalar('<I')
-        if count:
-            self._align(little.itemsize)
-        return np.frombuffer(self._take(count * little.itemsize), little)
-
-    def header(self) -> Header:
-        """A std_msgs/Header field."""
-        stamp = self.time()
-        return Header(stamp=stamp, frame_id=self.string())
-
-    def time(self) -> Time:
-        """A builtin_interfaces/Time field."""
-        sec = self.scalar('<i')
-        return Time(sec=sec, nanosec=self.scalar('<I'))
-
-    def map_info(self) -> MapMetaData:
-        """A nav_msgs/MapMetaData field."""
-        info = MapMetaData(map_load_time=self.time())
-        info.resolution = self.scalar('<f')
-        info.width, info.height = self.scalar('<I'), self.scalar('<I')
-        self._align(8)
-        pose = struct.unpack('<7d', self._take(56))
-        position, orientation = info.origin.position, info.origin.orientation
-        position.x, position.y, position.z = pose[:3]
-        orientation.x, orientation.y, orientation.z, orientation.w = pose[3:]
-        return info
-
-    def _align(self, size: int) -> None:
-        self._take(-self._pos % size)
-
-    def _take(self, size: int) -> memoryview:
+        self._pos += -self._pos % size
         if self._pos + size > len(self._data):
             raise ValueError(
                 f'message truncated: {size} more bytes needed at byte {self._pos}, '
                 f'{len(self._data)} there'
             )
         self._pos += size
-        return self._data[self._pos - size : self._pos]
+        return struct.unpack(fmt, self._data[self._pos - size : self._pos])[0]
+
+    def time(self) -> Time:
+        """A builtin_interfaces/Time field."""
+        sec = self.scalar('<i')
+        return Time(sec=sec, nanosec=self.scalar('<I'))
 
 
 class RiskCostMapFields(NamedTuple):
@@ -326,21 +339,21 @@ class RiskCostMapFields(NamedTuple):
 
 def read_risk_costmap(data: bytes) -> RiskCostMapFields:
     """Read a serialized RiskCostMap (as a raw subscription gets it); ValueError if truncated."""
-    reader = CdrReader(data)
+    msg = _deserialize(data, RISK_COSTMAP)
     return RiskCostMapFields(
-        header=reader.header(),
-        info=reader.map_info(),
-        method=reader.string(),
-        uncertainty_measure=reader.string(),
-        num_samples=reader.scalar('<H'),
-        risk_weight=reader.scalar('<f'),
-        class_cost=reader.array(np.float32),
-        uncertainty=reader.array(np.float32),
-        cost=reader.array(np.float32),
-        labels=reader.array(np.uint8),
-        class_names=reader.strings(),
-        class_costs=reader.array(np.float32),
-        inference_ms=reader.scalar('<f'),
+        header=_header(msg.header),
+        info=_map_info(msg.info),
+        method=msg.method,
+        uncertainty_measure=msg.uncertainty_measure,
+        num_samples=msg.num_samples,
+        risk_weight=msg.risk_weight,
+        class_cost=msg.class_cost,
+        uncertainty=msg.uncertainty,
+        cost=msg.cost,
+        labels=msg.labels,
+        class_names=msg.class_names,
+        class_costs=msg.class_costs,
+        inference_ms=msg.inference_ms,
     )
 
 
@@ -358,15 +371,15 @@ class ImageFields(NamedTuple):
 
 def read_image(data: bytes) -> ImageFields:
     """Read a serialized sensor_msgs/Image; ValueError if truncated."""
-    reader = CdrReader(data)
+    msg: ros2_jazzy.sensor_msgs__msg__Image = _deserialize(data, IMAGE)
     return ImageFields(
-        header=reader.header(),
-        height=reader.scalar('<I'),
-        width=reader.scalar('<I'),
-        encoding=reader.string(),
-        is_bigendian=reader.scalar('<B'),
-        step=reader.scalar('<I'),
-        data=reader.array(np.uint8),
+        header=_header(msg.header),
+        height=msg.height,
+        width=msg.width,
+        encoding=msg.encoding,
+        is_bigendian=msg.is_bigendian,
+        step=msg.step,
+        data=msg.data,
     )
 
 
@@ -387,24 +400,18 @@ class CompactRiskCostMapFields(NamedTuple):
 
 def read_compact_risk_costmap(data: bytes) -> CompactRiskCostMapFields:
     """Read a serialized CompactRiskCostMap; ValueError if truncated."""
-    reader = CdrReader(data)
-    header, info = reader.header(), reader.map_info()
-    method, measure = reader.string(), reader.string()
-    num_samples, risk_weight = reader.scalar('<H'), reader.scalar('<f')
-    class_names, class_costs = reader.strings(), reader.array(np.float32)
-    compression = reader.string()
-    labels = reader.array(np.uint8)
-    step = reader.scalar('<f')
-    uncertainty = reader.array(np.uint8)
+    msg = _deserialize(data, COMPACT_RISK_COSTMAP)
     return CompactRiskCostMapFields(
-        header=header,
-        info=info,
-        method=method,
-        uncertainty_measure=measure,
-        num_samples=num_samples,
-        risk_weight=risk_weight,
-        class_names=class_names,
-        class_costs=class_costs,
-        layers=CompactLayers(labels.tobytes(), uncertainty.tobytes(), step, compression),
-        inference_ms=reader.scalar('<f'),
+        header=_header(msg.header),
+        info=_map_info(msg.info),
+        method=msg.method,
+        uncertainty_measure=msg.uncertainty_measure,
+        num_samples=msg.num_samples,
+        risk_weight=msg.risk_weight,
+        class_names=msg.class_names,
+        class_costs=msg.class_costs,
+        layers=CompactLayers(
+            msg.labels.tobytes(), msg.uncertainty.tobytes(), msg.uncertainty_step, msg.compression
+        ),
+        inference_ms=msg.inference_ms,
     )

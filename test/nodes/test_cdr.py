@@ -1,5 +1,8 @@
-"""The numpy CDR writers give the messages rclpy would serialize (read back by rclpy itself),
-and the reader reads what rclpy serializes."""
+"""The numpy CDR writers give the bytes rclpy and rosbags serialize, and the rosbags readers read
+what rclpy serializes.
+
+rclpy leaves the padding between fields as the buffer held it; rosbags and the writers zero it.
+"""
 
 from __future__ import annotations
 
@@ -15,6 +18,7 @@ from std_msgs.msg import Header
 from riskaware_nav.maps.compact import decode_layers
 from riskaware_nav.maps.grid import MapGeometry, grid_to_image
 from riskaware_nav.nodes.cdr import (
+    TYPESTORE,
     compact_risk_costmap_cdr,
     occupancy_grid_cdr,
     path_cdr,
@@ -40,6 +44,31 @@ def map_info(geometry: MapGeometry, stamp: Time) -> MapMetaData:
     return info
 
 
+def padding(message: object, typename: str, size: int) -> np.ndarray:
+    """Mask of the bytes of rosbags' encoding of ``message`` that no field writes."""
+    serialize = TYPESTORE.get_msgdef(typename).serialize_cdr_le
+    encodings = []
+    for fill in (0x00, 0xFF):
+        data = bytearray([fill]) * (size - 4)  # after the encapsulation header
+        serialize(memoryview(data), 0, message, TYPESTORE)
+        encodings.append(np.frombuffer(data, np.uint8))
+    return np.concatenate([np.zeros(4, bool), encodings[0] != encodings[1]])
+
+
+def assert_encoding(msg: object, typename: str, data: bytes | None = None) -> None:
+    """rosbags encodes ``msg`` as rclpy does but for the padding (zeroed), and as ``data``."""
+    expected = serialize_message(msg)
+    message = TYPESTORE.deserialize_cdr(expected, typename)
+    encoded = bytes(TYPESTORE.serialize_cdr(message, typename, little_endian=True))
+    assert len(encoded) == len(expected)
+    pad = padding(message, typename, len(encoded))
+    ours, theirs = np.frombuffer(encoded, np.uint8), np.frombuffer(expected, np.uint8)
+    np.testing.assert_array_equal(ours[~pad], theirs[~pad])
+    assert not ours[pad].any()
+    if data is not None:
+        assert data == encoded
+
+
 def _header(frame_id: str) -> Header:
     header = Header(frame_id=frame_id)
     header.stamp.sec, header.stamp.nanosec = 1_797_000_123, 456_789
@@ -55,7 +84,7 @@ def test_path_cdr_is_the_path_message(frame_id, length):
     expected = path_msg(header, GEOMETRY, path)
     data = path_cdr(header, GEOMETRY, path)
     assert deserialize_message(data, Path) == expected
-    assert len(data) == len(serialize_message(expected))
+    assert_encoding(expected, 'nav_msgs/msg/Path', data)
 
 
 @pytest.mark.parametrize('frame_id', FRAME_IDS)
@@ -69,7 +98,7 @@ def test_occupancy_grid_cdr_reads_back_as_its_fields(frame_id, shape):
     assert msg.header == header
     assert msg.info == map_info(geometry, header.stamp)
     np.testing.assert_array_equal(grid_to_image(np.asarray(msg.data, np.int8), *shape), values)
-    assert len(data) == len(serialize_message(msg))
+    assert_encoding(msg, 'nav_msgs/msg/OccupancyGrid', data)
 
 
 CASES = [
@@ -120,7 +149,7 @@ def test_risk_costmap_cdr_reads_back_as_its_fields(frame_id, method, shape, name
         np.testing.assert_array_equal(grid_to_image(cells, *shape), layer)
     assert msg.class_names == list(names)
     np.testing.assert_array_equal(np.asarray(msg.class_costs, np.float32), class_costs)
-    assert len(data) == len(serialize_message(msg))
+    assert_encoding(msg, 'riskaware_nav/msg/RiskCostMap', data)
 
 
 @pytest.mark.parametrize('frame_id', FRAME_IDS)
@@ -142,10 +171,22 @@ def test_read_risk_costmap_reads_what_rclpy_serializes(frame_id, method, shape, 
 def test_read_risk_costmap_refuses_truncated_and_foreign_bytes():
     *_, data = _risk_costmap('map', 'dropout', (4, 6), AEROSCAPES_CLASSES)
     for length in range(len(data)):
-        with pytest.raises(ValueError, match=r'truncated|CDR'):
+        with pytest.raises(ValueError, match=r'truncated'):
             read_risk_costmap(data[:length])
-    with pytest.raises(ValueError, match='little-endian'):
-        read_risk_costmap(b'\x00\x00\x00\x00' + data[4:])  # big-endian CDR
+    with pytest.raises(ValueError, match='CDR'):
+        read_risk_costmap(b'\x00\x07\x00\x00' + data[4:])  # no CDR encapsulation
+
+
+def test_read_risk_costmap_reads_big_endian_cdr():
+    *_, data = _risk_costmap('map', 'dropout', (4, 6), AEROSCAPES_CLASSES)
+    message = TYPESTORE.deserialize_cdr(data, 'riskaware_nav/msg/RiskCostMap')
+    big = TYPESTORE.serialize_cdr(message, 'riskaware_nav/msg/RiskCostMap', little_endian=False)
+    for name, value in read_risk_costmap(bytes(big))._asdict().items():
+        expected = getattr(read_risk_costmap(data), name)
+        if isinstance(value, np.ndarray):
+            np.testing.assert_array_equal(value, expected)
+        else:
+            assert value == expected, name
 
 
 IMAGES = [('rgb8', 3, 5, 3), ('mono8', 4, 7, 1), ('', 0, 0, 0)]
@@ -158,6 +199,7 @@ def test_read_image_reads_what_rclpy_serializes(frame_id, encoding, height, widt
     pixels = np.random.default_rng(1).integers(0, 256, size=size, dtype=np.uint8)
     msg = Image(header=_header(frame_id), height=height, width=width, encoding=encoding)
     msg.is_bigendian, msg.step, msg.data = 1, width * channels, pixels.tobytes()
+    assert_encoding(msg, 'sensor_msgs/msg/Image')
     data = serialize_message(msg)
     fields = read_image(data)
     assert fields.header == msg.header
@@ -193,6 +235,7 @@ def test_compact_risk_costmap_cdr_reads_back_with_rclpy_and_decodes(frame_id, co
         inference_ms=12.5,
     )
     msg = deserialize_message(data, CompactRiskCostMap)
+    assert_encoding(msg, 'riskaware_nav/msg/CompactRiskCostMap', data)
     assert msg.header == header and msg.info == map_info(GEOMETRY, header.stamp)
     assert (msg.method, msg.num_samples, msg.compression) == ('dropout', 5, compression)
     assert list(msg.class_names) == list(AEROSCAPES_CLASSES)
