@@ -35,7 +35,7 @@ from riskaware_nav.io.bags import IMAGE_TOPIC, LABEL_TOPIC, LabelledImage, write
 from riskaware_nav.perception.checkpoint import ModelMeta, save_checkpoint
 from riskaware_nav.perception.sampler import Segmentation
 from riskaware_nav.planning.planner import NoPathError, plan
-from riskaware_nav.report.writer import write_report
+from riskaware_nav.report import write_report
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
 from test_bags import FIXTURES, raw_image, write_raw
 

@@ -13,7 +13,7 @@ from riskaware_nav.cli import main
 from riskaware_nav.evaluation.flight import evaluate_flight
 from riskaware_nav.evaluation.loop import Setting
 from riskaware_nav.io.bags import LabelledImage, write_bag
-from riskaware_nav.report.writer import flight_report_markdown
+from riskaware_nav.report import flight_report_markdown
 
 FLIGHT = [
     '--world', '40x40', '--resolution', '0.25', '--altitude', '20', '--size', '48x64',

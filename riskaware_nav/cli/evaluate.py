@@ -96,7 +96,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Evaluate the bag, write the report and print the summary table."""
-    from riskaware_nav.report.writer import summary_table, write_report
+    from riskaware_nav.report import summary_table, write_report
 
     config = EvaluationConfig(
         settings=tuple(

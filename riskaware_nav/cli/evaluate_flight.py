@@ -33,7 +33,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Evaluate, write the report files and print report.md."""
     from riskaware_nav.evaluation.flight import evaluate_flight
-    from riskaware_nav.report.writer import write_flight_report
+    from riskaware_nav.report import write_flight_report
 
     uses = {'dropout': (1, 0), 'bootstrap': (0, 1), 'combined': (1, 1)}.get(args.method, (0, 0))
     weight = 0.0 if args.method in ('ground_truth', 'deterministic') else args.risk_weight

@@ -15,7 +15,7 @@ from riskaware_nav.evaluation.experiments import (
 )
 from riskaware_nav.evaluation.loop import EvaluationConfig, EvaluationError, load_segmenter
 from riskaware_nav.io.bags import check_bag
-from riskaware_nav.report.writer import summary_table
+from riskaware_nav.report import summary_table
 
 
 def _default_bags() -> list[Path]:

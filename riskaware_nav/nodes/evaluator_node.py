@@ -63,7 +63,7 @@ from riskaware_nav.nodes.parameters import declare_table
 from riskaware_nav.nodes.tables import EVALUATOR_PARAMETERS
 from riskaware_nav.perception.sampler import Segmentation
 from riskaware_nav.planning.planner import NoPathError
-from riskaware_nav.report.writer import summary_table, write_report
+from riskaware_nav.report import summary_table, write_report
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES
 
 RESEND_S = 5.0
