@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
+import functools
 import math
-import queue
-import threading
 import time
+from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import cv2
@@ -14,6 +14,7 @@ import numpy.typing as npt
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import OccupancyGrid
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from std_msgs.msg import Header
 
@@ -28,10 +29,10 @@ from riskaware_nav.nodes.cdr import (
     read_image,
     risk_costmap_cdr,
 )
+from riskaware_nav.nodes.latest_slot import LatestSlot
 from riskaware_nav.nodes.messages import MAP_QOS, image_msg, image_qos
 from riskaware_nav.nodes.parameter_spec import ParameterError
 from riskaware_nav.nodes.parameters import declare_table
-from riskaware_nav.nodes.publisher_thread import PublisherThread
 from riskaware_nav.nodes.tables import SEGMENTATION_PARAMETERS
 from riskaware_nav.perception.checkpoint import (
     DROPOUT_CHECKPOINT,
@@ -59,24 +60,20 @@ class SegmentationNode(Node):
     def __init__(self) -> None:
         super().__init__('segmentation_node')
         declare_table(self, SEGMENTATION_PARAMETERS, self._invalid)
-        self._frame: Frame | None = None
-        self._wake = threading.Condition()
-        self._stopping = False
         # Every torch call of the node runs on the inference thread, which loads the models
         # too. Torch work on a second thread gives OpenMP a second thread pool, more pool
         # threads than cores, and libgomp then stops spinning between parallel regions: every
         # torch op pays a thread wake-up (about 70 µs here), which doubled the inference time.
-        self._loaded: queue.SimpleQueue[Exception | None] = queue.SimpleQueue()
-        self._worker = threading.Thread(target=self._work, name='inference', daemon=True)
-        self._worker.start()
-        if (error := self._loaded.get()) is not None:
-            raise error  # a missing or bad checkpoint
+        # Its depth-1 slot holds the newest decoded frame; a frame replaced there is dropped.
+        self._inference: LatestSlot[Frame] = LatestSlot(
+            'inference', self._process, self._inference_failed, setup=self._load_segmenter
+        )
+        self._inference.wait_ready()  # raises for a missing or bad checkpoint
         if (reason := self._invalid('num_bootstraps', self._value('num_bootstraps'))) is not None:
             raise ParameterError(reason)
         self._last_logged: dict[str, float] = {}
-        self._counts = {'received': 0, 'processed': 0, 'dropped': 0, 'bad_input': 0}
+        self._counts = {'received': 0, 'processed': 0, 'bad_input': 0}
         self._last_inference_ms = 0.0
-        self._busy_since: float | None = None  # monotonic start of the running inference
         self._last_problem = ''
         self._focal_px: tuple[float, int] | None = None  # (fx, image width) from CameraInfo
 
@@ -87,10 +84,15 @@ class SegmentationNode(Node):
         self._full_pub = self.create_publisher(RiskCostMap, 'risk_costmap/full', MAP_QOS)
         # Each map goes out on its own thread, newest first: a write that blocks on a slow
         # link holds up that topic only, and a map it could not send yet is replaced (keep last).
-        self._map_threads = {
-            name: PublisherThread(name, self._publish_failed)
+        self._map_threads: dict[str, LatestSlot[Callable[[], None]]] = {
+            name: LatestSlot(
+                f'publish {name}',
+                lambda job: job(),
+                functools.partial(self._publish_failed, name),
+            )
             for name in ('compact', 'grid', 'full', 'debug')
         }
+        self._map_bytes = dict.fromkeys(('compact', 'grid', 'full'), 0)  # of the last map sent
         self._debug = {
             name: self.create_publisher(Image, f'segmentation/{name}', 1)
             for name in ('labels', 'colour', 'uncertainty', 'uncertainty/heat_map', 'overlay')
@@ -115,7 +117,8 @@ class SegmentationNode(Node):
 
     # -- set-up -----------------------------------------------------------------------------
 
-    def _load_segmenter(self) -> Segmenter:
+    def _load_segmenter(self) -> None:
+        """Load the models (on the inference thread)."""
         weights = default_weights_dir()
         dropout = self._value('dropout_checkpoint') or str(weights / DROPOUT_CHECKPOINT)
         bootstraps = self._value('bootstrap_checkpoints') or [
@@ -123,7 +126,7 @@ class SegmentationNode(Node):
         ]
         self._num_bootstraps_loaded = len(bootstraps)
         max_batch = self._value('max_batch')
-        return Segmenter.from_checkpoints(
+        self._segmenter = Segmenter.from_checkpoints(
             dropout,
             bootstraps,
             device=self._value('device'),
@@ -178,11 +181,7 @@ class SegmentationNode(Node):
             return
         if image.ndim == 2:
             image = np.repeat(image[:, :, None], 3, axis=2)
-        with self._wake:
-            if self._frame is not None:
-                self._counts['dropped'] += 1
-            self._frame = Frame(header, image)
-            self._wake.notify()
+        self._inference.put(Frame(header, image))
         # Hand the GIL to the woken inference thread now: otherwise it waits until the
         # executor's own Python work ends and it blocks in rcl_wait (0.4–0.5 ms a frame here).
         time.sleep(0)
@@ -207,29 +206,8 @@ class SegmentationNode(Node):
 
     # -- inference --------------------------------------------------------------------------
 
-    def _work(self) -> None:
-        """The inference thread: load the models (errors go to __init__), then segment frames."""
-        try:
-            self._segmenter = self._load_segmenter()
-        except Exception as exc:  # raised by __init__ on the main thread
-            self._loaded.put(exc)
-            return
-        self._loaded.put(None)
-        while True:
-            with self._wake:
-                while self._frame is None and not self._stopping:
-                    self._wake.wait()
-                if self._stopping:
-                    return
-                frame, self._frame = self._frame, None
-            self._busy_since = time.monotonic()
-            try:
-                self._process(frame)
-            except Exception as exc:  # a frame's failure must not kill the node
-                self._bad_input('inference', f'frame {frame.header.stamp.sec} skipped: {exc}')
-            finally:
-                self._busy_since = None
-            del frame  # do not hold a frame's memory while waiting for the next
+    def _inference_failed(self, frame: Frame, exc: Exception) -> None:
+        self._bad_input('inference', f'frame {frame.header.stamp.sec} skipped: {exc}')
 
     def _process(self, frame: Frame) -> None:
         p = {name: self._value(name) for name in NAMES}
@@ -272,29 +250,32 @@ class SegmentationNode(Node):
             'inference_ms': seg.inference_ms,
         }
         # Serialized on the publisher threads; the arrays are this frame's own, never reused.
-        self._map_threads['compact'].submit(
+        self._map_threads['compact'].put(
             lambda: self._send(
+                'compact',
                 self._compact_pub,
                 compact_risk_costmap_cdr(
                     header, geometry, compression=p['compact_compression'], **about
                 ),
             )
         )
-        self._map_threads['grid'].submit(
+        self._map_threads['grid'].put(
             lambda: self._send(
+                'grid',
                 self._grid_pub,
                 occupancy_grid_cdr(
                     header, geometry, cost_to_occupancy(cost, p['occupancy_max_cost'])
                 ),
             )
         )
-        self._map_threads['full'].submit(
+        self._map_threads['full'].put(
             lambda: self._send(
+                'full',
                 self._full_pub,
                 risk_costmap_cdr(header, geometry, class_cost=seg.class_cost, cost=cost, **about),
             )
         )
-        self._map_threads['debug'].submit(
+        self._map_threads['debug'].put(
             lambda: self._publish_debug(
                 header, frame.image, seg.labels, seg.uncertainty, seg.confidence
             )
@@ -302,12 +283,11 @@ class SegmentationNode(Node):
         self._counts['processed'] += 1
         self._last_inference_ms = seg.inference_ms
 
-    @staticmethod
-    def _send(publisher: Any, data: bytes) -> int:
+    def _send(self, name: str, publisher: Publisher, data: bytes) -> None:
         publisher.publish(data)
-        return len(data)
+        self._map_bytes[name] = len(data)
 
-    def _publish_failed(self, topic: str, exc: Exception) -> None:
+    def _publish_failed(self, topic: str, _job: Callable[[], None], exc: Exception) -> None:
         self._bad_input(f'publish {topic}', f'could not publish the {topic} map: {exc}')
 
     def _resolution(self, p: dict[str, Any], image_width: int, map_width: int) -> float:
@@ -325,13 +305,13 @@ class SegmentationNode(Node):
         labels: npt.NDArray[np.uint8],
         uncertainty: npt.NDArray[np.float32],
         confidence: npt.NDArray[np.float32],
-    ) -> int:
-        """Publish the debug images that somebody subscribes to; 0 (their size is not kept)."""
+    ) -> None:
+        """Publish the debug images that somebody subscribes to."""
         if self._confidence_pub.get_subscription_count() > 0:
             self._confidence_pub.publish(image_msg(header, confidence, '32FC1'))
         wanted = {n for n, pub in self._debug.items() if pub.get_subscription_count() > 0}
         if not wanted:
-            return 0
+            return
         colour = colorize(labels)
         if 'labels' in wanted:
             self._debug['labels'].publish(image_msg(header, labels, 'mono8'))
@@ -349,17 +329,17 @@ class SegmentationNode(Node):
             resized = cv2.resize(image, (labels.shape[1], labels.shape[0]))
             overlay = cv2.addWeighted(resized, 0.5, colour, 0.5, 0.0)
             self._debug['overlay'].publish(image_msg(header, overlay, 'rgb8'))
-        return 0
 
     def _publish_diagnostics(self) -> None:
         """Publish the counts, and the watchdog: ERROR while an inference runs too long."""
         status = DiagnosticStatus(name=f'riskaware_nav: {self.get_name()}', hardware_id='camera')
         status.level = DiagnosticStatus.WARN if self._counts['bad_input'] else DiagnosticStatus.OK
-        status.message = f'{self._counts["processed"]} frames, {self._counts["dropped"]} dropped'
+        counts = {**self._counts, 'dropped': self._inference.superseded}
+        status.message = f'{counts["processed"]} frames, {counts["dropped"]} dropped'
         if self._last_problem:
             status.message += f'; last problem: {self._last_problem}'
         bound = float(self._value('max_inference_time'))
-        busy_since = self._busy_since
+        busy_since = self._inference.busy_since
         running = 0.0 if busy_since is None else time.monotonic() - busy_since
         if running > bound:
             status.level = DiagnosticStatus.ERROR
@@ -374,11 +354,13 @@ class SegmentationNode(Node):
                 f'the last inference took {self._last_inference_ms / 1000:.1f} s, more than '
                 f'max_inference_time = {bound:g} s; ' + status.message
             )
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in self._counts.items()]
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in counts.items()]
         for name, thread in self._map_threads.items():
             status.values.append(KeyValue(key=f'superseded_{name}', value=str(thread.superseded)))
-            if name != 'debug':
-                status.values.append(KeyValue(key=f'bytes_{name}', value=str(thread.last_bytes)))
+            if name in self._map_bytes:
+                status.values.append(
+                    KeyValue(key=f'bytes_{name}', value=str(self._map_bytes[name]))
+                )
         status.values.append(KeyValue(key='inference_ms', value=f'{self._last_inference_ms:.1f}'))
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
@@ -386,10 +368,7 @@ class SegmentationNode(Node):
 
     def destroy_node(self) -> None:
         """Stop the inference thread (after its frame, 5 s at most), the publishers, the node."""
-        with self._wake:
-            self._stopping = True
-            self._wake.notify()
-        self._worker.join(timeout=5.0)
+        self._inference.stop(timeout=5.0)
         for publisher in self._map_threads.values():
             publisher.stop(timeout=1.0)
         super().destroy_node()
