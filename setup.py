@@ -18,7 +18,7 @@ class BuildCtypesLibrary(build_ext):
 
 setup(
     packages=find_packages(include=['riskaware_nav', 'riskaware_nav.*']),
-    package_data={'riskaware_nav': ['py.typed', 'weights/*']},
+    package_data={'riskaware_nav': ['py.typed', 'perception/weights/*']},
     # The planner's and the fusion's compiled cores (planning/planner.py, maps/fusion.py).
     ext_modules=[
         Extension(

@@ -14,7 +14,7 @@ REPO = Path(__file__).resolve().parents[1]
 PACKAGE = REPO / 'riskaware_nav'
 LINT_IMPORTS = Path(sys.executable).with_name('lint-imports')
 ENTRY_FILES = {'__init__.py', '__main__.py', 'native.py', 'py.typed'}
-"""What the top level holds besides subpackages and the shipped weights."""
+"""What the top level holds besides subpackages."""
 MAX_MODULE_LINES = 500
 
 
@@ -63,7 +63,7 @@ def test_the_top_level_holds_only_subpackages_and_entry_files() -> None:
     entries = {p.name for p in PACKAGE.iterdir() if p.name != '__pycache__'}
     folders = {name for name in entries if (PACKAGE / name).is_dir()}
     assert entries - folders == ENTRY_FILES
-    for folder in folders - {'weights'}:
+    for folder in folders:
         assert (PACKAGE / folder / '__init__.py').is_file(), folder
 
 

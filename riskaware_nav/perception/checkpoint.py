@@ -153,7 +153,7 @@ class LoadedModel(NamedTuple):
 
 
 def default_weights_dir() -> Path:
-    """Return the folder of the shipped checkpoints, ``riskaware_nav/weights/``."""
+    """Return the folder of the shipped checkpoints, ``riskaware_nav/perception/weights/``."""
     return Path(__file__).resolve().parent / 'weights'
 
 
