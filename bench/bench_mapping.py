@@ -32,8 +32,7 @@ import cv2
 import numpy as np
 import pyastar2d
 
-from riskaware_nav.evaluation.flight import evaluate_flight
-from riskaware_nav.evaluation.loop import Setting, load_segmenter
+from riskaware_nav.evaluation import Setting, evaluate_flight
 from riskaware_nav.io.bags import read_frames
 from riskaware_nav.maps.fusion import FUSION_RULES, FusedMap
 from riskaware_nav.maps.projection import (
@@ -44,6 +43,7 @@ from riskaware_nav.maps.projection import (
     project_layers,
 )
 from riskaware_nav.nodes.allocator import keep_freed_memory
+from riskaware_nav.perception.loading import load_segmenter
 from riskaware_nav.planning.planner import plan
 from riskaware_nav.semantics.classes import DEFAULT_CLASS_COSTS
 from riskaware_nav.synthesis.flight import (

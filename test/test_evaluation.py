@@ -13,18 +13,19 @@ import numpy as np
 import pytest
 import torch
 
-from riskaware_nav.evaluation.loop import (
+from riskaware_nav.evaluation import (
     EvaluationConfig,
     EvaluationError,
+    FrameSegmentation,
     MapAnswer,
     PathRecord,
+    PathResult,
     PreparedFrame,
     Setting,
     draw_pairs,
     evaluate_bag,
     evaluate_paths,
     gt_cost_map,
-    load_segmenter,
     map_mismatch,
     prepare_frames,
     run_evaluation,
@@ -33,7 +34,7 @@ from riskaware_nav.evaluation.loop import (
 )
 from riskaware_nav.io.bags import IMAGE_TOPIC, LABEL_TOPIC, LabelledImage, write_bag
 from riskaware_nav.perception.checkpoint import ModelMeta, save_checkpoint
-from riskaware_nav.perception.sampler import Segmentation
+from riskaware_nav.perception.loading import load_segmenter
 from riskaware_nav.planning.planner import NoPathError, plan
 from riskaware_nav.report import write_report
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
@@ -152,8 +153,6 @@ def test_a_pair_without_a_path_is_recorded_as_failed() -> None:
 
 
 def _record(setting: Setting, frame: int, pair: int, expected: float, actual: float):
-    from riskaware_nav.evaluation.loop import PathResult
-
     surprise = abs(expected - actual) / actual
     result = PathResult(pair, (0, 0), (1, 1), expected, actual, surprise, 2, None, None)
     return PathRecord(setting, frame, 0, result)
@@ -438,14 +437,36 @@ def test_bad_evaluation_options_are_one_line_and_exit_status_2(tmp_path: Path) -
     bag = tmp_path / 'bag'
     write_bag(bag, [scene(0)])
     for options, message in (
-        (('--pairs', '0'), 'pairs per frame must be ≥ 1, got 0'),
-        (('--non-traversable', 'Lava'), "unknown class 'Lava'"),
-        (('--samples', '0', '--methods', 'dropout'), 'T values must be finite and ≥ 1'),
+        (('--pairs', '0'), '--pairs must be an integer in [1, 1000], got 0'),
+        (('--non-traversable', 'Lava'), "--non-traversable must be a list, each one of ''"),
+        (('--samples', '0'), '--samples must be a list, each an integer in [1, 100], got [0]'),
+        (('--samples', '0', '--methods', 'ground_truth'), '--samples must be a list'),
+        (('--measure', 'bogus'), '--measure must be one of cost_std'),
+        (('--class-costs', '1', '2'), '--class-costs must be 12 values'),
+        (('--unlabelled-cost', '0'), '--unlabelled-cost: must be < 0 (the cost of Background)'),
     ):
         result = cli('evaluate', bag, '--out', tmp_path / 'out', *options)
         assert result.returncode == 2, result.stderr
         assert result.stderr.count('\n') == 1 and 'Traceback' not in result.stderr
         assert message in result.stderr
+
+
+def test_the_evaluate_options_are_the_evaluators_parameters() -> None:
+    import argparse
+
+    from riskaware_nav.cli.evaluate import config_of, configure_parser
+
+    parser = argparse.ArgumentParser()
+    configure_parser(parser)
+    defaults = parser.parse_args(['bag', '--out', 'out'])
+    assert config_of(defaults) == EvaluationConfig(
+        tuple(settings(['ground_truth', 'deterministic', 'dropout', 'bootstrap'], [8], [5], [5]))
+    )
+    args = parser.parse_args(
+        ['bag', '--out', 'out', '--non-traversable', 'car', '9', '--unlabelled-cost', '3']
+    )
+    config = config_of(args)
+    assert config.non_traversable == (CAR, VEGETATION) and config.unlabelled_cost == 3.0
 
 
 # The loop with an injected map source and planner
@@ -465,7 +486,7 @@ class _HandMadeSource:
         labels = np.where(frame.labels == 255, VEGETATION, frame.labels).astype(np.uint8)
         class_cost = DEFAULT_CLASS_COSTS[labels].astype(np.float32)
         uncertainty = np.full(labels.shape, frame.index + 1.0, np.float32)
-        seg = Segmentation(labels, class_cost, uncertainty, request.method, 2, 1.0, uncertainty)
+        seg = FrameSegmentation(labels, class_cost, uncertainty, uncertainty, 1.0)
         return MapAnswer(seg, self._own_plan)
 
     @staticmethod

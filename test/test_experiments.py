@@ -9,17 +9,19 @@ import numpy as np
 import pytest
 import torch
 
-from riskaware_nav.evaluation.experiments import (
+from riskaware_nav.evaluation import (
     BOOTSTRAPS,
     RISK_WEIGHTS,
     SAMPLES,
+    EvaluationConfig,
+    Setting,
     choose_risk_weights,
     experiment_settings,
-    run_experiments,
     split_summaries,
 )
-from riskaware_nav.evaluation.loop import EvaluationConfig, Setting, load_segmenter
 from riskaware_nav.io.bags import check_bag, read_frames, write_bag
+from riskaware_nav.perception.loading import load_segmenter
+from riskaware_nav.report.experiments import run_experiments
 from test_evaluation import checkpoints, cli, scene  # noqa: F401 - checkpoints is a fixture
 
 

@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 
 from riskaware_nav.cli import main
-from riskaware_nav.evaluation.flight import evaluate_flight
-from riskaware_nav.evaluation.loop import Setting
+from riskaware_nav.evaluation import Setting, evaluate_flight
 from riskaware_nav.io.bags import LabelledImage, write_bag
 from riskaware_nav.report import flight_report_markdown
 

@@ -9,7 +9,13 @@ from pathlib import Path
 import pytest
 import yaml
 
-from riskaware_nav.evaluation import CONTROLS, EvaluationConfig, settings
+from riskaware_nav.evaluation import (
+    CONFIG_PARAMETERS,
+    CONTROLS,
+    EvaluationConfig,
+    Setting,
+    settings,
+)
 from riskaware_nav.nodes.parameter_spec import Spec, check, constraint
 from riskaware_nav.nodes.tables import (
     EVALUATOR_PARAMETERS,
@@ -109,15 +115,8 @@ def test_the_shipped_params_file_passes_its_tables(node: str, table: dict[str, S
 
 def test_the_evaluators_values_make_an_evaluation_and_are_set_on_the_segmentation_node() -> None:
     p = {spec.name: spec.default for spec in EVALUATOR_PARAMETERS} | _shipped('evaluator_node')
-    sweep = settings(
-        p['methods'],  # type: ignore[arg-type]
-        p['risk_weights'],  # type: ignore[arg-type]
-        p['samples'],  # type: ignore[arg-type]
-        p['bootstraps'],  # type: ignore[arg-type]
-        measure=p['measure'],  # type: ignore[arg-type]
-        controls=CONTROLS,
-    )
-    EvaluationConfig(tuple(sweep), pairs=p['pairs'], surprise=p['surprise'])  # type: ignore[arg-type]
+    config = EvaluationConfig.from_parameters(p | {'controls': list(CONTROLS)})
+    assert config.pairs == p['pairs'] and config.surprise == p['surprise']
     # every value the evaluator accepts is one its segmentation node accepts
     assert EVALUATOR['samples'].high == SEGMENTATION['num_samples'].high == MAX_NUM_SAMPLES
     assert EVALUATOR['bootstraps'].high == SEGMENTATION['num_bootstraps'].high
@@ -127,6 +126,29 @@ def test_the_evaluators_values_make_an_evaluation_and_are_set_on_the_segmentatio
     assert EVALUATOR['measure'].choices == SEGMENTATION['uncertainty_measure'].choices
     # it reads them once: ros2 param set is refused
     assert all(spec.read_only for spec in EVALUATOR_PARAMETERS)
+
+
+def test_the_evaluators_defaults_are_the_default_evaluation_config() -> None:
+    assert set(CONFIG_PARAMETERS) <= set(EVALUATOR)
+    defaults = {name: EVALUATOR[name].default for name in CONFIG_PARAMETERS}
+    methods = ['ground_truth', 'deterministic', 'dropout', 'bootstrap']
+    sweep = tuple(settings(methods, [8.0], [5], [5]))
+    assert EvaluationConfig.from_parameters(defaults) == EvaluationConfig(sweep)
+
+
+def test_the_evaluators_values_convert_to_the_config() -> None:
+    values = {name: EVALUATOR[name].default for name in CONFIG_PARAMETERS} | {
+        'methods': ['dropout'],
+        'non_traversable': ['', 'Car', 'Vegetation'],
+        'unlabelled_cost': 3,
+        'class_costs': [2] * 12,
+    }
+    config = EvaluationConfig.from_parameters(values)
+    assert config.settings == (Setting('dropout', 8.0, 5, 0),)
+    assert config.non_traversable == (3, 9)
+    assert config.unlabelled_cost == 3.0 and config.class_costs == (2.0,) * 12
+    negative = EvaluationConfig.from_parameters(values | {'unlabelled_cost': -1.0})
+    assert negative.unlabelled_cost is None
 
 
 MAPPING = {spec.name: spec for spec in MAPPING_PARAMETERS}

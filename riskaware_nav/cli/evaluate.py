@@ -1,24 +1,27 @@
-"""``riskaware-nav evaluate``: the surprise factor of a bag, in one process."""
+"""``riskaware-nav evaluate``: the surprise factor of a bag, in one process.
+
+The evaluation's options are evaluator_node's parameters (one table,
+:data:`~riskaware_nav.nodes.tables.EVALUATOR_PARAMETERS`), with dashes for underscores, the same
+defaults and the same one-line refusal of a value outside the table.
+"""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from riskaware_nav.evaluation.loop import (
-    CI_UNITS,
-    CONTROLS,
-    METHODS,
-    EvaluationConfig,
-    EvaluationError,
-    evaluate_bag,
-    load_segmenter,
-    settings,
-)
-from riskaware_nav.evaluation.metrics import SURPRISE_DEFINITIONS
-from riskaware_nav.io.bags import IMAGE_TOPIC, LABEL_TOPIC, check_bag
-from riskaware_nav.perception.uncertainty import MEASURES
+from riskaware_nav.evaluation import CONFIG_PARAMETERS, EvaluationConfig, evaluate_bag
+from riskaware_nav.io.bags import check_bag
+from riskaware_nav.nodes.parameter_spec import ParameterError, Spec, check, constraint
+from riskaware_nav.nodes.tables import EVALUATOR_PARAMETERS
+from riskaware_nav.perception.loading import load_segmenter
+from riskaware_nav.report import summary_table, write_report
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES
+
+OPTIONS = tuple(spec for spec in EVALUATOR_PARAMETERS if spec.name in CONFIG_PARAMETERS)
+"""The table's parameters that are options of ``evaluate``."""
+TYPES = {'int': int, 'float': float, 'str': str}
+"""The argparse type of a table's kind (of an array: of each element)."""
 
 
 def add_model_arguments(parser: argparse.ArgumentParser) -> None:
@@ -33,92 +36,52 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--device', default='auto', help='auto, cpu or cuda[:n]')
 
 
+def _add_option(parser: argparse.ArgumentParser, spec: Spec) -> None:
+    """Add the option of a parameter: its name with dashes, type, default and allowed values."""
+    element = spec.kind.removesuffix('_array')
+    array = element != spec.kind
+    allowed = constraint(spec)
+    if spec.name == 'non_traversable':
+        allowed += f' (any case), or class indices 0..{len(AEROSCAPES_CLASSES) - 1}'
+    shown = ' '.join(map(str, spec.default)) if isinstance(spec.default, list) else spec.default
+    unit = f', {spec.unit}' if spec.unit else ''
+    parser.add_argument(
+        f'--{spec.name.replace("_", "-")}',
+        type=TYPES[element],
+        nargs=('*' if not spec.default else '+') if array else None,
+        default=spec.default,
+        metavar=spec.name.upper(),
+        help=f'{spec.description}{unit}: {allowed} (default: {shown if shown != "" else "none"})',
+    )
+
+
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Add the ``evaluate`` options."""
     parser.add_argument('bag', type=Path, help='rosbag2 bag (folder, .db3 or .mcap)')
     parser.add_argument('--out', type=Path, required=True, help='output folder for the report')
-    parser.add_argument(
-        '--methods',
-        nargs='+',
-        default=['ground_truth', 'deterministic', 'dropout', 'bootstrap'],
-        choices=METHODS,
-        metavar='METHOD',
-        help=f'from {", ".join(METHODS)}',
-    )
-    parser.add_argument('--risk-weights', nargs='+', type=float, default=[8.0], metavar='λ')
-    parser.add_argument(
-        '--samples', nargs='+', type=int, default=[5], metavar='T', help='dropout passes'
-    )
-    parser.add_argument(
-        '--bootstraps', nargs='+', type=int, default=[5], metavar='K', help='bootstrap members'
-    )
-    parser.add_argument(
-        '--measure', default='cost_std', choices=MEASURES, help='uncertainty measure V̂'
-    )
-    parser.add_argument(
-        '--controls',
-        nargs='*',
-        default=[],
-        choices=CONTROLS,
-        metavar='CONTROL',
-        help=f'controls of each risk-aware setting, from {", ".join(CONTROLS)}',
-    )
-    parser.add_argument(
-        '--surprise',
-        default='actual',
-        choices=SURPRISE_DEFINITIONS,
-        help="actual: |E−A|/A (the paper's), expected: |E−A|/E, log: |log(E/A)|",
-    )
-    parser.add_argument(
-        '--ci-unit',
-        default='frame',
-        choices=CI_UNITS,
-        help='bootstrap resampling unit: frames with their pairs, or single paths',
-    )
-    parser.add_argument('--pairs', type=int, default=10, help='start/goal pairs per frame')
-    parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument(
-        '--unlabelled-cost',
-        type=float,
-        help=f"cost of unlabelled (255) ground-truth pixels (default: {AEROSCAPES_CLASSES[0]}'s)",
-    )
-    parser.add_argument(
-        '--non-traversable',
-        nargs='*',
-        default=[],
-        metavar='CLASS',
-        help='class names or indices planned as impassable',
-    )
-    parser.add_argument('--image-topic', default=IMAGE_TOPIC)
-    parser.add_argument('--label-topic', default=LABEL_TOPIC)
+    for spec in OPTIONS:
+        _add_option(parser, spec)
     add_model_arguments(parser)
+
+
+def config_of(args: argparse.Namespace) -> EvaluationConfig:
+    """The evaluation config of the options, each checked against its parameter's table.
+
+    Raises:
+        ParameterError: a value the table refuses (one line naming the option and its range).
+    """
+    values = {spec.name: getattr(args, spec.name) for spec in OPTIONS}
+    values['non_traversable'] = [_class_name(name) for name in values['non_traversable']]
+    for spec in OPTIONS:
+        if (reason := check(spec, values[spec.name])) is not None:
+            raise ParameterError(f'--{reason.replace(spec.name, spec.name.replace("_", "-"), 1)}')
+    return EvaluationConfig.from_parameters(values)
 
 
 def run(args: argparse.Namespace) -> int:
     """Evaluate the bag, write the report and print the summary table."""
-    from riskaware_nav.report import summary_table, write_report
-
-    config = EvaluationConfig(
-        settings=tuple(
-            settings(
-                args.methods,
-                args.risk_weights,
-                args.samples,
-                args.bootstraps,
-                measure=args.measure,
-                controls=args.controls,
-            )
-        ),
-        pairs=args.pairs,
-        seed=args.seed,
-        unlabelled_cost=args.unlabelled_cost,
-        non_traversable=tuple(_class_index(name) for name in args.non_traversable),
-        image_topic=args.image_topic,
-        label_topic=args.label_topic,
-        surprise=args.surprise,
-        ci_unit=args.ci_unit,
-    )
-    check_bag(args.bag, image_topic=args.image_topic, label_topic=args.label_topic)
+    config = config_of(args)
+    check_bag(args.bag, image_topic=config.image_topic, label_topic=config.label_topic)
     segmenter = None
     if any(s.method != 'ground_truth' for s in config.settings):
         segmenter = load_segmenter(args.checkpoints, args.device)
@@ -129,11 +92,9 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _class_index(name: str) -> int:
+def _class_name(name: str) -> str:
+    """A class given by name (any case) or index as its table name; unknown ones unchanged."""
     if name.isdigit() and int(name) < len(AEROSCAPES_CLASSES):
-        return int(name)
+        return AEROSCAPES_CLASSES[int(name)]
     lowered = [c.lower() for c in AEROSCAPES_CLASSES]
-    if name.lower() in lowered:
-        return lowered.index(name.lower())
-    msg = f'unknown class {name!r} (choose from {", ".join(AEROSCAPES_CLASSES)} or 0..11)'
-    raise EvaluationError(msg)
+    return AEROSCAPES_CLASSES[lowered.index(name.lower())] if name.lower() in lowered else name

@@ -6,8 +6,9 @@ import argparse
 from pathlib import Path
 
 from riskaware_nav.cli.evaluate import add_model_arguments
-from riskaware_nav.evaluation.loop import METHODS, Setting, load_segmenter
+from riskaware_nav.evaluation import METHODS, Setting
 from riskaware_nav.maps.fusion import FUSION_RULES
+from riskaware_nav.perception.loading import load_segmenter
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
@@ -32,7 +33,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Evaluate, write the report files and print report.md."""
-    from riskaware_nav.evaluation.flight import evaluate_flight
+    from riskaware_nav.evaluation import evaluate_flight
     from riskaware_nav.report import write_flight_report
 
     uses = {'dropout': (1, 0), 'bootstrap': (0, 1), 'combined': (1, 1)}.get(args.method, (0, 0))

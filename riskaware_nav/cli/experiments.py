@@ -6,16 +6,18 @@ import argparse
 from pathlib import Path
 
 from riskaware_nav.cli.evaluate import add_model_arguments
-from riskaware_nav.evaluation.experiments import (
+from riskaware_nav.evaluation import (
     BUNDLED_BAGS,
     DEFAULT_PAIRS,
+    EvaluationConfig,
+    EvaluationError,
     choose_risk_weights,
     experiment_settings,
-    run_experiments,
 )
-from riskaware_nav.evaluation.loop import EvaluationConfig, EvaluationError, load_segmenter
 from riskaware_nav.io.bags import check_bag
+from riskaware_nav.perception.loading import load_segmenter
 from riskaware_nav.report import summary_table
+from riskaware_nav.report.experiments import run_experiments
 
 
 def _default_bags() -> list[Path]:

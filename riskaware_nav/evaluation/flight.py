@@ -14,9 +14,9 @@ instead (V̂ = 0), which measures what projection and resampling alone lose. Per
   least ``min_distance`` cells apart (by default the longest diagonal of the bounding box of
   any frame's footprint, so every path is longer than a single frame), planned on the fused
   C = L + λ·V̂ (unknown cells impassable), expected = Σ fused L, actual = Σ the world's
-  ground-truth class cost (:func:`riskaware_nav.evaluation.loop.evaluate_paths`, summarised by
-  :func:`riskaware_nav.evaluation.loop.summarize`, paired with the ``latest`` rule's paths and
-  with the ground-truth optimal paths of the same pairs, planned on the world's cost).
+  ground-truth class cost (:func:`riskaware_nav.evaluation.pairs.evaluate_paths`, summarised
+  by :func:`riskaware_nav.evaluation.summaries.summarize`, paired with the ``latest`` rule's
+  paths and with the ground-truth optimal paths of the same pairs, planned on the world's cost).
 """
 
 from __future__ import annotations
@@ -29,18 +29,11 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from riskaware_nav.evaluation.loop import (
-    EvaluationError,
-    FrameAccount,
-    MethodSummary,
-    PathRecord,
-    Setting,
-    SkippedFrame,
-    evaluate_paths,
-    gt_cost_map,
-    machine,
-    summarize,
-)
+from riskaware_nav.evaluation.frames import FrameAccount, SkippedFrame
+from riskaware_nav.evaluation.loop import machine
+from riskaware_nav.evaluation.pairs import evaluate_paths, gt_cost_map
+from riskaware_nav.evaluation.settings import EvaluationError, Setting
+from riskaware_nav.evaluation.summaries import MethodSummary, PathRecord, summarize
 from riskaware_nav.io.bags import read_frames
 from riskaware_nav.maps.fusion import FUSION_RULES, FusedMap
 from riskaware_nav.maps.poses import PoseBuffer

@@ -19,11 +19,10 @@ import math
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
-import rclpy
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.srv import GetPlan
 from rcl_interfaces.srv import SetParameters
@@ -31,23 +30,28 @@ from rclpy.duration import Duration
 from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.utilities import ok, try_shutdown
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
-from riskaware_nav.evaluation.loop import (
+from riskaware_nav.evaluation import (
     Evaluation,
     EvaluationConfig,
+    FrameSegmentation,
     MapAnswer,
     PreparedFrame,
     Setting,
     map_mismatch,
     prepare_frames,
     run_evaluation,
-    settings,
 )
 from riskaware_nav.io.bags import check_bag
 from riskaware_nav.maps.grid import MapGeometry, cell_centre, point_to_pixel
-from riskaware_nav.msg import EvaluationSummary, MethodResult, RiskCostMap
+from riskaware_nav.msg import (  # type: ignore[attr-defined]  # generated, no __all__
+    EvaluationSummary,
+    MethodResult,
+    RiskCostMap,
+)
 from riskaware_nav.nodes._main import run_node
 from riskaware_nav.nodes.cdr import read_image
 from riskaware_nav.nodes.messages import (
@@ -61,7 +65,6 @@ from riskaware_nav.nodes.messages import (
 )
 from riskaware_nav.nodes.parameters import declare_table
 from riskaware_nav.nodes.tables import EVALUATOR_PARAMETERS
-from riskaware_nav.perception.sampler import Segmentation
 from riskaware_nav.planning.planner import NoPathError
 from riskaware_nav.report import summary_table, write_report
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES
@@ -78,6 +81,14 @@ of subscribers that started with it (DDS discovery takes up to a second or so on
 RCLError = rclpy_implementation.RCLError
 
 
+class _Logger(Protocol):
+    """The calls this node makes on its rclpy logger (whose methods are unannotated)."""
+
+    def info(self, message: str) -> object: ...
+    def warning(self, message: str) -> object: ...
+    def error(self, message: str) -> object: ...
+
+
 class EvaluationAbortedError(RuntimeError):
     """The graph did not answer (no segmentation node, no planner) or ROS shut down."""
 
@@ -87,6 +98,7 @@ class EvaluatorNode(Node):
 
     def __init__(self) -> None:
         super().__init__('evaluator_node')
+        self._log: _Logger = self.get_logger()  # type: ignore[no-untyped-call]
         declare_table(self, EVALUATOR_PARAMETERS)
         p = {spec.name: self.get_parameter(spec.name).value for spec in EVALUATOR_PARAMETERS}
         p.update({k: list(v) for k, v in p.items() if isinstance(v, (array.array, tuple))})
@@ -94,28 +106,7 @@ class EvaluatorNode(Node):
             raise ValueError('the bag parameter is required (-p bag:=PATH)')
         self._bag = Path(p['bag'])
         check_bag(self._bag, image_topic=p['image_topic'], label_topic=p['label_topic'])
-        p['non_traversable'] = [name for name in p['non_traversable'] if name]  # [''] is empty
-        self._config = EvaluationConfig(
-            settings=tuple(
-                settings(
-                    p['methods'],
-                    p['risk_weights'],
-                    p['samples'],
-                    p['bootstraps'],
-                    measure=p['measure'],
-                    controls=p['controls'],
-                )
-            ),
-            pairs=p['pairs'],
-            seed=p['seed'],
-            class_costs=tuple(float(c) for c in p['class_costs']),
-            unlabelled_cost=None if p['unlabelled_cost'] < 0 else p['unlabelled_cost'],
-            non_traversable=tuple(AEROSCAPES_CLASSES.index(n) for n in p['non_traversable']),
-            image_topic=p['image_topic'],
-            label_topic=p['label_topic'],
-            surprise=p['surprise'],
-            ci_unit=p['ci_unit'],
-        )
+        self._config = EvaluationConfig.from_parameters(p)
         self._p = p
         self.exit_code = 0
         self._started = time.monotonic()
@@ -155,7 +146,7 @@ class EvaluatorNode(Node):
             rows = np.frombuffer(msg.data, dtype='<f4', count=msg.height * msg.step // 4)
             confidence = rows.reshape(msg.height, msg.step // 4)[:, : msg.width]
         except ValueError as exc:
-            self.get_logger().warning(f'ignoring an unreadable confidence image: {exc}')
+            self._log.warning(f'ignoring an unreadable confidence image: {exc}')
             return
         with self._arrived:
             self._confidence[stamp_ns(msg.header.stamp)] = np.asarray(confidence, np.float32)
@@ -187,7 +178,7 @@ class EvaluatorNode(Node):
             raise
 
     def _check_alive(self, deadline: float, what: str) -> None:
-        if not rclpy.ok(context=self.context):
+        if not ok(context=self.context):
             raise EvaluationAbortedError('ROS shut down')
         if time.monotonic() > deadline:
             raise EvaluationAbortedError(f'no {what} within {deadline:.0f} s')
@@ -205,7 +196,10 @@ class EvaluatorNode(Node):
             'non_traversable': names or [''],  # [''] is a string array; [] has no type
         }
         request_msg = SetParameters.Request(
-            parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
+            parameters=[
+                Parameter(k, value=v).to_parameter_msg()  # type: ignore[no-untyped-call]
+                for k, v in values.items()
+            ]
         )
         response = self._call(self._segmentation_parameters, request_msg, 60.0)
         rejected = [r.reason for r in response.results if not r.successful]
@@ -231,7 +225,7 @@ class EvaluatorNode(Node):
             found = self._wait_for_map(frame, request, time.monotonic() + timeout, refused)
             if found is not None:
                 return found
-            self.get_logger().warning(
+            self._log.warning(
                 f'no cost map made with {request.label()} for frame {frame.index} in {timeout} s'
             )
         reason = f'timeout: no cost map made with {request.label()}'
@@ -245,7 +239,7 @@ class EvaluatorNode(Node):
         """Wait for the frame's map made with ``request`` and its confidence image."""
         accepted: RiskCostMap | None = None
         with self._arrived:
-            while rclpy.ok(context=self.context) and time.monotonic() < deadline:
+            while ok(context=self.context) and time.monotonic() < deadline:
                 for msg in self._maps.pop(frame.stamp_ns, []):
                     problem = map_mismatch(
                         request,
@@ -260,7 +254,7 @@ class EvaluatorNode(Node):
                         accepted = msg
                     else:
                         refused.append(problem)
-                        self.get_logger().warning(
+                        self._log.warning(
                             f'refusing the cost map of frame {frame.index}: made with {problem}'
                         )
                 confidence = self._confidence.get(frame.stamp_ns)
@@ -327,13 +321,13 @@ class EvaluatorNode(Node):
         try:
             self._evaluate()
         except EvaluationAbortedError as exc:
-            self.get_logger().error(f'evaluation aborted: {exc}')
+            self._log.error(f'evaluation aborted: {exc}')
             self.exit_code = 1
         if self._p['shutdown_when_done']:
-            rclpy.try_shutdown(context=self.context)
+            try_shutdown(context=self.context)
 
     def _evaluate(self) -> None:
-        log = self.get_logger()
+        log = self._log
         account, frames = prepare_frames(self._bag, self._config, progress=False)
         log.info(
             f'{len(frames)} of {account.total} frames usable, '
@@ -343,10 +337,10 @@ class EvaluatorNode(Node):
         written = write_report(evaluation, Path(self._p['output_dir']))
         self._summary_pub.publish(_summary_msg(evaluation, self.get_clock().now().to_msg()))
         # Delivered before the node shuts down (shutdown_when_done), not lost in flight.
-        while time.monotonic() < self._started + DISCOVERY_S and rclpy.ok(context=self.context):
+        while time.monotonic() < self._started + DISCOVERY_S and ok(context=self.context):
             time.sleep(0.05)
         acked = Duration(seconds=SUMMARY_ACK_TIMEOUT_S)
-        if rclpy.ok(context=self.context) and not self._summary_pub.wait_for_all_acked(acked):
+        if ok(context=self.context) and not self._summary_pub.wait_for_all_acked(acked):
             log.warning(f'/evaluation/summary not acknowledged within {SUMMARY_ACK_TIMEOUT_S} s')
         print(summary_table(evaluation), flush=True)
         print(f'report: {", ".join(str(p) for p in written)}', flush=True)
@@ -354,24 +348,22 @@ class EvaluatorNode(Node):
     def destroy_node(self) -> None:
         """Let the evaluation thread finish its current wait, then destroy the node."""
         self._worker.join(timeout=2.0)
-        super().destroy_node()
+        super().destroy_node()  # type: ignore[no-untyped-call]
 
 
-def _segmentation(msg: RiskCostMap, confidence: npt.NDArray[np.float32]) -> Segmentation:
-    """The Segmentation a RiskCostMap and its confidence image carry."""
-    return Segmentation(
+def _segmentation(msg: RiskCostMap, confidence: npt.NDArray[np.float32]) -> FrameSegmentation:
+    """The segmentation a RiskCostMap and its confidence image carry."""
+    return FrameSegmentation(
         costmap_layer(msg, 'labels', np.uint8),
         costmap_layer(msg, 'class_cost'),
         costmap_layer(msg, 'uncertainty'),
-        msg.method,
-        msg.num_samples,
-        msg.inference_ms,
         confidence,
+        msg.inference_ms,
     )
 
 
 def _summary_msg(evaluation: Evaluation, stamp: Any) -> EvaluationSummary:
-    msg = EvaluationSummary()
+    msg = EvaluationSummary()  # type: ignore[no-untyped-call]
     msg.header.stamp = stamp
     msg.bag = str(evaluation.bag)
     msg.frames_total = evaluation.frames.total
@@ -382,7 +374,7 @@ def _summary_msg(evaluation: Evaluation, stamp: Any) -> EvaluationSummary:
     ]
     for s in evaluation.summaries:
         msg.results.append(
-            MethodResult(
+            MethodResult(  # type: ignore[no-untyped-call]
                 method=f'{s.method}/{s.setting.base}' if s.setting.base else s.method,
                 risk_weight=s.risk_weight,
                 num_samples=s.samples,
