@@ -1,3 +1,5 @@
+# mypy: disable-error-code="no-untyped-call"
+# (rclpy leaves Node.get_logger, Node.destroy_node, QoSProfile and Timer.reset unannotated.)
 """The ``main()`` shape shared by every node (as in ros2/demos)."""
 
 from __future__ import annotations
@@ -9,6 +11,7 @@ from collections.abc import Callable
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.utilities import try_shutdown
 
 from riskaware_nav.nodes.allocator import keep_freed_memory
 
@@ -47,5 +50,5 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
     finally:
         if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
+        try_shutdown()
     return int(getattr(node, 'exit_code', 0))

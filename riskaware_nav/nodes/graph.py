@@ -1,3 +1,5 @@
+# mypy: disable-error-code="no-untyped-call"
+# (rclpy leaves Node.get_logger, Node.destroy_node, QoSProfile and Timer.reset unannotated.)
 """``riskaware-nav graph``: the three nodes in one process, on one executor thread.
 
 The primary way is one process per node (``ros2 run``); this is a convenience. The executor is
@@ -14,6 +16,7 @@ import argparse
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.utilities import try_shutdown
 
 from riskaware_nav.nodes._main import cap_openmp_spinning
 from riskaware_nav.nodes.allocator import keep_freed_memory
@@ -57,5 +60,5 @@ def run(args: argparse.Namespace) -> int:
     finally:
         for node in nodes:
             node.destroy_node()
-        rclpy.try_shutdown()
+        try_shutdown()
     return 0

@@ -1,3 +1,5 @@
+# mypy: disable-error-code="no-untyped-call"
+# (rclpy leaves Node.get_logger, Node.destroy_node, QoSProfile and Timer.reset unannotated.)
 """mapping_node: per-frame risk maps + camera poses → one persistent fused map of an area."""
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from riskaware_nav.maps.projection import (
     mounted_pose,
     project_layers,
 )
-from riskaware_nav.msg import RiskCostMap
+from riskaware_nav.msg import RiskCostMap  # type: ignore[attr-defined]  # generated, no __all__
 from riskaware_nav.nodes._main import run_node
 from riskaware_nav.nodes.cdr import occupancy_grid_cdr, read_risk_costmap, risk_costmap_cdr
 from riskaware_nav.nodes.messages import MAP_QOS, costmap_layer, stamp_ns

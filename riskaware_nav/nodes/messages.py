@@ -1,3 +1,5 @@
+# mypy: disable-error-code="no-untyped-call"
+# (rclpy leaves Node.get_logger, Node.destroy_node, QoSProfile and Timer.reset unannotated.)
 """Message ⇄ array conversions and the QoS profiles of the graph (the ROS edge of the core)."""
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from std_msgs.msg import Header
 
 from riskaware_nav.maps.compact import compact_cost, decode_layers
 from riskaware_nav.maps.grid import MapGeometry, check_geometry, grid_to_image, path_poses
-from riskaware_nav.msg import RiskCostMap
+from riskaware_nav.msg import RiskCostMap  # type: ignore[attr-defined]  # generated, no __all__
 from riskaware_nav.nodes.cdr import (
     CompactRiskCostMapFields,
     RiskCostMapFields,
@@ -97,7 +99,10 @@ def risk_costmap_msg(header: Header, geometry: MapGeometry, **fields: Any) -> Ri
 
     One encoder serves both: :func:`riskaware_nav.nodes.cdr.risk_costmap_cdr`, read back here.
     """
-    return deserialize_message(risk_costmap_cdr(header, geometry, **fields), RiskCostMap)
+    msg: RiskCostMap = deserialize_message(
+        risk_costmap_cdr(header, geometry, **fields), RiskCostMap
+    )
+    return msg
 
 
 def occupancy_grid_msg(
@@ -114,7 +119,9 @@ def occupancy_grid_values(msg: OccupancyGrid) -> tuple[MapGeometry, npt.NDArray[
     """Geometry and image-shaped values of an OccupancyGrid; ValueError if malformed."""
     geometry = geometry_of(msg.info)
     values = np.asarray(msg.data, dtype=np.int8)
-    return geometry, grid_to_image(values, geometry.height, geometry.width)
+    return geometry, grid_to_image(values, geometry.height, geometry.width).astype(
+        np.int8, copy=False
+    )
 
 
 def path_msg(header: Header, geometry: MapGeometry, path: npt.NDArray[np.int64]) -> Path:

@@ -1,3 +1,5 @@
+# mypy: disable-error-code="no-untyped-call"
+# (rclpy leaves Node.get_logger, Node.destroy_node, QoSProfile and Timer.reset unannotated.)
 """planner_node: A* on the latest risk-aware cost map → nav_msgs/Path, and /plan_path."""
 
 from __future__ import annotations
@@ -14,7 +16,10 @@ from rclpy.node import Node
 from std_msgs.msg import Header
 
 from riskaware_nav.maps.grid import MapGeometry, OffMapError, occupancy_to_cost, point_to_pixel
-from riskaware_nav.msg import CompactRiskCostMap, RiskCostMap
+from riskaware_nav.msg import (  # type: ignore[attr-defined]  # generated, no __all__
+    CompactRiskCostMap,
+    RiskCostMap,
+)
 from riskaware_nav.nodes._main import run_node
 from riskaware_nav.nodes.cdr import path_cdr, read_compact_risk_costmap, read_risk_costmap
 from riskaware_nav.nodes.messages import (

@@ -1,3 +1,5 @@
+# mypy: disable-error-code="no-untyped-call"
+# (rclpy leaves Node.get_logger, Node.destroy_node, QoSProfile and Timer.reset unannotated.)
 """segmentation_node: aerial images → risk-aware cost map (OccupancyGrid + RiskCostMap)."""
 
 from __future__ import annotations
@@ -21,7 +23,10 @@ from std_msgs.msg import Header
 from riskaware_nav.io.images import ImageError, decode_compressed, decode_image
 from riskaware_nav.maps.costmap import risk_aware_cost
 from riskaware_nav.maps.grid import MapGeometry, check_geometry, cost_to_occupancy
-from riskaware_nav.msg import CompactRiskCostMap, RiskCostMap
+from riskaware_nav.msg import (  # type: ignore[attr-defined]  # generated, no __all__
+    CompactRiskCostMap,
+    RiskCostMap,
+)
 from riskaware_nav.nodes._main import run_node
 from riskaware_nav.nodes.cdr import (
     compact_risk_costmap_cdr,
@@ -322,7 +327,7 @@ class SegmentationNode(Node):
                 image_msg(header, uncertainty.astype(np.float32), '32FC1')
             )
         if 'uncertainty/heat_map' in wanted:
-            scaled = np.uint8(255 * uncertainty / max(float(uncertainty.max()), 1e-6))
+            scaled = (255 * uncertainty / max(float(uncertainty.max()), 1e-6)).astype(np.uint8)
             heat = cv2.cvtColor(cv2.applyColorMap(scaled, cv2.COLORMAP_INFERNO), cv2.COLOR_BGR2RGB)
             self._debug['uncertainty/heat_map'].publish(image_msg(header, heat, 'rgb8'))
         if 'overlay' in wanted:
