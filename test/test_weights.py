@@ -30,7 +30,7 @@ pytestmark = [
     pytest.mark.usefixtures('one_torch_thread'),
     pytest.mark.skipif(
         not all((WEIGHTS / name).is_file() for name in SHIPPED),
-        reason='the shipped weights are not trained yet (see riskaware_nav/perception/weights/MODEL_CARD.md)',
+        reason='the shipped weights are not trained yet (see their MODEL_CARD.md)',
     ),
 ]
 

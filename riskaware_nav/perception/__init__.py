@@ -16,6 +16,7 @@ from riskaware_nav.perception.checkpoint import (
     load_checkpoint,
     save_checkpoint,
 )
+from riskaware_nav.perception.loading import load_segmenter
 from riskaware_nav.perception.model import (
     ARCHITECTURES,
     ModelError,
@@ -56,6 +57,7 @@ __all__ = [
     'confidence_estimate',
     'default_weights_dir',
     'load_checkpoint',
+    'load_segmenter',
     'save_checkpoint',
     'segnet',
 ]
