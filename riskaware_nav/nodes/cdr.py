@@ -6,8 +6,8 @@ produce, with numpy, the bytes ``rclpy.serialization.serialize_message`` would (
 ``Publisher.publish(bytes)``). The readers read what a raw subscription delivers with rosbags'
 type store, the arrays as numpy views of the bytes: rclpy would take 0.4 ms for a 360×480
 RiskCostMap and 1.3 ms for a 1280×720 rgb8 Image. rosbags writes the same bytes too, but
-bench/bench_cdr.py measures it 3 ms slower for the Path and 5 ms for a 360×480 RiskCostMap (one
-more copy of the message, which makes malloc trim and refault the heap every time).
+bench/bench_cdr.py measures it 3–4 ms slower for the Path, and on the main thread 4 ms for a
+360×480 RiskCostMap (one more copy of the message, and malloc trims and refaults the heap).
 
 The format is ROS 2's default CDR: a 4-byte encapsulation header (little endian), then the
 fields in order, each primitive aligned to its size counted from the end of the header; a string
