@@ -8,5 +8,5 @@ echo "ROS_DOMAIN_ID=$ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_
 ruff check .
 ruff format --check .
 lint-imports --no-cache  # the layering contract ([importlinter] in setup.cfg)
-mypy riskaware_nav --exclude 'riskaware_nav/nodes/'
+mypy riskaware_nav
 python -m pytest "$@"
