@@ -145,9 +145,9 @@ def test_bad_metadata_is_reported(tmp_path, meta):
         load_checkpoint(path)
 
 
-def test_shipped_checkpoint_names_live_in_the_package_weights_folder():
+def test_shipped_checkpoint_names_live_in_the_perception_weights_folder():
     assert default_weights_dir().name == 'weights'
-    assert default_weights_dir().parent.name == 'riskaware_nav'
+    assert default_weights_dir().parent.name == 'perception'
     assert DROPOUT_CHECKPOINT == 'bayesian_segnet.pt'
     assert bootstrap_checkpoint(4) == 'bootstrap_4.pt'
 

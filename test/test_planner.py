@@ -268,12 +268,13 @@ def test_tolerance_keeps_a_reachable_goal() -> None:
 
 def test_a_missing_core_is_a_clear_import_error(tmp_path: Path) -> None:
     package = tmp_path / 'riskaware_nav'
-    package.mkdir()
-    for module in ('__init__.py', 'native.py', 'planner.py'):
-        shutil.copy(Path(riskaware_nav.planning.planner.__file__).with_name(module), package)
+    (package / 'planning').mkdir(parents=True)
+    source = Path(riskaware_nav.planning.planner.__file__).parents[1]
+    for module in ('__init__.py', 'native.py', 'planning/__init__.py', 'planning/planner.py'):
+        shutil.copy(source / module, package / module)
     env = {**os.environ, 'PYTHONPATH': str(tmp_path)}  # no colcon install, no source tree
     result = subprocess.run(
-        [sys.executable, '-c', 'import riskaware_nav.planner'],
+        [sys.executable, '-c', 'import riskaware_nav.planning'],
         cwd=tmp_path,
         env=env,
         capture_output=True,
@@ -281,7 +282,9 @@ def test_a_missing_core_is_a_clear_import_error(tmp_path: Path) -> None:
         timeout=60,
     )
     assert result.returncode == 1
-    assert f'planner core _astar.so is not built (searched {package})' in result.stderr
+    assert (
+        f'planner core _astar.so is not built (searched {package / "planning"})' in result.stderr
+    )
     assert 'make setup' in result.stderr
 
 

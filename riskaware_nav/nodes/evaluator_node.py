@@ -30,6 +30,7 @@ from rclpy.duration import Duration
 from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
 from rclpy.utilities import ok, try_shutdown
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
@@ -177,6 +178,15 @@ class EvaluatorNode(Node):
             self._check_alive(deadline, f'service {client.srv_name}')
             raise
 
+    def _publish(self, publisher: Publisher, msg: Any) -> None:
+        """Publish from the evaluation thread; EvaluationAbortedError once ROS shut down."""
+        try:
+            publisher.publish(msg)
+        except RCLError:  # SIGINT between the thread's checks invalidated the context
+            if not ok(context=self.context):
+                raise EvaluationAbortedError('ROS shut down') from None
+            raise
+
     def _check_alive(self, deadline: float, what: str) -> None:
         if not ok(context=self.context):
             raise EvaluationAbortedError('ROS shut down')
@@ -221,7 +231,7 @@ class EvaluatorNode(Node):
         for _ in range(1 + self._p['max_resends']):
             with self._arrived:
                 self._confidence.pop(frame.stamp_ns, None)
-            self._image_pub.publish(image)
+            self._publish(self._image_pub, image)
             found = self._wait_for_map(frame, request, time.monotonic() + timeout, refused)
             if found is not None:
                 return found
@@ -285,7 +295,7 @@ class EvaluatorNode(Node):
             class_costs=self._config.planned_class_costs,
             inference_ms=0.0,
         )
-        self._gt_pub.publish(msg)
+        self._publish(self._gt_pub, msg)
 
     def _plan_fn(self, geometry: MapGeometry, map_frame: str, stamp: int) -> Any:
         """plan_fn(start, goal) -> path for evaluate_paths, through /plan_path."""
@@ -335,7 +345,7 @@ class EvaluatorNode(Node):
         )
         evaluation = run_evaluation(self._bag, account, frames, self._config, self, progress=False)
         written = write_report(evaluation, Path(self._p['output_dir']))
-        self._summary_pub.publish(_summary_msg(evaluation, self.get_clock().now().to_msg()))
+        self._publish(self._summary_pub, _summary_msg(evaluation, self.get_clock().now().to_msg()))
         # Delivered before the node shuts down (shutdown_when_done), not lost in flight.
         while time.monotonic() < self._started + DISCOVERY_S and ok(context=self.context):
             time.sleep(0.05)
