@@ -1,17 +1,19 @@
-"""The node's CDR writers and readers against the hand-written ones they replaced, and rosbags.
+"""The nodes' CDR writers and readers (rosbags' type store) against the hand-written ones.
 
 For each message at the graph's sizes (RiskCostMap, CompactRiskCostMap and OccupancyGrid at
-360×480 and 120×160, a 360×480 rgb8 Image, a 600-pose Path), times writing and reading with
-hand-written numpy code and with rosbags' type store, and prints the medians and the difference.
-The writers are riskaware_nav.nodes.cdr's (hand-written) against rosbags messages built from the
-same arrays here; the readers are those of ``--baseline`` (riskaware_nav/nodes/cdr.py at that git
-revision, hand-written) against today's (rosbags). Both sides must give the same bytes and the
-same fields; the bench stops if they do not. ``--on-thread`` times on a second thread, as the
-segmentation node's publisher threads write (glibc gives each thread its own heap, and trims the
-main one: there rosbags' extra copy of a large message costs page faults every time).
+360×480 and 120×160, a 360×480 rgb8 Image, a 600-pose Path), times writing and reading with the
+hand-written numpy code of ``--baseline`` (riskaware_nav/nodes/cdr.py at that git revision) and
+with today's riskaware_nav.nodes.cdr (rosbags, but the Path writer), and prints the medians and
+the difference; for the Path also rosbags' writer, which today's does not use. Both sides must
+give the same bytes and the same fields; the bench stops if they do not.
+
+The process pins glibc's allocator as every node does (riskaware_nav.nodes.allocator);
+``--default-malloc`` leaves glibc's defaults, under which the main thread's heap is trimmed
+after each 2.2 MB message and refaulted on the next. ``--on-thread`` times on a second thread,
+as the segmentation node's publisher threads write.
 
 Run: scripts/with_env.sh python bench/bench_cdr.py [--repeats 200] [--baseline 7fade39]
-     [--on-thread]
+     [--on-thread] [--default-malloc]
 """
 
 from __future__ import annotations
@@ -33,9 +35,9 @@ import numpy as np
 from rosbags.typesys.stores import ros2_jazzy as bags
 from std_msgs.msg import Header
 
-from riskaware_nav.maps.compact import encode_layers
-from riskaware_nav.maps.grid import MapGeometry, image_to_grid, path_poses
+from riskaware_nav.maps.grid import MapGeometry, path_poses
 from riskaware_nav.nodes import cdr
+from riskaware_nav.nodes.allocator import keep_freed_memory
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -94,75 +96,9 @@ def bags_header(header: Header) -> bags.std_msgs__msg__Header:
     return bags.std_msgs__msg__Header(stamp=stamp, frame_id=header.frame_id)
 
 
-def bags_map_info(geometry: MapGeometry, stamp: Any) -> bags.nav_msgs__msg__MapMetaData:
-    """The MapMetaData the writers write: the geometry, unrotated, loaded at ``stamp``."""
-    return bags.nav_msgs__msg__MapMetaData(
-        map_load_time=bags.builtin_interfaces__msg__Time(sec=stamp.sec, nanosec=stamp.nanosec),
-        resolution=geometry.resolution,
-        width=geometry.width,
-        height=geometry.height,
-        origin=bags.geometry_msgs__msg__Pose(
-            position=bags.geometry_msgs__msg__Point(
-                x=geometry.origin_x, y=geometry.origin_y, z=0.0
-            ),
-            orientation=bags.geometry_msgs__msg__Quaternion(x=0.0, y=0.0, z=0.0, w=1.0),
-        ),
-    )
-
-
 def serialize(message: object, typename: str) -> bytes:
     """``message`` in CDR by rosbags, as the bytes Publisher.publish takes."""
     return bytes(cdr.TYPESTORE.serialize_cdr(message, typename, little_endian=True))
-
-
-def bags_costmap_head(header: Header, geometry: MapGeometry, f: dict[str, Any]) -> dict[str, Any]:
-    """The fields both cost maps begin with, for a rosbags message."""
-    return {
-        'header': bags_header(header),
-        'info': bags_map_info(geometry, header.stamp),
-        'method': f['method'],
-        'uncertainty_measure': f['measure'],
-        'num_samples': f['num_samples'],
-        'risk_weight': f['risk_weight'],
-        'class_names': list(f['class_names']),
-        'class_costs': np.ascontiguousarray(f['class_costs'], dtype=np.float32),
-        'inference_ms': f['inference_ms'],
-    }
-
-
-def bags_risk_costmap(header: Header, geometry: MapGeometry, f: dict[str, Any]) -> bytes:
-    """:func:`riskaware_nav.nodes.cdr.risk_costmap_cdr` by rosbags."""
-    msg = cdr.TYPESTORE.types[cdr.RISK_COSTMAP](
-        **bags_costmap_head(header, geometry, f),
-        **{
-            name: image_to_grid(f[name])
-            for name in ('class_cost', 'uncertainty', 'cost', 'labels')
-        },
-    )
-    return serialize(msg, cdr.RISK_COSTMAP)
-
-
-def bags_compact_risk_costmap(header: Header, geometry: MapGeometry, f: dict[str, Any]) -> bytes:
-    """:func:`riskaware_nav.nodes.cdr.compact_risk_costmap_cdr` by rosbags."""
-    layers = encode_layers(f['labels'][::-1], f['uncertainty'][::-1], f['compression'])
-    msg = cdr.TYPESTORE.types[cdr.COMPACT_RISK_COSTMAP](
-        **bags_costmap_head(header, geometry, f),
-        compression=layers.compression,
-        labels=np.frombuffer(layers.labels, np.uint8),
-        uncertainty_step=layers.uncertainty_step,
-        uncertainty=np.frombuffer(layers.uncertainty, np.uint8),
-    )
-    return serialize(msg, cdr.COMPACT_RISK_COSTMAP)
-
-
-def bags_occupancy_grid(header: Header, geometry: MapGeometry, values: np.ndarray) -> bytes:
-    """:func:`riskaware_nav.nodes.cdr.occupancy_grid_cdr` by rosbags."""
-    msg = bags.nav_msgs__msg__OccupancyGrid(
-        header=bags_header(header),
-        info=bags_map_info(geometry, header.stamp),
-        data=image_to_grid(values),
-    )
-    return serialize(msg, 'nav_msgs/msg/OccupancyGrid')
 
 
 def bags_path(header: Header, geometry: MapGeometry, path: np.ndarray) -> bytes:
@@ -200,20 +136,20 @@ def cases(old: ModuleType) -> list[Case]:
         rows += [
             (
                 f'RiskCostMap {size}',
+                lambda g=geometry, f=full: old.risk_costmap_cdr(header, g, **f),
                 lambda g=geometry, f=full: cdr.risk_costmap_cdr(header, g, **f),
-                lambda g=geometry, f=full: bags_risk_costmap(header, g, f),
                 (old.read_risk_costmap, cdr.read_risk_costmap),
             ),
             (
                 f'CompactRiskCostMap {size}',
+                lambda g=geometry, f=compact: old.compact_risk_costmap_cdr(header, g, **f),
                 lambda g=geometry, f=compact: cdr.compact_risk_costmap_cdr(header, g, **f),
-                lambda g=geometry, f=compact: bags_compact_risk_costmap(header, g, f),
                 (old.read_compact_risk_costmap, cdr.read_compact_risk_costmap),
             ),
             (
                 f'OccupancyGrid {size}',
+                lambda g=geometry, v=values: old.occupancy_grid_cdr(header, g, v),
                 lambda g=geometry, v=values: cdr.occupancy_grid_cdr(header, g, v),
-                lambda g=geometry, v=values: bags_occupancy_grid(header, g, v),
                 None,  # the graph's nodes never read one raw
             ),
         ]
@@ -239,9 +175,17 @@ def cases(old: ModuleType) -> list[Case]:
     path = np.stack([np.arange(600) // 2, np.arange(600) * 4 // 5], axis=1).astype(np.int64)
     rows.append(
         (
-            'Path 600 poses',
-            lambda: cdr.path_cdr(header, geometry, path),
+            'Path 600 poses, rosbags (not used)',
+            lambda: old.path_cdr(header, geometry, path),
             lambda: bags_path(header, geometry, path),
+            None,
+        )
+    )
+    rows.append(
+        (
+            'Path 600 poses',
+            lambda: old.path_cdr(header, geometry, path),
+            lambda: cdr.path_cdr(header, geometry, path),
             None,  # the nodes never read one raw
         )
     )
@@ -262,7 +206,12 @@ def main() -> int:
     parser.add_argument('--repeats', type=int, default=200)
     parser.add_argument('--baseline', default='7fade39', help='git revision of the hand-written')
     parser.add_argument('--on-thread', action='store_true', help='time on a second thread')
+    parser.add_argument(
+        '--default-malloc', action='store_true', help="glibc's defaults, not the nodes' pinning"
+    )
     args = parser.parse_args()
+    if not args.default_malloc:
+        keep_freed_memory()
     if not args.on_thread:
         return run(args)
     status: list[int] = []
@@ -276,8 +225,9 @@ def run(args: argparse.Namespace) -> int:
     """Time every case and print the table; 1 if the two sides disagree."""
     old = handwritten(args.baseline)
     where = 'a second thread' if args.on_thread else 'the main thread'
-    print(f'medians of {args.repeats} calls on {where}, ms; difference = rosbags − hand-written')
-    print(f'{"message":26} {"op":5} {"hand-written":>12} {"rosbags":>9} {"difference":>10}')
+    malloc = "glibc's defaults" if args.default_malloc else 'pinned as in the nodes'
+    print(f'medians of {args.repeats} calls on {where}, malloc {malloc}, ms')
+    print(f'{"message":34} {"op":5} {"hand-written":>12} {"today":>9} {"difference":>10}')
     for name, hand_write, bags_write, readers in cases(old):
         data = bags_write()
         timings = []
@@ -296,7 +246,7 @@ def run(args: argparse.Namespace) -> int:
             )
         for op, hand_call, bags_call in timings:
             hand, bag = median_ms(hand_call, args.repeats), median_ms(bags_call, args.repeats)
-            print(f'{name:26} {op:5} {hand:12.3f} {bag:9.3f} {bag - hand:+10.3f}')
+            print(f'{name:34} {op:5} {hand:12.3f} {bag:9.3f} {bag - hand:+10.3f}')
     return 0
 
 

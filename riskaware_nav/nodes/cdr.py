@@ -1,13 +1,11 @@
-"""The graph's largest messages serialized straight from arrays, and read back without copies.
+"""The graph's largest messages in CDR: rosbags' type store, and a numpy Path writer.
 
-rclpy builds a message as Python objects and serializes them field by field: a 600-pose
-nav_msgs/Path costs about 5 ms that way, a 360×480 RiskCostMap about 2 ms. The writers here
-produce, with numpy, the bytes ``rclpy.serialization.serialize_message`` would (for
-``Publisher.publish(bytes)``). The readers read what a raw subscription delivers with rosbags'
-type store, the arrays as numpy views of the bytes: rclpy would take 0.4 ms for a 360×480
-RiskCostMap and 1.3 ms for a 1280×720 rgb8 Image. rosbags writes the same bytes too, but
-bench/bench_cdr.py measures it 3–4 ms slower for the Path, and on the main thread 4 ms for a
-360×480 RiskCostMap (one more copy of the message, and malloc trims and refaults the heap).
+The cost maps, the grid and images are written and read with rosbags' type store (this
+package's messages registered from the installed msg files), the arrays as numpy views of the
+bytes when read: rclpy would take 0.4 ms to read a 360×480 RiskCostMap and 1.3 ms for a
+1280×720 rgb8 Image. A nav_msgs/Path is written here with numpy: rclpy builds 600 pose objects
+for a 600-pose path (about 5 ms), rosbags as many (3 ms); :func:`path_cdr` writes the bytes
+rclpy's ``serialize_message`` would in 0.1 ms (bench/bench_cdr.py).
 
 The format is ROS 2's default CDR: a 4-byte encapsulation header (little endian), then the
 fields in order, each primitive aligned to its size counted from the end of the header; a string
@@ -62,6 +60,7 @@ CDR_LE = b'\x00\x01\x00\x00'
 RISK_COSTMAP = 'riskaware_nav/msg/RiskCostMap'
 COMPACT_RISK_COSTMAP = 'riskaware_nav/msg/CompactRiskCostMap'
 IMAGE = 'sensor_msgs/msg/Image'
+OCCUPANCY_GRID = 'nav_msgs/msg/OccupancyGrid'
 
 
 def _typestore() -> Typestore:
@@ -103,127 +102,69 @@ def _map_info(info: ros2_jazzy.nav_msgs__msg__MapMetaData) -> MapMetaData:
     return msg
 
 
-class CdrWriter:
-    """Append message fields in CDR; :meth:`data` gives the serialized message."""
-
-    def __init__(self) -> None:
-        self._parts: list[bytes | memoryview] = []
-        self._size = 0  # bytes after the encapsulation header
-
-    def scalar(self, fmt: str, value: float) -> None:
-        """A primitive in a little-endian :mod:`struct` format, e.g. ``'<I'`` or ``'<d'``."""
-        data = struct.pack(fmt, value)
-        self._align(len(data))
-        self._put(data)
-
-    def string(self, text: str) -> None:
-        """A string field."""
-        data = text.encode() + b'\x00'
-        self.scalar('<I', len(data))
-        self._put(data)
-
-    def strings(self, texts: Sequence[str]) -> None:
-        """A string[] field."""
-        self.scalar('<I', len(texts))
-        for text in texts:
-            self.string(text)
-
-    def array(self, values: npt.NDArray[Any]) -> None:
-        """A sequence of primitives (e.g. float32[]): ``values`` flattened, in C order."""
-        self.scalar('<I', values.size)
-        if values.size:
-            little = np.ascontiguousarray(values, dtype=values.dtype.newbyteorder('<'))
-            self._align(little.itemsize)
-            self._put(little.data.cast('B'))
-
-    def header(self, header: Header) -> None:
-        """A std_msgs/Header field."""
-        self.time(header.stamp)
-        self.string(header.frame_id)
-
-    def time(self, stamp: Time) -> None:
-        """A builtin_interfaces/Time field."""
-        self.scalar('<i', stamp.sec)
-        self.scalar('<I', stamp.nanosec)
-
-    def map_info(self, geometry: MapGeometry, stamp: Time) -> None:
-        """A nav_msgs/MapMetaData field: the geometry, unrotated, loaded at ``stamp``."""
-        self.time(stamp)
-        self.scalar('<f', geometry.resolution)
-        self.scalar('<I', geometry.width)
-        self.scalar('<I', geometry.height)
-        origin = (geometry.origin_x, geometry.origin_y, 0.0, 0.0, 0.0, 0.0, 1.0)
-        self.raw(struct.pack('<7d', *origin), 8)
-
-    def raw(self, data: bytes, alignment: int) -> None:
-        """Bytes already in CDR whose first field needs ``alignment``."""
-        self._align(alignment)
-        self._put(data)
-
-    def data(self) -> bytes:
-        """The serialized message."""
-        return b''.join([CDR_LE, *self._parts])
-
-    def _align(self, size: int) -> None:
-        if pad := -self._size % size:
-            self._put(bytes(pad))
-
-    def _put(self, data: bytes | memoryview) -> None:
-        self._parts.append(data)
-        self._size += data.nbytes if isinstance(data, memoryview) else len(data)
+def _bags_header(header: Header) -> ros2_jazzy.std_msgs__msg__Header:
+    stamp = ros2_jazzy.builtin_interfaces__msg__Time(
+        sec=header.stamp.sec, nanosec=header.stamp.nanosec
+    )
+    return ros2_jazzy.std_msgs__msg__Header(stamp=stamp, frame_id=header.frame_id)
 
 
-def path_cdr(header: Header, geometry: MapGeometry, path: npt.NDArray[np.int64]) -> bytes:
-    """A serialized nav_msgs/Path through the path's pixels; each pose has the path's header."""
-    poses = path_poses(geometry, path)
-    writer = CdrWriter()
-    writer.header(header)
-    writer.scalar('<I', len(poses))
-    if not len(poses):
-        return writer.data()
-    writer.header(header)  # the first pose on its own: its padding depends on what precedes
-    writer.raw(poses[0].tobytes(), 8)
-    # Every later pose starts 8-aligned, so all of them share one layout.
-    head = CdrWriter()
-    head.header(header)
-    head.raw(b'', 8)
-    head_bytes = head.data()[len(CDR_LE) :]
-    layout = np.dtype([('head', f'V{len(head_bytes)}'), ('pose', '<f8', (7,))])
-    rest = np.empty(len(poses) - 1, layout)
-    rest['head'] = np.void(head_bytes)
-    rest['pose'] = poses[1:]
-    writer.raw(rest.tobytes(), 8)
-    return writer.data()
+def _bags_map_info(geometry: MapGeometry, header: Header) -> ros2_jazzy.nav_msgs__msg__MapMetaData:
+    """The geometry, unrotated, loaded at the header's stamp."""
+    return ros2_jazzy.nav_msgs__msg__MapMetaData(
+        map_load_time=_bags_header(header).stamp,
+        resolution=geometry.resolution,
+        width=geometry.width,
+        height=geometry.height,
+        origin=ros2_jazzy.geometry_msgs__msg__Pose(
+            position=ros2_jazzy.geometry_msgs__msg__Point(
+                x=geometry.origin_x, y=geometry.origin_y, z=0.0
+            ),
+            orientation=ros2_jazzy.geometry_msgs__msg__Quaternion(x=0.0, y=0.0, z=0.0, w=1.0),
+        ),
+    )
 
 
-def occupancy_grid_cdr(
-    header: Header, geometry: MapGeometry, values: npt.NDArray[np.int8]
-) -> bytes:
-    """A serialized nav_msgs/OccupancyGrid from image-shaped values, flipped into grid order."""
-    writer = CdrWriter()
-    writer.header(header)
-    writer.map_info(geometry, header.stamp)
-    writer.array(image_to_grid(values.astype(np.int8, copy=False)))
-    return writer.data()
+def _serialize(message: object, typename: str) -> bytes:
+    """``message`` in little-endian CDR, as the bytes ``Publisher.publish`` takes."""
+    return bytes(TYPESTORE.serialize_cdr(message, typename, little_endian=True))
 
 
-def _costmap_head(
+def _costmap_fields(
     header: Header,
     geometry: MapGeometry,
     method: str,
     measure: str,
     num_samples: int,
     risk_weight: float,
-) -> CdrWriter:
-    """A writer holding the fields both cost map messages begin with."""
-    writer = CdrWriter()
-    writer.header(header)
-    writer.map_info(geometry, header.stamp)
-    writer.string(method)
-    writer.string(measure)
-    writer.scalar('<H', num_samples)
-    writer.scalar('<f', risk_weight)
-    return writer
+    class_names: Sequence[str],
+    class_costs: npt.NDArray[np.float32],
+    inference_ms: float,
+) -> dict[str, Any]:
+    """The fields both cost map messages share."""
+    return {
+        'header': _bags_header(header),
+        'info': _bags_map_info(geometry, header),
+        'method': method,
+        'uncertainty_measure': measure,
+        'num_samples': num_samples,
+        'risk_weight': risk_weight,
+        'class_names': list(class_names),
+        'class_costs': np.ascontiguousarray(class_costs, dtype=np.float32),
+        'inference_ms': inference_ms,
+    }
+
+
+def occupancy_grid_cdr(
+    header: Header, geometry: MapGeometry, values: npt.NDArray[np.int8]
+) -> bytes:
+    """A serialized nav_msgs/OccupancyGrid from image-shaped values, flipped into grid order."""
+    msg = ros2_jazzy.nav_msgs__msg__OccupancyGrid(
+        header=_bags_header(header),
+        info=_bags_map_info(geometry, header),
+        data=np.ascontiguousarray(image_to_grid(values.astype(np.int8, copy=False))),
+    )
+    return _serialize(msg, OCCUPANCY_GRID)
 
 
 def risk_costmap_cdr(
@@ -244,17 +185,30 @@ def risk_costmap_cdr(
 ) -> bytes:
     """A serialized riskaware_nav/RiskCostMap from image-shaped arrays.
 
-    The fields go in the order of ``msg/RiskCostMap.msg``, the layers flipped into grid order
-    (riskaware_nav.maps.grid); ``class_costs`` are per class (+inf = not traversable).
+    The layers are flipped into grid order (riskaware_nav.maps.grid); ``class_costs`` are per
+    class (+inf = not traversable).
     """
-    writer = _costmap_head(header, geometry, method, measure, num_samples, risk_weight)
-    for layer in (class_cost, uncertainty, cost):
-        writer.array(image_to_grid(layer.astype(np.float32, copy=False)))
-    writer.array(image_to_grid(labels.astype(np.uint8, copy=False)))
-    writer.strings(class_names)
-    writer.array(np.asarray(class_costs, dtype=np.float32))
-    writer.scalar('<f', inference_ms)
-    return writer.data()
+    layers = {
+        name: np.ascontiguousarray(image_to_grid(layer.astype(dtype, copy=False)))
+        for name, layer, dtype in (
+            ('class_cost', class_cost, np.float32),
+            ('uncertainty', uncertainty, np.float32),
+            ('cost', cost, np.float32),
+            ('labels', labels, np.uint8),
+        )
+    }
+    head = _costmap_fields(
+        header,
+        geometry,
+        method,
+        measure,
+        num_samples,
+        risk_weight,
+        class_names,
+        class_costs,
+        inference_ms,
+    )
+    return _serialize(TYPESTORE.types[RISK_COSTMAP](**head, **layers), RISK_COSTMAP)
 
 
 def compact_risk_costmap_cdr(
@@ -278,15 +232,52 @@ def compact_risk_costmap_cdr(
     ``class_costs`` are per class (+inf = not traversable).
     """
     layers = encode_layers(labels[::-1], uncertainty[::-1], compression)  # rows in grid order
-    writer = _costmap_head(header, geometry, method, measure, num_samples, risk_weight)
-    writer.strings(class_names)
-    writer.array(np.asarray(class_costs, dtype=np.float32))
-    writer.string(layers.compression)
-    writer.array(np.frombuffer(layers.labels, np.uint8))
-    writer.scalar('<f', layers.uncertainty_step)
-    writer.array(np.frombuffer(layers.uncertainty, np.uint8))
-    writer.scalar('<f', inference_ms)
-    return writer.data()
+    msg = TYPESTORE.types[COMPACT_RISK_COSTMAP](
+        **_costmap_fields(
+            header,
+            geometry,
+            method,
+            measure,
+            num_samples,
+            risk_weight,
+            class_names,
+            class_costs,
+            inference_ms,
+        ),
+        compression=layers.compression,
+        labels=np.frombuffer(layers.labels, np.uint8),
+        uncertainty_step=layers.uncertainty_step,
+        uncertainty=np.frombuffer(layers.uncertainty, np.uint8),
+    )
+    return _serialize(msg, COMPACT_RISK_COSTMAP)
+
+
+def path_cdr(header: Header, geometry: MapGeometry, path: npt.NDArray[np.int64]) -> bytes:
+    """A serialized nav_msgs/Path through the path's pixels; each pose has the path's header."""
+    poses = path_poses(geometry, path)
+    frame_id = header.frame_id.encode() + b'\x00'
+    head = struct.pack('<iII', header.stamp.sec, header.stamp.nanosec, len(frame_id)) + frame_id
+    data = bytearray(CDR_LE)
+    _put(data, head, 4)
+    _put(data, struct.pack('<I', len(poses)), 4)
+    if not len(poses):
+        return bytes(data)
+    _put(data, head, 4)  # the first pose on its own: its padding depends on what precedes
+    _put(data, poses[0].tobytes(), 8)
+    # Every later pose starts 8-aligned, so all of them share one layout.
+    aligned_head = head + bytes(-len(head) % 8)
+    layout = np.dtype([('head', f'V{len(aligned_head)}'), ('pose', '<f8', (7,))])
+    rest = np.empty(len(poses) - 1, layout)
+    rest['head'] = np.void(aligned_head)
+    rest['pose'] = poses[1:]
+    data += rest.tobytes()
+    return bytes(data)
+
+
+def _put(data: bytearray, field: bytes, alignment: int) -> None:
+    """Append ``field`` to ``data``, aligned to ``alignment`` counted from the encapsulation."""
+    data += bytes(-(len(data) - len(CDR_LE)) % alignment)
+    data += field
 
 
 class CdrReader:

@@ -1,4 +1,4 @@
-"""The numpy CDR writers give the bytes rclpy and rosbags serialize, and the rosbags readers read
+"""The nodes' CDR writers give the bytes rclpy and rosbags serialize, and their readers read
 what rclpy serializes.
 
 rclpy leaves the padding between fields as the buffer held it; rosbags and the writers zero it.
