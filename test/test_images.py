@@ -110,3 +110,64 @@ def test_a_huge_header_is_refused_before_decoding() -> None:
         decode_compressed('png', b'GIF89a' + bytes(30))
     with pytest.raises(ImageError, match='zero size'):
         decode_compressed('png', huge_png(0, 5))
+
+
+def segment(marker: int, payload: bytes) -> bytes:
+    """A JPEG segment: the marker, its length and its payload."""
+    return struct.pack('>BBH', 0xFF, marker, len(payload) + 2) + payload
+
+
+def sof0(height: int, width: int) -> bytes:
+    """A one-component baseline frame header (SOF0) of that size."""
+    return segment(0xC0, struct.pack('>BHHB3B', 8, height, width, 1, 1, 0x11, 0))
+
+
+def lying_jpeg(height: int, width: int) -> bytes:
+    """A real 8×8 JPEG whose frame header says ``width × height``.
+
+    Before it: a TEM marker (which has no length) and an APP1 segment that holds a fake 16×16
+    frame header.
+    """
+    real = cv2.imencode('.jpg', np.full((8, 8), 128, np.uint8))[1].tobytes()
+    at = real.index(b'\xff\xc0')
+    patched = real[: at + 5] + struct.pack('>HH', height, width) + real[at + 9 :]
+    return b'\xff\xd8\xff\x01' + segment(0xE1, b'Exif\0\0' + sof0(16, 16)) + patched[2:]
+
+
+def test_a_jpeg_is_sized_by_the_frame_header_libjpeg_reads() -> None:
+    assert compressed_size(lying_jpeg(100, 100)) == (100, 100)
+    with pytest.raises(ImageError, match='100×100 = 10000 pixels, more than max_image_pixels'):
+        decode_compressed('jpeg', lying_jpeg(100, 100), max_pixels=2500)
+    with pytest.raises(ImageError, match='60000×60000 = 3600000000 pixels, more than max_image'):
+        decode_compressed('jpeg', lying_jpeg(60000, 60000))
+    with pytest.raises(ImageError, match='16000×16000 = 256000000 pixels, more than max_image'):
+        decode_compressed('jpeg', lying_jpeg(16000, 16000))
+    assert decode_compressed('jpeg', lying_jpeg(8, 8), max_pixels=64).shape == (8, 8)
+
+
+@pytest.mark.parametrize(
+    ('data', 'match'),
+    [
+        (b'\xff\xd8' + sof0(8, 8) + sof0(9000, 9000) + b'\xff\xda', 'a second frame header'),
+        (b'\xff\xd8' + segment(0xE1, sof0(8, 8)) + b'\xff\xda', r'no frame size \(SOF\)'),
+        (b'\xff\xd8' + segment(0xF3, b'') + sof0(8, 8), 'marker 0xFFF3 at byte 2'),
+        (b'\xff\xd8' + sof0(8, 8)[:-3], 'segment 0xFFC0 at byte 2'),
+        (b'\xff\xd8' + segment(0xC0, b'\x08\x00\x08'), 'a 5-byte frame header'),
+        (b'\xff\xd8' + sof0(8, 8), 'ends before a scan'),
+    ],
+)
+def test_a_jpeg_header_libjpeg_could_read_otherwise_is_refused(data: bytes, match: str) -> None:
+    with pytest.raises(ImageError, match=match):
+        compressed_size(data)
+
+
+def test_a_png_header_must_be_a_sound_first_ihdr() -> None:
+    png = huge_png(5, 7)
+    assert compressed_size(png) == (7, 5)
+    with pytest.raises(ImageError, match='IHDR CRC mismatch'):
+        compressed_size(png[:29] + bytes(4) + png[33:])
+    text = struct.pack('>I', 2) + b'tEXt' + b'ab' + struct.pack('>I', zlib.crc32(b'tEXtab'))
+    with pytest.raises(ImageError, match='first chunk is not a 13-byte IHDR'):
+        compressed_size(png[:8] + text + png[8:])
+    with pytest.raises(ImageError, match='first chunk is not a 13-byte IHDR'):
+        compressed_size(png[:24])

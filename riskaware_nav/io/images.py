@@ -7,6 +7,7 @@ Colour images come back as H×W×3 uint8 RGB, ``mono8`` as H×W uint8.
 
 from __future__ import annotations
 
+import zlib
 from typing import TYPE_CHECKING
 
 import cv2
@@ -54,6 +55,11 @@ MAX_IMAGE_PIXELS = 4096 * 4096
 _PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 _JPEG_SOF = frozenset(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}
 """JPEG start-of-frame markers (SOF0-SOF15 less DHT, JPG and DAC), which hold the size."""
+_JPEG_NO_LENGTH = frozenset({0x01, *range(0xD0, 0xD8)})
+"""JPEG markers without a length field (TEM, RST0-RST7), which libjpeg steps over."""
+_JPEG_SKIPPED = frozenset({0xC4, 0xCC, 0xDB, 0xDD, 0xDC, 0xFE, *range(0xE0, 0xF0)})
+"""JPEG segments before the scan that libjpeg skips by their length (DHT, DAC, DQT, DRI, DNL,
+COM, APP0-APP15): a frame header inside one of them is not the frame's."""
 
 
 class ImageError(ValueError):
@@ -70,19 +76,41 @@ def _check_pixels(what: str, height: int, width: int, max_pixels: int) -> None:
 
 
 def compressed_size(data: bytes | memoryview) -> tuple[int, int]:
-    """(height, width) from a PNG or JPEG header, without decoding any pixel."""
-    head = bytes(data[:24])
-    if head.startswith(_PNG_SIGNATURE):
-        if len(head) < 24 or head[12:16] != b'IHDR':
-            msg = 'PNG header is truncated or has no IHDR chunk'
-            raise ImageError(msg)
-        return int.from_bytes(head[20:24], 'big'), int.from_bytes(head[16:20], 'big')
-    if not head.startswith(b'\xff\xd8'):
+    """(height, width) from a PNG or JPEG header, without decoding any pixel.
+
+    The header is read as libpng and libjpeg read it: a header that they could read
+    differently (a PNG whose first chunk is not a sound IHDR; a JPEG with an unknown marker,
+    a segment that runs past the data, a second frame header or none before the scan) is
+    refused.
+    """
+    view = memoryview(data).cast('B')
+    if bytes(view[:8]) == _PNG_SIGNATURE:
+        return _png_size(view)
+    if bytes(view[:2]) != b'\xff\xd8':
         msg = 'compressed image is neither PNG nor JPEG (no signature)'
         raise ImageError(msg)
-    view = memoryview(data)
+    return _jpeg_size(view)
+
+
+def _png_size(view: memoryview) -> tuple[int, int]:
+    """(height, width) of the IHDR chunk, which must come first, 13 bytes, with its CRC."""
+    if len(view) < 33 or bytes(view[8:16]) != b'\x00\x00\x00\x0dIHDR':
+        msg = 'PNG header is truncated or its first chunk is not a 13-byte IHDR'
+        raise ImageError(msg)
+    if zlib.crc32(view[12:29]) != int.from_bytes(view[29:33], 'big'):
+        msg = 'PNG header is corrupt (IHDR CRC mismatch)'
+        raise ImageError(msg)
+    return int.from_bytes(view[20:24], 'big'), int.from_bytes(view[16:20], 'big')
+
+
+def _jpeg_size(view: memoryview) -> tuple[int, int]:
+    """(height, width) of a JPEG's one frame header before its first scan, as libjpeg reads."""
+    size: tuple[int, int] | None = None
     at = 2
-    while at + 4 <= len(view):
+    while True:
+        if at + 2 > len(view):
+            msg = 'compressed image is corrupt or truncated: its JPEG header ends before a scan'
+            raise ImageError(msg)
         if view[at] != 0xFF:
             msg = f'JPEG header is corrupt (no marker at byte {at})'
             raise ImageError(msg)
@@ -90,15 +118,36 @@ def compressed_size(data: bytes | memoryview) -> tuple[int, int]:
         if marker == 0xFF:  # fill byte
             at += 1
             continue
-        if marker == 0xDA:  # start of scan before any frame header
+        if marker in _JPEG_NO_LENGTH:
+            at += 2
+            continue
+        if marker == 0xDA:  # start of scan: the frame is known by now
             break
+        if marker not in _JPEG_SOF and marker not in _JPEG_SKIPPED:
+            msg = f'JPEG header is corrupt (marker 0xFF{marker:02X} at byte {at})'
+            raise ImageError(msg)
         length = int.from_bytes(view[at + 2 : at + 4], 'big')
-        if marker in _JPEG_SOF and at + 9 <= len(view):
-            height = int.from_bytes(view[at + 5 : at + 7], 'big')
-            return height, int.from_bytes(view[at + 7 : at + 9], 'big')
+        if at + 4 > len(view) or length < 2 or at + 2 + length > len(view):
+            msg = f'JPEG header is corrupt or truncated (segment 0xFF{marker:02X} at byte {at})'
+            raise ImageError(msg)
+        if marker in _JPEG_SOF:
+            if size is not None:
+                msg = f'JPEG header is corrupt (a second frame header at byte {at})'
+                raise ImageError(msg)
+            if length < 8:
+                msg = f'JPEG header is corrupt (a {length}-byte frame header at byte {at})'
+                raise ImageError(msg)
+            size = (
+                int.from_bytes(view[at + 5 : at + 7], 'big'),
+                int.from_bytes(view[at + 7 : at + 9], 'big'),
+            )
         at += 2 + length
-    msg = 'compressed image is corrupt or truncated: its JPEG header has no frame size (SOF)'
-    raise ImageError(msg)
+    if size is None:
+        msg = (
+            'compressed image is corrupt: its JPEG header has no frame size (SOF) before the scan'
+        )
+        raise ImageError(msg)
+    return size
 
 
 def decode_image(
@@ -164,9 +213,19 @@ def decode_compressed(
         msg = f'compressed image ({format}) has zero size ({height}×{width})'
         raise ImageError(msg)
     _check_pixels(f'compressed image ({format})', height, width, max_pixels)
-    pixels = cv2.imdecode(buffer, cv2.IMREAD_UNCHANGED)
+    try:
+        pixels = cv2.imdecode(buffer, cv2.IMREAD_UNCHANGED)
+    except cv2.error as exc:  # the decoder's own refusal, e.g. of its pixel limit
+        msg = f'compressed image ({format}, {buffer.size} bytes) is refused by the decoder: '
+        raise ImageError(msg + str(exc.err)) from None
     if pixels is None:
         msg = f'compressed image ({format}, {buffer.size} bytes) is corrupt or truncated'
+        raise ImageError(msg)
+    if pixels.shape[:2] != (height, width):
+        msg = (
+            f'compressed image ({format}) decodes to {pixels.shape[1]}×{pixels.shape[0]}, '
+            f'not the {width}×{height} of its header'
+        )
         raise ImageError(msg)
     if pixels.dtype != np.uint8:
         msg = f'compressed image ({format}) has {pixels.dtype} pixels, expected 8-bit'
