@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import tracemalloc
+import zlib
+
 import numpy as np
 import pytest
 
@@ -77,13 +80,41 @@ def test_bad_layers_are_refused(uncertainty, match):
 def test_damaged_or_missized_layers_are_refused():
     labels, uncertainty = _layers()
     layers = encode_layers(labels, uncertainty, 'zlib')
-    with pytest.raises(CompactMapError, match='corrupt zlib data'):
+    with pytest.raises(CompactMapError, match='truncated zlib data'):
         decode_layers(layers._replace(labels=layers.labels[:-9]), *labels.shape)
-    with pytest.raises(CompactMapError, match='expected 48 × 30'):
+    with pytest.raises(CompactMapError, match='corrupt zlib data'):
+        decode_layers(layers._replace(labels=b'not zlib'), *labels.shape)
+    with pytest.raises(CompactMapError, match='labels inflates to more than 48 × 30 cells'):
         decode_layers(layers, 30, 48)
+    with pytest.raises(CompactMapError, match='inflates to 1728 cells, expected 48 × 40'):
+        decode_layers(layers, 40, 48)
+    with pytest.raises(CompactMapError, match='3 bytes after its zlib data'):
+        decode_layers(layers._replace(labels=layers.labels + b'abc'), *labels.shape)
     with pytest.raises(CompactMapError, match='unknown compression'):
         decode_layers(CompactLayers(b'', b'', 0.0, 'lz4'), 0, 0)
     with pytest.raises(CompactMapError, match='no class cost'):
         compact_cost(
             np.full((1, 1), 12, np.uint8), np.zeros((1, 1), np.float32), DEFAULT_CLASS_COSTS, 1.0
         )
+
+
+def zlib_bomb(size: int) -> bytes:
+    """zlib data of ``size`` zero bytes (about 1 KiB per MiB), compressed a MiB at a time."""
+    deflate = zlib.compressobj(9)
+    chunk = bytes(1 << 20)
+    return b''.join(deflate.compress(chunk) for _ in range(size >> 20)) + deflate.flush()
+
+
+@pytest.mark.parametrize('compression', ['zlib', 'none'])
+def test_a_layer_longer_than_its_map_is_refused_without_inflating_it(compression):
+    labels, uncertainty = _layers((10, 10))
+    layers = encode_layers(labels, uncertainty, compression)
+    bomb = zlib_bomb(64 << 20) if compression == 'zlib' else bytes(101)
+    tracemalloc.start()
+    try:
+        with pytest.raises(CompactMapError, match=r'labels (inflates to more than|has 101 cells)'):
+            decode_layers(layers._replace(labels=bomb), 10, 10)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 1 << 20  # the 64 MiB were never allocated

@@ -95,9 +95,7 @@ def decode_layers(
         raise CompactMapError(f'bad uncertainty_step {layers.uncertainty_step}')
     planes = []
     for name, data in (('labels', layers.labels), ('uncertainty', layers.uncertainty)):
-        raw = _decompress(data, layers.compression, name)
-        if len(raw) != height * width:
-            raise CompactMapError(f'{name} has {len(raw)} cells, expected {width} × {height}')
+        raw = _decompress(data, layers.compression, name, height, width)
         planes.append(np.frombuffer(raw, np.uint8).reshape(height, width))
     quantised = np.cumsum(planes[1], axis=1, dtype=np.uint8)  # undoes the deltas modulo 256
     return planes[0], quantised.astype(np.float32) * np.float32(layers.uncertainty_step)
@@ -127,10 +125,28 @@ def _compress(data: bytes, compression: str) -> bytes:
     return zlib.compress(data, 1) if compression == 'zlib' else data
 
 
-def _decompress(data: bytes, compression: str, name: str) -> bytes:
+def _decompress(data: bytes, compression: str, name: str, height: int, width: int) -> bytes:
+    """A layer's H×W cells; never inflates more than one byte past them (a zlib bomb)."""
+    cells = height * width
     if compression == 'none':
+        if len(data) != cells:
+            raise CompactMapError(f'{name} has {len(data)} cells, expected {width} × {height}')
         return bytes(data)
+    inflate = zlib.decompressobj()
     try:
-        return zlib.decompress(data)
+        raw = inflate.decompress(data, max(cells, 1))  # max_length 0 would mean no bound
+        if len(raw) == cells and not inflate.eof:
+            raw += inflate.decompress(inflate.unconsumed_tail, 1)
     except zlib.error as exc:
         raise CompactMapError(f'{name}: corrupt zlib data ({exc})') from None
+    if len(raw) > cells:
+        raise CompactMapError(f'{name} inflates to more than {width} × {height} cells')
+    if not inflate.eof:
+        raise CompactMapError(
+            f'{name}: truncated zlib data ({len(raw)} of {width} × {height} cells)'
+        )
+    if len(raw) < cells:
+        raise CompactMapError(f'{name} inflates to {len(raw)} cells, expected {width} × {height}')
+    if inflate.unused_data:
+        raise CompactMapError(f'{name}: {len(inflate.unused_data)} bytes after its zlib data')
+    return raw
