@@ -46,7 +46,7 @@ def test_setup_and_every_item_run_on_the_slot_s_one_thread() -> None:
         recorder.on_error,
         setup=lambda: setup_threads.append(threading.get_ident()),
     )
-    slot.wait_ready()
+    slot.wait_ready(lambda: False)
     for item in range(3):
         recorder.done.clear()
         slot.put(item)
@@ -64,7 +64,7 @@ def test_wait_ready_raises_what_setup_raised() -> None:
 
     slot: LatestSlot[int] = LatestSlot('worker', print, print, setup=setup)
     with pytest.raises(FileNotFoundError, match='no checkpoint'):
-        slot.wait_ready()
+        slot.wait_ready(lambda: False)
 
 
 def test_a_newer_item_replaces_a_waiting_one_and_is_counted() -> None:
@@ -99,19 +99,48 @@ def test_a_failed_item_goes_to_on_error_and_the_thread_goes_on() -> None:
     assert recorder.items == [5]
 
 
-def test_stop_ends_after_the_running_item_and_drops_a_waiting_one() -> None:
+def test_stop_ends_after_the_running_item_and_counts_the_dropped_ones() -> None:
     recorder = Recorder(hold=1)
     slot = LatestSlot('worker', recorder.handle, recorder.on_error)
     slot.put(1)
     assert recorder.started.wait(10)
     slot.put(2)
-    stopper = threading.Thread(target=slot.stop, args=(10,))
-    stopper.start()
-    time.sleep(0.05)
+    assert not slot.stop(timeout=0.05)  # item 1 is still running: the thread did not end
+    assert slot.dropped == 1  # item 2, waiting
     recorder.release.set()
-    stopper.join(10)
-    assert not stopper.is_alive()
+    assert slot.stop(timeout=10)
     assert recorder.items == [1]
-    slot.put(3)  # after stop: never run
-    time.sleep(0.05)
+    slot.put(3)  # after stop: never run, counted
     assert recorder.items == [1]
+    assert slot.dropped == 2
+
+
+def test_a_base_exception_is_reported_and_ends_the_thread() -> None:
+    errors: list[tuple[int, BaseException]] = []
+    reported = threading.Event()
+
+    def handle(item: int) -> None:
+        raise SystemExit(item)
+
+    def on_error(item: int, exc: BaseException) -> None:
+        errors.append((item, exc))
+        reported.set()
+
+    slot = LatestSlot('worker', handle, on_error)
+    slot.put(7)
+    assert reported.wait(10)
+    assert slot.stop(timeout=10)
+    assert [(item, type(exc)) for item, exc in errors] == [(7, SystemExit)]
+    slot.put(8)
+    assert slot.dropped == 1
+
+
+def test_wait_ready_ends_when_cancelled_while_setup_runs() -> None:
+    release = threading.Event()
+    slot: LatestSlot[int] = LatestSlot('worker', print, print, setup=lambda: release.wait(10))
+    cancel = threading.Timer(0.2, lambda: None)
+    cancel.start()
+    assert not slot.wait_ready(lambda: not cancel.is_alive(), poll=0.01)
+    release.set()
+    assert slot.wait_ready(lambda: False)
+    assert slot.stop(timeout=10)
