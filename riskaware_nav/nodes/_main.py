@@ -14,6 +14,7 @@ from rclpy.node import Node
 from rclpy.utilities import try_shutdown
 
 from riskaware_nav.nodes.allocator import keep_freed_memory
+from riskaware_nav.nodes.counts import Counts, unexpected
 
 
 def cap_openmp_spinning() -> None:
@@ -27,7 +28,14 @@ def cap_openmp_spinning() -> None:
 
 
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
-    """Init rclpy, spin the node until SIGINT/SIGTERM, then shut down cleanly."""
+    """Init rclpy, spin the node until SIGINT/SIGTERM, then shut down cleanly.
+
+    A ValueError or OSError while the node is made (bad parameters, a missing checkpoint) is
+    one line on stderr and exit status 1. SIGINT or SIGTERM, during start-up too, end the node
+    with status 0 (or its ``exit_code``). Once it spins, an unexpected exception of a callback
+    is logged with its traceback (ERROR) and the node goes on spinning; a node with ``counts``
+    counts it there (``errors``) and logs each exception at a bounded rate.
+    """
     args = sys.argv if args is None else args
     if '-h' in args or '--help' in args:
         print(make_node.__doc__ or '')
@@ -39,16 +47,34 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
     executor = SingleThreadedExecutor()
     node: Node | None = None
     try:
-        node = make_node()
+        try:
+            node = make_node()
+        except (ValueError, OSError) as exc:  # bad parameters or checkpoints at start-up
+            print(f'{make_node.__name__}: error: {exc}', file=sys.stderr)
+            return 1
         executor.add_node(node)
-        executor.spin()
+        _spin(executor, node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ValueError, OSError) as exc:  # bad parameters or checkpoints at start-up
-        print(f'{make_node.__name__}: error: {exc}', file=sys.stderr)
-        return 1
     finally:
         if node is not None:
             node.destroy_node()
         try_shutdown()
     return int(getattr(node, 'exit_code', 0))
+
+
+def _spin(executor: SingleThreadedExecutor, node: Node) -> None:
+    """Spin until shutdown; a callback's unexpected exception is logged, counted, survived."""
+    while True:
+        try:
+            executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            raise
+        except Exception as exc:  # a bug in a callback: the other callbacks go on
+            counts = getattr(node, 'counts', None)
+            if not isinstance(counts, Counts):
+                node.get_logger().error(unexpected('a callback failed', exc))
+            elif (line := counts.failure('callback', 'a callback failed', exc)) is not None:
+                node.get_logger().error(line)
+        else:
+            return

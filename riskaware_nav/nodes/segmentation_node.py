@@ -5,7 +5,7 @@
 from __future__ import annotations
 
 import functools
-import math
+import threading
 import time
 from collections.abc import Callable
 from typing import Any, NamedTuple
@@ -15,6 +15,7 @@ import numpy as np
 import numpy.typing as npt
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import OccupancyGrid
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
@@ -34,6 +35,7 @@ from riskaware_nav.nodes.cdr import (
     read_image,
     risk_costmap_cdr,
 )
+from riskaware_nav.nodes.counts import Counts
 from riskaware_nav.nodes.latest_slot import LatestSlot
 from riskaware_nav.nodes.messages import MAP_QOS, image_msg, image_qos
 from riskaware_nav.nodes.parameter_spec import ParameterError
@@ -41,7 +43,9 @@ from riskaware_nav.nodes.parameters import declare_table
 from riskaware_nav.nodes.tables import SEGMENTATION_PARAMETERS
 from riskaware_nav.perception.checkpoint import (
     DROPOUT_CHECKPOINT,
+    LoadedModel,
     default_weights_dir,
+    load_checkpoint,
     shipped_bootstrap_checkpoints,
 )
 from riskaware_nav.perception.sampler import Segmenter
@@ -50,6 +54,10 @@ from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, colorize
 NAMES = tuple(spec.name for spec in SEGMENTATION_PARAMETERS)
 MIN_FOCAL_PX, MAX_FOCAL_PX = 1.0, 1e7
 """CameraInfo focal lengths outside these bounds (or NaN) are ignored: no camera has them."""
+
+
+class LoadingCancelledError(Exception):
+    """The node was stopped while its models loaded."""
 
 
 class Frame(NamedTuple):
@@ -65,6 +73,8 @@ class SegmentationNode(Node):
     def __init__(self) -> None:
         super().__init__('segmentation_node')
         declare_table(self, SEGMENTATION_PARAMETERS, self._invalid)
+        self.counts = Counts(('received', 'processed', 'bad_input', 'errors'))
+        self._cancel_loading = threading.Event()
         # Every torch call of the node runs on the inference thread, which loads the models
         # too. Torch work on a second thread gives OpenMP a second thread pool, more pool
         # threads than cores, and libgomp then stops spinning between parallel regions: every
@@ -73,13 +83,19 @@ class SegmentationNode(Node):
         self._inference: LatestSlot[Frame] = LatestSlot(
             'inference', self._process, self._inference_failed, setup=self._load_segmenter
         )
-        self._inference.wait_ready()  # raises for a missing or bad checkpoint
+        # Raises for a missing or bad checkpoint. SIGINT or SIGTERM while the models load end
+        # the node: the loading stops at its next checkpoint, so no thread of torch outlives it.
+        try:
+            if not self._inference.wait_ready(lambda: not self.context.ok()):
+                raise ExternalShutdownException
+        except (KeyboardInterrupt, ExternalShutdownException):
+            self._cancel_loading.set()
+            if not self._inference.stop(timeout=30.0):
+                self.get_logger().error('the model loading did not stop within 30 s')
+            raise
         if (reason := self._invalid('num_bootstraps', self._value('num_bootstraps'))) is not None:
             raise ParameterError(reason)
-        self._last_logged: dict[str, float] = {}
-        self._counts = {'received': 0, 'processed': 0, 'bad_input': 0}
         self._last_inference_ms = 0.0
-        self._last_problem = ''
         self._focal_px: tuple[float, int] | None = None  # (fx, image width) from CameraInfo
 
         self._grid_pub = self.create_publisher(OccupancyGrid, 'risk_costmap', MAP_QOS)
@@ -131,14 +147,20 @@ class SegmentationNode(Node):
         ]
         self._num_bootstraps_loaded = len(bootstraps)
         max_batch = self._value('max_batch')
-        self._segmenter = Segmenter.from_checkpoints(
-            dropout,
-            bootstraps,
+        self._segmenter = Segmenter(
+            self._load(dropout),
+            [self._load(path) for path in bootstraps],
             device=self._value('device'),
             precision=self._value('precision'),
             max_batch=max_batch if max_batch > 0 else None,
             seed=self._value('seed'),
         )
+
+    def _load(self, path: str) -> LoadedModel:
+        """Load a checkpoint, unless the node is stopping."""
+        if self._cancel_loading.is_set():
+            raise LoadingCancelledError(path)
+        return load_checkpoint(path)
 
     def _value(self, name: str) -> Any:
         """A parameter's value (an empty list is a list, whatever its declared type)."""
@@ -158,8 +180,8 @@ class SegmentationNode(Node):
         try:
             msg = read_image(data)
         except ValueError as exc:
-            self._counts['received'] += 1
-            self._bad_input('message', f'skipping an unreadable Image message: {exc}')
+            self.counts.add('received')
+            self._bad_input('message', exc, f'skipping an unreadable Image message: {exc}')
             return
         self._accept(
             msg.header,
@@ -176,13 +198,12 @@ class SegmentationNode(Node):
 
     def _accept(self, header: Header, decode: Any) -> None:
         """Decode a frame into the depth-1 input slot (a newer frame replaces a waiting one)."""
-        self._counts['received'] += 1
+        self.counts.add('received')
         try:
             image = decode(self._value('max_image_pixels'))
         except ImageError as exc:
-            self._bad_input(
-                'image', f'skipping frame at {header.stamp.sec}.{header.stamp.nanosec:09d}: {exc}'
-            )
+            stamp = f'{header.stamp.sec}.{header.stamp.nanosec:09d}'
+            self._bad_input('image', exc, f'skipping frame at {stamp}: {exc}')
             return
         if image.ndim == 2:
             image = np.repeat(image[:, :, None], 3, axis=2)
@@ -194,25 +215,26 @@ class SegmentationNode(Node):
     def _on_camera_info(self, msg: CameraInfo) -> None:
         fx = float(msg.k[0])
         if not (MIN_FOCAL_PX <= fx <= MAX_FOCAL_PX and msg.width > 0):
-            self._bad_input(
-                'camera_info', f'ignoring CameraInfo with fx={fx} and width={msg.width}'
-            )
+            text = f'ignoring CameraInfo with fx={fx} and width={msg.width}'
+            self._bad_input('camera_info', text, text)
             return
         self._focal_px = (fx, int(msg.width))
 
-    def _bad_input(self, kind: str, text: str) -> None:
-        """Count a bad input; log it unless the same kind was logged in the last 2 s."""
-        self._counts['bad_input'] += 1
-        self._last_problem = text
-        now = time.monotonic()
-        if now - self._last_logged.get(kind, -math.inf) >= 2.0:
-            self._last_logged[kind] = now
-            self.get_logger().warning(text)
+    def _bad_input(self, kind: str, reason: object, text: str) -> None:
+        """Count a bad input by kind; log it unless its reason was logged in the last 2 s."""
+        if (line := self.counts.problem(kind, str(reason), text)) is not None:
+            self.get_logger().warning(line)
 
     # -- inference --------------------------------------------------------------------------
 
-    def _inference_failed(self, frame: Frame, exc: Exception) -> None:
-        self._bad_input('inference', f'frame {frame.header.stamp.sec} skipped: {exc}')
+    def _inference_failed(self, frame: Frame, exc: BaseException) -> None:
+        stamp = f'{frame.header.stamp.sec}.{frame.header.stamp.nanosec:09d}'
+        if isinstance(exc, ValueError):  # this frame with these parameters makes no map
+            self._bad_input('inference', exc, f'skipping frame at {stamp}: {exc}')
+        else:
+            line = self.counts.failure('inference', f'skipping frame at {stamp}', exc)
+            if line is not None:
+                self.get_logger().error(line)
 
     def _process(self, frame: Frame) -> None:
         p = {name: self._value(name) for name in NAMES}
@@ -285,15 +307,15 @@ class SegmentationNode(Node):
                 header, frame.image, seg.labels, seg.uncertainty, seg.confidence
             )
         )
-        self._counts['processed'] += 1
+        self.counts.add('processed')
         self._last_inference_ms = seg.inference_ms
 
     def _send(self, name: str, publisher: Publisher, data: bytes) -> None:
         publisher.publish(data)
         self._map_bytes[name] = len(data)
 
-    def _publish_failed(self, topic: str, _job: Callable[[], None], exc: Exception) -> None:
-        self._bad_input(f'publish {topic}', f'could not publish the {topic} map: {exc}')
+    def _publish_failed(self, topic: str, _job: Callable[[], None], exc: BaseException) -> None:
+        self._bad_input(f'publish_{topic}', exc, f'could not publish the {topic} map: {exc}')
 
     def _resolution(self, p: dict[str, Any], image_width: int, map_width: int) -> float:
         """Metres per map cell: from altitude / fx when both are known, else the parameter."""
@@ -338,11 +360,16 @@ class SegmentationNode(Node):
     def _publish_diagnostics(self) -> None:
         """Publish the counts, and the watchdog: ERROR while an inference runs too long."""
         status = DiagnosticStatus(name=f'riskaware_nav: {self.get_name()}', hardware_id='camera')
-        status.level = DiagnosticStatus.WARN if self._counts['bad_input'] else DiagnosticStatus.OK
-        counts = {**self._counts, 'dropped': self._inference.superseded}
+        counts = {
+            **self.counts.snapshot(),
+            'dropped': self._inference.superseded,
+            'unhandled': self._inference.dropped,  # put after the inference thread ended
+        }
+        problems = counts['bad_input'] or counts['errors']
+        status.level = DiagnosticStatus.WARN if problems else DiagnosticStatus.OK
         status.message = f'{counts["processed"]} frames, {counts["dropped"]} dropped'
-        if self._last_problem:
-            status.message += f'; last problem: {self._last_problem}'
+        if self.counts.last_problem:
+            status.message += f'; last problem: {self.counts.last_problem}'
         bound = float(self._value('max_inference_time'))
         busy_since = self._inference.busy_since
         running = 0.0 if busy_since is None else time.monotonic() - busy_since
@@ -372,10 +399,18 @@ class SegmentationNode(Node):
         self._diagnostics.publish(array)
 
     def destroy_node(self) -> None:
-        """Stop the inference thread (after its frame, 5 s at most), the publishers, the node."""
-        self._inference.stop(timeout=5.0)
-        for publisher in self._map_threads.values():
-            publisher.stop(timeout=1.0)
+        """Stop the inference thread (after its frame, 5 s at most), the publishers, the node.
+
+        A frame or map still waiting is dropped; that, and a thread that did not stop, is logged.
+        """
+        log = self.get_logger()
+        slots: list[tuple[LatestSlot[Any], float]] = [(self._inference, 5.0)]
+        slots += [(publisher, 1.0) for publisher in self._map_threads.values()]
+        for slot, timeout in slots:
+            if not slot.stop(timeout):
+                log.error(f'the {slot.name} thread did not stop within {timeout:g} s')
+            if slot.dropped:
+                log.warning(f'the {slot.name} thread dropped {slot.dropped} item(s) unhandled')
         super().destroy_node()
 
 
