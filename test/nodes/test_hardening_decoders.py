@@ -203,3 +203,36 @@ def test_a_callback_bug_is_logged_with_its_traceback_and_the_node_goes_on(
         assert result.returncode == 1, result
         assert line in result.stderr
         assert ('Traceback' in result.stderr) == traceback, result.stderr
+
+
+def test_every_skipped_frame_s_reason_reaches_the_log_with_a_count(
+    probe: Probe, processes: Processes, segmentation_params: Path
+) -> None:
+    graph = Graph(probe, start(processes, segmentation_params))
+    diagnostics = probe.collect(DiagnosticArray, '/diagnostics')
+    wrong_encoding = image_msg(scene(), 'rgb8', 1)
+    wrong_encoding.encoding = '16UC1'
+    short = image_msg(scene(), 'rgb8', 2)
+    short.data = short.data[:-5]
+    huge = CompressedImage(format='jpeg', data=lying_jpeg(60000, 60000))
+    for msg in (wrong_encoding, short):
+        graph.images.publish(msg)
+    graph.compressed.publish(huge)
+    graph.result(lambda: graph.images.publish(image_msg(scene(), 'rgb8', 9)), 9)
+    out = graph.node.output
+    assert "unsupported image encoding '16UC1'" in out  # three reasons of one kind, each logged
+    assert 'expected step × height' in out
+    assert '60000×60000' in out
+
+    def repeated() -> bool:
+        graph.images.publish(wrong_encoding)  # the same reason: counted, logged once per 2 s
+        probe.spin_for(0.1)
+        return 'more like it not logged)' in graph.node.output
+
+    probe.spin_until(repeated, 20, 'a repeated reason logged with its count', graph.node)
+    probe.spin_until(
+        lambda: diagnostic_counts(diagnostics).get('bad_input_image', 0) >= 4,
+        10,
+        'diagnostics: the bad images counted',
+        graph.node,
+    )
