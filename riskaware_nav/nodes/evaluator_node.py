@@ -18,6 +18,7 @@ import array
 import math
 import threading
 import time
+import traceback
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -318,12 +319,19 @@ class EvaluatorNode(Node):
     # -- the evaluation ---------------------------------------------------------------------
 
     def _run(self) -> None:
+        """Evaluate; a failure ends the node: one line (a bug: its traceback) and status 1."""
         try:
             self._evaluate()
         except EvaluationAbortedError as exc:
             self._log.error(f'evaluation aborted: {exc}')
             self.exit_code = 1
-        if self._p['shutdown_when_done']:
+        except (ValueError, OSError) as exc:  # bad bag content, a report that cannot be written
+            self._log.error(f'evaluation failed: {exc}')
+            self.exit_code = 1
+        except Exception:  # a bug: the node must not spin on without its evaluation
+            self._log.error(f'evaluation failed:\n{traceback.format_exc()}')
+            self.exit_code = 1
+        if self._p['shutdown_when_done'] or self.exit_code:
             try_shutdown(context=self.context)
 
     def _evaluate(self) -> None:

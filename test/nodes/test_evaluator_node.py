@@ -249,3 +249,27 @@ def test_the_parameters_are_described_and_read_only(
     # Interrupted while it waits for the graph: an aborted evaluation, one line, no traceback.
     assert status == 1 and 'evaluation aborted: ROS shut down' in node.output, node.output
     assert 'Traceback' not in node.output, node.output
+
+
+@pytest.mark.parametrize('shutdown_when_done', ['true', 'false'])
+def test_a_report_that_cannot_be_written_ends_the_node_with_one_line_and_status_1(
+    small_bag: Path, tmp_path: Path, shutdown_when_done: str
+) -> None:
+    blocker = tmp_path / 'a_file'
+    blocker.write_text('where the report folder should be')
+    out = blocker / 'report'
+    node = NodeProcess.ros2_run(
+        'evaluator_node',
+        '--ros-args',
+        *('-r', '__ns:=/unwritable', '-p', f'bag:={small_bag}', '-p', f'output_dir:={out}'),
+        *('-p', 'methods:=[ground_truth]', '-p', 'pairs:=2'),
+        *('-p', f'shutdown_when_done:={shutdown_when_done}'),
+    )
+    try:
+        status = node.process.wait(timeout=60)  # the worker's failure ends the node
+    finally:
+        node.stop()
+    failed = [line for line in node.output.splitlines() if 'evaluation failed' in line]
+    assert status == 1, node.output
+    assert len(failed) == 1 and str(out) in failed[0], node.output
+    assert 'Traceback' not in node.output, node.output
