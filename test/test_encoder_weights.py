@@ -109,3 +109,16 @@ def test_a_file_that_is_not_weights_only_is_refused_in_one_line(tmp_path):
     path.write_bytes(b'not a torch file')
     with pytest.raises(EncoderWeightsError, match=r'encoder weights .*pickled\.pth: '):
         load_encoder_weights(segnet(width=1.0), path)
+
+
+@pytest.mark.parametrize(
+    'content',
+    [b'hello world\nthis is text\n', b'', b'x', b'PK\x03\x04truncated', b'\x80\x02'],
+    ids=['text', 'empty', 'one-byte', 'truncated-zip', 'truncated-pickle'],
+)
+def test_a_file_that_is_not_a_torch_file_is_refused_in_one_line(tmp_path, content):
+    path = tmp_path / 'notes.txt'
+    path.write_bytes(content)
+    with pytest.raises(EncoderWeightsError, match=r'encoder weights .*notes\.txt: ') as error:
+        load_encoder_weights(segnet(width=1.0), path)
+    assert '\n' not in str(error.value)

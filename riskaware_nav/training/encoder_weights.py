@@ -33,11 +33,16 @@ __all__ = [
     'VGG16_VARIANTS',
     'EncoderWeights',
     'EncoderWeightsError',
+    'check_encoder_file',
     'load_encoder_weights',
     'vgg16_feature_shapes',
 ]
 
 VGG16_VARIANTS = ('vgg16', 'vgg16_bn')
+_ZIP_MAGIC = b'PK\x03\x04'
+"""How a torch file (torch.save's zip format) begins."""
+_PICKLE_PROTO = b'\x80'
+"""How a legacy torch file (a pickle, as torchvision's older VGG16 files) begins."""
 
 
 class EncoderWeightsError(ValueError):
@@ -87,10 +92,24 @@ def vgg16_feature_shapes(variant: str) -> dict[str, tuple[int, ...]]:
     return shapes
 
 
-def _read(path: Path) -> dict[str, torch.Tensor]:
-    """The file's state dict; raise :class:`EncoderWeightsError` for anything else."""
+def check_encoder_file(path: str | os.PathLike[str]) -> None:
+    """Raise :class:`EncoderWeightsError` unless ``path`` is a file that begins as a torch file.
+
+    A cheap check (the first bytes) before any work; :func:`load_encoder_weights` reads the rest.
+    """
+    path = Path(path)
     if not path.is_file():
         raise EncoderWeightsError(path, 'file not found')
+    with path.open('rb') as stream:
+        head = stream.read(len(_ZIP_MAGIC))
+    if not (head.startswith(_ZIP_MAGIC) or head.startswith(_PICKLE_PROTO)):
+        # torch.load's legacy reader raises KeyError, IndexError, ... on arbitrary bytes
+        raise EncoderWeightsError(path, 'not a torch file (neither a zip archive nor a pickle)')
+
+
+def _read(path: Path) -> dict[str, torch.Tensor]:
+    """The file's state dict; raise :class:`EncoderWeightsError` for anything else."""
+    check_encoder_file(path)
     try:
         state = torch.load(path, map_location='cpu', weights_only=True)
     except pickle.UnpicklingError:
@@ -98,7 +117,7 @@ def _read(path: Path) -> dict[str, torch.Tensor]:
             path,
             'not a weights-only torch file (corrupt, or holds pickled objects, e.g. a model)',
         ) from None
-    except (RuntimeError, EOFError, zipfile.BadZipFile, OSError) as exc:
+    except (RuntimeError, EOFError, zipfile.BadZipFile, OSError, LookupError) as exc:
         raise EncoderWeightsError(path, f'unreadable: truncated or corrupt ({exc!r})') from None
     if not isinstance(state, dict) or not all(
         isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in state.items()
