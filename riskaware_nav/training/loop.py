@@ -162,12 +162,31 @@ class Trained(NamedTuple):
 
 
 def resolve_device(device: str, local_rank: int = 0) -> torch.device:
-    """``auto`` is CUDA when present, else the CPU; ``cuda`` is the local rank's GPU."""
+    """``auto`` is CUDA when present, else the CPU; ``cuda`` is the local rank's GPU.
+
+    Raises:
+        TrainingError: not a device name, or a GPU this machine's torch does not have.
+    """
     if device == 'auto':
         device = 'cuda' if torch.cuda.is_available() else 'cpu'
-    resolved = torch.device(device)
+    try:
+        resolved = torch.device(device)
+    except RuntimeError:
+        raise TrainingError(
+            f'--device must be auto, cpu, cuda or cuda:N, got {device!r}'
+        ) from None
     if resolved.type == 'cuda' and resolved.index is None:
-        return torch.device('cuda', local_rank)
+        resolved = torch.device('cuda', local_rank)
+    if resolved.type == 'cuda' and not torch.cuda.is_available():
+        build = f'CUDA {torch.version.cuda}' if torch.version.cuda else 'a CPU-only torch'
+        raise TrainingError(f'--device {device}: no CUDA GPU available ({build})')
+    if resolved.type == 'cuda' and resolved.index >= torch.cuda.device_count():
+        raise TrainingError(
+            f'--device {device}: this machine has {torch.cuda.device_count()} CUDA GPU(s) '
+            f'(cuda:0..cuda:{torch.cuda.device_count() - 1})'
+        )
+    if resolved.type not in ('cpu', 'cuda'):
+        raise TrainingError(f'--device must be auto, cpu, cuda or cuda:N, got {device!r}')
     return resolved
 
 
