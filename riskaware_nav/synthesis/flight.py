@@ -65,6 +65,8 @@ if TYPE_CHECKING:
     from numpy.typing import NDArray
 
 __all__ = [
+    'MAX_FLIGHT_FRAMES',
+    'MAX_WORLD_PIXELS',
     'POSE_TOPIC',
     'TRAJECTORIES',
     'WORLD_INFO_TOPIC',
@@ -78,6 +80,7 @@ __all__ = [
     'pinhole',
     'read_flight',
     'render_frame',
+    'world_geometry',
     'write_flight_bag',
 ]
 
@@ -87,6 +90,11 @@ WORLD_INFO_TOPIC = '/world/map_metadata'
 POSE_TYPE = 'geometry_msgs/msg/PoseStamped'
 MAP_INFO_TYPE = 'nav_msgs/msg/MapMetaData'
 TRAJECTORIES = ('lawnmower', 'freeform')
+
+MAX_WORLD_PIXELS = 100_000_000
+"""Most pixels of a world: 1.3 GB at 13 bytes a pixel (float RGB and a class index)."""
+MAX_FLIGHT_FRAMES = 10_000
+"""Most frames of a flight."""
 
 METRES_PER_SCALE = 0.2
 """Ground metres of one pixel of a synthetic-data-set frame at object scale 1."""
@@ -141,10 +149,11 @@ def make_world(
 ) -> World:
     """A ``size`` = (width, height) metre world at ``resolution`` m/px, origin (0, 0)."""
     style = domain_style(domain)
-    width, height = (round(v / resolution) for v in size)
-    if width < 32 or height < 32 or not tile > 0:
-        msg = f'world {size[0]:g} × {size[1]:g} m at {resolution:g} m is too small (32 px)'
+    if not tile > 0:
+        msg = f'tiles must be > 0 m, got {tile:g}'
         raise SynthError(msg)
+    geometry = world_geometry(size, resolution)
+    height, width = geometry.height, geometry.width
     tile_px = max(32, round(tile / resolution))
     image = np.zeros((height, width, 3), np.float32)
     labels = np.zeros((height, width), np.uint8)
@@ -160,7 +169,29 @@ def make_world(
         labels[top : top + rows, left : left + cols] = canvas.label
     if style.labelled is not None:
         labels[~np.isin(labels, style.labelled)] = IGNORE_LABEL
-    return World(image, labels, MapGeometry(height, width, resolution, 0.0, 0.0), domain)
+    return World(image, labels, geometry, domain)
+
+
+def world_geometry(size: tuple[float, float], resolution: float) -> MapGeometry:
+    """Where a ``size`` = (width, height) metre world at ``resolution`` m/px lies (origin 0, 0).
+
+    Raises:
+        SynthError: not finite and > 0, or outside 32 × 32 to :data:`MAX_WORLD_PIXELS` pixels.
+    """
+    if not all(math.isfinite(v) and v > 0 for v in (*size, resolution)):
+        msg = (
+            f'world size and resolution must be finite and > 0, got {size[0]:g} × '
+            f'{size[1]:g} m at {resolution:g} m/px'
+        )
+        raise SynthError(msg)
+    width, height = (round(min(v / resolution, 1e18)) for v in size)
+    if width < 32 or height < 32 or width * height > MAX_WORLD_PIXELS:
+        msg = (
+            f'world {size[0]:g} × {size[1]:g} m at {resolution:g} m/px is {width} × {height} px, '
+            f'must be at least 32 × 32 and at most {MAX_WORLD_PIXELS} px (13 bytes a pixel)'
+        )
+        raise SynthError(msg)
+    return MapGeometry(height, width, resolution, 0.0, 0.0)
 
 
 def pinhole(height: int, width: int, horizontal_fov: float) -> CameraModel:
@@ -168,12 +199,18 @@ def pinhole(height: int, width: int, horizontal_fov: float) -> CameraModel:
     if not 0 < horizontal_fov < 180:
         msg = f'horizontal field of view must be in (0, 180) degrees, got {horizontal_fov}'
         raise SynthError(msg)
+    if height < 1 or width < 1:
+        msg = f'a camera needs at least 1 × 1 pixels, got {height} × {width}'
+        raise SynthError(msg)
     focal = width / 2 / math.tan(math.radians(horizontal_fov) / 2)
     return CameraModel(focal, focal, (width - 1) / 2, (height - 1) / 2, height, width)
 
 
-def _extent(world: World, margin: float) -> tuple[float, float, float, float]:
-    g = world.geometry
+def _extent(world: World | MapGeometry, margin: float) -> tuple[float, float, float, float]:
+    if not (math.isfinite(margin) and margin >= 0):
+        msg = f'the margin must be finite and >= 0 m, got {margin:g}'
+        raise SynthError(msg)
+    g = world if isinstance(world, MapGeometry) else world.geometry
     x0, y0 = g.origin_x + margin, g.origin_y + margin
     x1, y1 = (
         g.origin_x + g.width * g.resolution - margin,
@@ -186,7 +223,7 @@ def _extent(world: World, margin: float) -> tuple[float, float, float, float]:
 
 
 def lawnmower(
-    world: World,
+    world: World | MapGeometry,
     *,
     altitude: float,
     spacing: float,
@@ -194,11 +231,25 @@ def lawnmower(
     margin: float,
     pitch: float = 0.0,
 ) -> list[Waypoint]:
-    """Legs along x, ``spacing`` m apart, a frame every ``step`` m; yaw follows the leg."""
-    if not (spacing > 0 and step > 0 and altitude > 0):
-        msg = 'altitude, spacing and step must be positive'
+    """Legs along x, ``spacing`` m apart, a frame every ``step`` m; yaw follows the leg.
+
+    ``world`` may be just its geometry (to check a flight before the world is made).
+    """
+    if not all(math.isfinite(v) and v > 0 for v in (spacing, step, altitude)):
+        msg = f'altitude, spacing and step must be finite and > 0 m, got {altitude:g}, '
+        msg += f'{spacing:g} and {step:g} m'
+        raise SynthError(msg)
+    if not -90 < pitch < 90:
+        msg = f'pitch must be in (-90, 90) degrees, got {pitch:g}'
         raise SynthError(msg)
     x0, y0, x1, y1 = _extent(world, margin)
+    frames = (math.floor((y1 - y0) / spacing) + 1) * (math.floor((x1 - x0) / step) + 1)
+    if frames > MAX_FLIGHT_FRAMES:
+        msg = (
+            f'legs {spacing:g} m apart with a frame every {step:g} m make {frames} frames, '
+            f'at most {MAX_FLIGHT_FRAMES}'
+        )
+        raise SynthError(msg)
     out = []
     legs = np.arange(y0, y1 + 1e-9, spacing)
     for leg, y in enumerate(legs):
@@ -210,11 +261,24 @@ def lawnmower(
 
 
 def freeform(
-    world: World, *, altitude: float, count: int, margin: float, seed: int, max_pitch: float = 25.0
+    world: World | MapGeometry,
+    *,
+    altitude: float,
+    count: int,
+    margin: float,
+    seed: int,
+    max_pitch: float = 25.0,
 ) -> list[Waypoint]:
-    """A smooth closed Lissajous-like curve; yaw along the heading with a wobble, pitch 0–max."""
-    if count < 2:
-        msg = f'a free-form flight needs at least 2 frames, got {count}'
+    """A smooth closed Lissajous-like curve; yaw along the heading with a wobble, pitch 0–max.
+
+    ``world`` may be just its geometry (to check a flight before the world is made).
+    """
+    if not 2 <= count <= MAX_FLIGHT_FRAMES:
+        msg = f'a free-form flight needs 2 to {MAX_FLIGHT_FRAMES} frames, got {count}'
+        raise SynthError(msg)
+    if not (math.isfinite(altitude) and altitude > 0 and 0 <= max_pitch < 90):
+        msg = 'altitude must be finite and > 0 m and max pitch in [0, 90) degrees, got '
+        msg += f'{altitude:g} m and {max_pitch:g} degrees'
         raise SynthError(msg)
     x0, y0, x1, y1 = _extent(world, margin)
     rng = np.random.default_rng([seed, 23])
