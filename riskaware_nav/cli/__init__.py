@@ -5,7 +5,9 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-from typing import NamedTuple
+from typing import Any, NamedTuple, NoReturn
+
+from riskaware_nav.nodes.parameter_spec import Spec, check, constraint
 
 
 class Command(NamedTuple):
@@ -42,23 +44,95 @@ COMMANDS: dict[str, Command] = {
 }
 
 
+MAX_IMAGE_SIDE = 8192
+"""Largest height or width of an ``HxW`` option, in pixels."""
+
+
 def image_size(text: str) -> tuple[int, int]:
-    """Parse a positive ``HxW`` command-line value such as ``360x480`` (an argparse ``type``)."""
+    """Parse an ``HxW`` command-line value such as ``360x480`` (an argparse ``type``)."""
     try:
         h, w = (int(v) for v in text.lower().split('x'))
     except ValueError:
         raise argparse.ArgumentTypeError(f'expected HxW, e.g. 360x480, got {text!r}') from None
-    if h < 1 or w < 1:
-        raise argparse.ArgumentTypeError(f'size must be positive, got {text!r}')
+    if not (1 <= h <= MAX_IMAGE_SIDE and 1 <= w <= MAX_IMAGE_SIDE):
+        msg = f'height and width must be in [1, {MAX_IMAGE_SIDE}] pixels, got {text!r}'
+        raise argparse.ArgumentTypeError(msg)
     return h, w
+
+
+SEED = Spec('seed', 'int', 0, 'seed', low=0, high=2**31 - 1)
+"""A ``--seed`` option (each command gives its description)."""
+TYPES = {'int': int, 'float': float, 'str': str}
+"""The argparse type of a parameter's kind (of an array: of each element)."""
+
+
+class _Checked(argparse.Action):
+    """Store an option's value, or refuse it as its parameter's table does (one line, exit 2)."""
+
+    def __init__(self, *args: Any, spec: Spec, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.spec = spec
+
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: Any,
+        option_string: str | None = None,
+    ) -> None:
+        value = list(values) if isinstance(values, list) else values
+        if (reason := check(self.spec, value)) is not None:
+            parser.error(reason.replace(self.spec.name, option_string or self.dest, 1))
+        setattr(namespace, self.dest, value)
+
+
+def add_option(
+    parser: argparse.ArgumentParser,
+    spec: Spec,
+    flag: str | None = None,
+    *,
+    checked: bool = True,
+    allowed: str = '',
+) -> None:
+    """Add the option of a parameter: its type, default, allowed values and unit in the help.
+
+    ``flag`` defaults to the name with dashes for underscores. A given value outside the
+    parameter's allowed values is refused with :func:`check`'s reason (unless not ``checked``:
+    the caller checks it).
+    """
+    element = spec.kind.removesuffix('_array')
+    array = element != spec.kind
+    shown = ' '.join(map(str, spec.default)) if isinstance(spec.default, list) else spec.default
+    unit = f', {spec.unit}' if spec.unit else ''
+    extra: dict[str, Any] = {'action': _Checked, 'spec': spec} if checked else {}
+    parser.add_argument(
+        flag or f'--{spec.name.replace("_", "-")}',
+        type=TYPES[element],
+        nargs=('*' if not spec.default else '+') if array else None,
+        default=spec.default,
+        metavar=spec.name.upper(),
+        help=(
+            f'{spec.description}{unit}: {constraint(spec)}{allowed} '
+            f'(default: {"none" if shown in ("", None) else shown})'
+        ),
+        **extra,
+    )
 
 
 class CliError(Exception):
     """An error the CLI reports as one line and exit status 2."""
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose refusals are one line (no usage) and exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        """Print ``prog: error: message`` and exit with status 2."""
+        self.exit(2, f'{self.prog}: error: {message}\n')
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog='riskaware-nav', description=__doc__)
+    parser = _Parser(prog='riskaware-nav', description=__doc__)
     sub = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
     for name, command in COMMANDS.items():
         sub.add_parser(name, help=command.help, add_help=False)
@@ -84,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    parser = argparse.ArgumentParser(prog=f'riskaware-nav {name}', description=command.help)
+    parser = _Parser(prog=f'riskaware-nav {name}', description=command.help)
     module.configure_parser(parser)
     args = parser.parse_args(rest)
     try:

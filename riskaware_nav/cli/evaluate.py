@@ -10,18 +10,18 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from riskaware_nav.cli import add_option
 from riskaware_nav.evaluation import CONFIG_PARAMETERS, EvaluationConfig, evaluate_bag
 from riskaware_nav.io.bags import check_bag
-from riskaware_nav.nodes.parameter_spec import ParameterError, Spec, check, constraint
-from riskaware_nav.nodes.tables import EVALUATOR_PARAMETERS
+from riskaware_nav.nodes.parameter_spec import ParameterError, check
+from riskaware_nav.nodes.tables import EVALUATOR_PARAMETERS, SEGMENTATION_PARAMETERS
 from riskaware_nav.perception.loading import load_segmenter
 from riskaware_nav.report import summary_table, write_report
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES
 
 OPTIONS = tuple(spec for spec in EVALUATOR_PARAMETERS if spec.name in CONFIG_PARAMETERS)
 """The table's parameters that are options of ``evaluate``."""
-TYPES = {'int': int, 'float': float, 'str': str}
-"""The argparse type of a table's kind (of an array: of each element)."""
+SEGMENTATION = {spec.name: spec for spec in SEGMENTATION_PARAMETERS}
 
 
 def add_model_arguments(parser: argparse.ArgumentParser) -> None:
@@ -33,34 +33,17 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
         metavar='CKPT',
         help='Bayesian SegNet, then bootstrap members (default: the shipped weights)',
     )
-    parser.add_argument('--device', default='auto', help='auto, cpu or cuda[:n]')
-
-
-def _add_option(parser: argparse.ArgumentParser, spec: Spec) -> None:
-    """Add the option of a parameter: its name with dashes, type, default and allowed values."""
-    element = spec.kind.removesuffix('_array')
-    array = element != spec.kind
-    allowed = constraint(spec)
-    if spec.name == 'non_traversable':
-        allowed += f' (any case), or class indices 0..{len(AEROSCAPES_CLASSES) - 1}'
-    shown = ' '.join(map(str, spec.default)) if isinstance(spec.default, list) else spec.default
-    unit = f', {spec.unit}' if spec.unit else ''
-    parser.add_argument(
-        f'--{spec.name.replace("_", "-")}',
-        type=TYPES[element],
-        nargs=('*' if not spec.default else '+') if array else None,
-        default=spec.default,
-        metavar=spec.name.upper(),
-        help=f'{spec.description}{unit}: {allowed} (default: {shown if shown != "" else "none"})',
-    )
+    add_option(parser, SEGMENTATION['device'])
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Add the ``evaluate`` options."""
     parser.add_argument('bag', type=Path, help='rosbag2 bag (folder, .db3 or .mcap)')
     parser.add_argument('--out', type=Path, required=True, help='output folder for the report')
-    for spec in OPTIONS:
-        _add_option(parser, spec)
+    for spec in OPTIONS:  # non_traversable is checked once its names are resolved (config_of)
+        named = spec.name == 'non_traversable'
+        classes = f' (any case), or class indices 0..{len(AEROSCAPES_CLASSES) - 1}'
+        add_option(parser, spec, checked=not named, allowed=classes if named else '')
     add_model_arguments(parser)
 
 

@@ -5,10 +5,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from riskaware_nav.cli.evaluate import add_model_arguments
+from riskaware_nav.cli import add_option
+from riskaware_nav.cli.evaluate import SEGMENTATION, add_model_arguments
 from riskaware_nav.evaluation import METHODS, Setting
 from riskaware_nav.maps.fusion import FUSION_RULES
+from riskaware_nav.nodes.tables import EVALUATOR_PARAMETERS, MAPPING_PARAMETERS
 from riskaware_nav.perception.loading import load_segmenter
+
+EVALUATOR = {spec.name: spec for spec in EVALUATOR_PARAMETERS}
+MAPPING = {spec.name: spec for spec in MAPPING_PARAMETERS}
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
@@ -21,13 +26,15 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
         help='output folder for report.json, report.md, paths.csv and plots',
     )
     parser.add_argument('--method', choices=METHODS, default='dropout')
-    parser.add_argument('--risk-weight', type=float, default=8.0, metavar='λ')
-    parser.add_argument('--samples', type=int, default=5, metavar='T', help='dropout passes')
-    parser.add_argument('--bootstraps', type=int, default=5, metavar='K', help='members')
+    add_option(parser, SEGMENTATION['risk_weight'], '--risk-weight')
+    add_option(parser, SEGMENTATION['num_samples'], '--samples')
+    add_option(parser, SEGMENTATION['num_bootstraps'], '--bootstraps')
     parser.add_argument('--rules', nargs='+', choices=FUSION_RULES, default=list(FUSION_RULES))
-    parser.add_argument('--pairs', type=int, default=20, help='long start/goal pairs')
-    parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument('--max-range', type=float, default=200.0, help='projection range, m')
+    add_option(
+        parser, EVALUATOR['pairs']._replace(default=20, description='long start/goal pairs')
+    )
+    add_option(parser, EVALUATOR['seed'])
+    add_option(parser, MAPPING['max_range']._replace(default=200.0), '--max-range')
     add_model_arguments(parser)
 
 

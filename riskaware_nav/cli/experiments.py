@@ -5,7 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from riskaware_nav.cli import add_option
 from riskaware_nav.cli.evaluate import add_model_arguments
+from riskaware_nav.cli.evaluate_flight import EVALUATOR
 from riskaware_nav.evaluation import (
     BUNDLED_BAGS,
     DEFAULT_PAIRS,
@@ -32,10 +34,8 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Add the ``experiments`` options."""
     parser.add_argument('--out', type=Path, required=True, help='output folder')
     parser.add_argument('--bags', nargs='+', type=Path, help='bags (default: the bundled ones)')
-    parser.add_argument(
-        '--pairs', type=int, default=DEFAULT_PAIRS, help='start/goal pairs per frame'
-    )
-    parser.add_argument('--seed', type=int, default=0)
+    add_option(parser, EVALUATOR['pairs']._replace(default=DEFAULT_PAIRS))
+    add_option(parser, EVALUATOR['seed'])
     add_model_arguments(parser)
 
 

@@ -6,19 +6,40 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from riskaware_nav.cli import image_size
+from riskaware_nav.cli import MAX_IMAGE_SIDE, add_option, image_size
 from riskaware_nav.io.bags import (
     CAMERA_INFO_TOPIC,
     IMAGE_TOPIC,
     LABEL_TOPIC,
     STORAGES,
-    BagError,
     LabelledImage,
     write_bag,
 )
+from riskaware_nav.nodes.parameter_spec import Spec, not_empty
 
 if TYPE_CHECKING:
     from collections.abc import Iterator
+
+OPTIONS = {
+    spec.name: spec
+    for spec in (
+        Spec('limit', 'int', None, 'at most this many frames (none: all)', low=1, high=10**9),
+        Spec('image_topic', 'str', IMAGE_TOPIC, 'image topic', rule=not_empty),
+        Spec('label_topic', 'str', LABEL_TOPIC, 'label topic', rule=not_empty),
+        Spec('frame_id', 'str', 'camera', 'header frame_id', rule=not_empty),
+        Spec('rate', 'float', 2.0, 'frames per second (stamps)', 'Hz', 1e-3, 1000.0),
+        Spec(
+            'focal_px',
+            'float',
+            None,
+            f'also write a pinhole CameraInfo on {CAMERA_INFO_TOPIC} (none: no CameraInfo)',
+            'pixels',
+            1e-3,
+            1e6,
+        ),
+    )
+}
+"""The options with allowed values."""
 
 
 def _aeroscapes(
@@ -41,26 +62,19 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--out', type=Path, required=True, help='bag folder to create')
     parser.add_argument('--storage', choices=sorted(STORAGES), default='sqlite3')
     parser.add_argument('--version', type=int, choices=(8, 9), default=9, help='rosbag2 format')
-    parser.add_argument('--limit', type=int, help='at most this many frames')
+    add_option(parser, OPTIONS['limit'])
     parser.add_argument(
         '--size',
         type=image_size,
-        help='resize to HxW (bilinear images, nearest labels); default: as stored',
+        help=f'resize to HxW, each in [1, {MAX_IMAGE_SIDE}] pixels (bilinear images, nearest '
+        'labels); default: as stored',
     )
-    parser.add_argument('--image-topic', default=IMAGE_TOPIC)
-    parser.add_argument('--label-topic', default=LABEL_TOPIC)
-    parser.add_argument('--frame-id', default='camera', help='header frame_id')
-    parser.add_argument('--rate', type=float, default=2.0, help='frames per second (stamps)')
-    parser.add_argument(
-        '--focal-px', type=float, help=f'also write a pinhole CameraInfo on {CAMERA_INFO_TOPIC}'
-    )
+    for name in ('image_topic', 'label_topic', 'frame_id', 'rate', 'focal_px'):
+        add_option(parser, OPTIONS[name])
 
 
 def run(args: argparse.Namespace) -> int:
     """Write the bag and say what it holds."""
-    if args.rate <= 0:
-        msg = f'--rate must be positive, got {args.rate}'
-        raise BagError(msg)
     count = write_bag(
         args.out,
         _aeroscapes(args.data, args.split, args.limit, args.size),

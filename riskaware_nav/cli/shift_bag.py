@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from riskaware_nav.cli import SEED, add_option
 from riskaware_nav.io.bags import STORAGES, check_bag
 from riskaware_nav.synthesis.shift import shift_bag
 
@@ -13,7 +14,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Add the ``shift-bag`` options."""
     parser.add_argument('bag', type=Path, help='source rosbag2 bag with images and labels')
     parser.add_argument('--out', type=Path, required=True, help='new bag folder')
-    parser.add_argument('--seed', type=int, default=0, help='seed of the per-image shifts')
+    add_option(parser, SEED._replace(description='seed of the per-image shifts'))
     parser.add_argument('--storage', default='mcap', choices=STORAGES)
 
 

@@ -5,16 +5,28 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from riskaware_nav.cli import image_size
+from riskaware_nav.cli import MAX_IMAGE_SIDE, SEED, add_option, image_size
+from riskaware_nav.nodes.parameter_spec import Spec
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES
 from riskaware_nav.synthesis.synth import DOMAINS, write_dataset
+
+OPTIONS = {
+    spec.name: spec
+    for spec in (
+        Spec('count', 'int', 500, 'number of images', low=1, high=1_000_000),
+        SEED._replace(description='dataset seed'),
+        Spec('first', 'int', 0, 'index of the first scene', low=0, high=2**31 - 1),
+        Spec('val_fraction', 'float', 0.2, 'share of ids in val.txt', low=0.0, high=1.0),
+    )
+}
+"""The numeric options, with their allowed values."""
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``riskaware-nav synth``."""
     parser.add_argument('--out', type=Path, required=True, help='dataset folder to write')
-    parser.add_argument('--count', type=int, default=500, help='number of images (default 500)')
-    parser.add_argument('--seed', type=int, default=0, help='dataset seed (default 0)')
+    add_option(parser, OPTIONS['count'])
+    add_option(parser, OPTIONS['seed'])
     parser.add_argument(
         '--domain',
         choices=DOMAINS,
@@ -22,14 +34,13 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
         help='aeroscapes (all 12 classes) or shifted (Kentland-like, 4 classes)',
     )
     parser.add_argument(
-        '--size', type=image_size, default=(360, 480), help='image size HxW (default 360x480)'
+        '--size',
+        type=image_size,
+        default=(360, 480),
+        help=f'image size HxW, each in [1, {MAX_IMAGE_SIDE}] pixels (default 360x480)',
     )
-    parser.add_argument(
-        '--first', type=int, default=0, help='index of the first scene (default 0)'
-    )
-    parser.add_argument(
-        '--val-fraction', type=float, default=0.2, help='share of ids in val.txt (default 0.2)'
-    )
+    add_option(parser, OPTIONS['first'])
+    add_option(parser, OPTIONS['val_fraction'])
 
 
 def run(args: argparse.Namespace) -> int:

@@ -5,9 +5,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from riskaware_nav.cli import image_size
-from riskaware_nav.io.bags import STORAGES, BagError
+from riskaware_nav.cli import MAX_IMAGE_SIDE, SEED, add_option, image_size
+from riskaware_nav.io.bags import STORAGES
+from riskaware_nav.nodes.parameter_spec import Spec
 from riskaware_nav.synthesis.flight import (
+    MAX_FLIGHT_FRAMES,
+    MAX_WORLD_PIXELS,
     POSE_TOPIC,
     TRAJECTORIES,
     WORLD_LABEL_TOPIC,
@@ -15,52 +18,80 @@ from riskaware_nav.synthesis.flight import (
     lawnmower,
     make_world,
     pinhole,
+    world_geometry,
     write_flight_bag,
 )
 from riskaware_nav.synthesis.synth import DOMAINS
 
+MAX_WORLD_SIDE = 100_000.0
+"""Largest world side, in metres."""
+OPTIONS = {
+    spec.name: spec
+    for spec in (
+        SEED._replace(description='seed of the world and the free-form flight'),
+        Spec('resolution', 'float', 0.1, 'world ground sample distance', 'm/px', 1e-3, 100.0),
+        Spec('altitude', 'float', 60.0, 'camera height', 'm', 0.1, 10_000.0),
+        Spec('fov', 'float', 70.0, 'horizontal field of view', 'degrees', 1.0, 179.0),
+        Spec('spacing', 'float', 45.0, 'lawnmower leg spacing', 'm', 0.1, MAX_WORLD_SIDE),
+        Spec('step', 'float', 25.0, 'lawnmower frame spacing', 'm', 0.1, MAX_WORLD_SIDE),
+        Spec('pitch', 'float', 0.0, 'lawnmower camera pitch', 'degrees', -60.0, 60.0),
+        Spec('frames', 'int', 30, 'free-form frame count', low=2, high=MAX_FLIGHT_FRAMES),
+        Spec('max_pitch', 'float', 25.0, 'free-form pitch up to', 'degrees', 0.0, 60.0),
+        Spec('margin', 'float', 30.0, 'keep the UAV this far in', 'm', 0.0, MAX_WORLD_SIDE),
+        Spec('rate', 'float', 2.0, 'frames per second (stamps)', 'Hz', 1e-3, 1000.0),
+    )
+}
+"""The numeric options, with their allowed values."""
+
 
 def _metres(text: str) -> tuple[float, float]:
-    """Parse ``WxH`` metres, e.g. ``200x200``."""
+    """Parse ``WxH`` metres, e.g. ``200x200``, each side in (0, MAX_WORLD_SIDE]."""
     try:
         width, height = (float(v) for v in text.lower().split('x'))
     except ValueError:
         raise argparse.ArgumentTypeError(f'expected WxH in metres, got {text!r}') from None
+    if not (0 < width <= MAX_WORLD_SIDE and 0 < height <= MAX_WORLD_SIDE):
+        msg = f'each side must be in (0, {MAX_WORLD_SIDE:g}] m, got {text!r}'
+        raise argparse.ArgumentTypeError(msg)
     return width, height
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Add the ``synth-flight`` options."""
     parser.add_argument('--out', type=Path, required=True, help='bag folder to create')
-    parser.add_argument('--seed', type=int, default=0)
+    add_option(parser, OPTIONS['seed'])
     parser.add_argument('--domain', choices=DOMAINS, default='aeroscapes')
     parser.add_argument(
-        '--world', type=_metres, default=(200.0, 200.0), help='world WxH metres (200x200)'
+        '--world',
+        type=_metres,
+        default=(200.0, 200.0),
+        help=(
+            f'world WxH, m: each side in (0, {MAX_WORLD_SIDE:g}], at most {MAX_WORLD_PIXELS} '
+            'pixels at --resolution (default 200x200)'
+        ),
     )
-    parser.add_argument('--resolution', type=float, default=0.1, help='world m/px (0.1)')
+    add_option(parser, OPTIONS['resolution'])
     parser.add_argument('--trajectory', choices=TRAJECTORIES, default='lawnmower')
-    parser.add_argument('--altitude', type=float, default=60.0, help='camera height, m (60)')
-    parser.add_argument('--size', type=image_size, default=(360, 480), help='frame HxW (360x480)')
-    parser.add_argument('--fov', type=float, default=70.0, help='horizontal field of view, °')
-    parser.add_argument('--spacing', type=float, default=45.0, help='lawnmower leg spacing, m')
-    parser.add_argument('--step', type=float, default=25.0, help='lawnmower frame spacing, m')
-    parser.add_argument('--pitch', type=float, default=0.0, help='lawnmower camera pitch, °')
-    parser.add_argument('--frames', type=int, default=30, help='free-form frame count')
-    parser.add_argument('--max-pitch', type=float, default=25.0, help='free-form pitch up to, °')
-    parser.add_argument('--margin', type=float, default=30.0, help='keep the UAV this far in, m')
-    parser.add_argument('--rate', type=float, default=2.0, help='frames per second (stamps)')
+    add_option(parser, OPTIONS['altitude'])
+    parser.add_argument(
+        '--size',
+        type=image_size,
+        default=(360, 480),
+        help=f'frame HxW, each in [1, {MAX_IMAGE_SIDE}] pixels (default 360x480)',
+    )
+    for name in ('fov', 'spacing', 'step', 'pitch', 'frames', 'max_pitch', 'margin', 'rate'):
+        add_option(parser, OPTIONS[name])
     parser.add_argument('--storage', choices=sorted(STORAGES), default='mcap')
 
 
 def run(args: argparse.Namespace) -> int:
     """Make the world, fly it, write the bag and say what it holds."""
-    if args.rate <= 0:
-        msg = f'--rate must be positive, got {args.rate}'
-        raise BagError(msg)
-    world = make_world(args.seed, args.world, args.resolution, args.domain)
+    geometry = world_geometry(args.world, args.resolution)  # every argument checked first
+    height, width = args.size
+    camera = pinhole(height, width, args.fov)
     if args.trajectory == 'lawnmower':
         waypoints = lawnmower(
-            world,
+            geometry,
             altitude=args.altitude,
             spacing=args.spacing,
             step=args.step,
@@ -69,15 +100,14 @@ def run(args: argparse.Namespace) -> int:
         )
     else:
         waypoints = freeform(
-            world,
+            geometry,
             altitude=args.altitude,
             count=args.frames,
             margin=args.margin,
             seed=args.seed,
             max_pitch=args.max_pitch,
         )
-    height, width = args.size
-    camera = pinhole(height, width, args.fov)
+    world = make_world(args.seed, args.world, args.resolution, args.domain)
     count = write_flight_bag(
         args.out,
         world,

@@ -14,12 +14,15 @@ from typing import Any
 
 import torch
 
-from riskaware_nav.cli import image_size
+from riskaware_nav.cli import SEED, add_option, image_size
+from riskaware_nav.nodes.parameter_spec import Spec
+from riskaware_nav.nodes.tables import MAX_NUM_BOOTSTRAPS, SEGMENTATION_PARAMETERS
 from riskaware_nav.perception.checkpoint import bootstrap_checkpoint
 from riskaware_nav.perception.model import ARCHITECTURES
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES
 from riskaware_nav.training.dataset import SPLITS, dataset_split
 from riskaware_nav.training.distributed import broadcast, process_group, ranks_from_env
+from riskaware_nav.training.encoder_weights import check_encoder_file
 from riskaware_nav.training.loop import (
     PRECISIONS,
     TrainConfig,
@@ -28,6 +31,70 @@ from riskaware_nav.training.loop import (
     state_path,
     train,
 )
+
+OPTIONS = {
+    spec.name: spec
+    for spec in (
+        Spec('width', 'float', 1.0, 'channel multiplier (1 = VGG16)', low=1 / 64, high=4.0),
+        Spec(
+            'dropout',
+            'float',
+            None,
+            'dropout of a bayesian_segnet (none: 0.5)',
+            low=0.0,
+            high=0.95,
+        ),
+        Spec('epochs', 'int', 30, 'training epochs', low=1, high=100_000),
+        Spec('batch_size', 'int', 4, 'images per step on each device', low=1, high=4096),
+        Spec('lr', 'float', 2e-3, 'AdamW learning rate, cosine-annealed', low=1e-9, high=10.0),
+        Spec('weight_decay', 'float', 1e-4, 'AdamW weight decay', low=0.0, high=10.0),
+        Spec(
+            'balance_power',
+            'float',
+            1.0,
+            'exponent of the median-frequency class weights (1 = SegNet, 0 = unweighted)',
+            low=0.0,
+            high=10.0,
+        ),
+        Spec(
+            'max_class_weight',
+            'float',
+            10.0,
+            'clip of the median-frequency class weights',
+            low=1e-3,
+            high=1e6,
+        ),
+        Spec(
+            'bootstrap',
+            'int',
+            0,
+            'K: train K bootstrap members on resamples of the training ids (0: one model)',
+            low=0,
+            high=MAX_NUM_BOOTSTRAPS,
+        ),
+        SEED._replace(description='seed of the initialisation, split and resamples'),
+        next(s for s in SEGMENTATION_PARAMETERS if s.name == 'device')._replace(
+            description='torch device (auto: CUDA when present)'
+        ),
+        Spec(
+            'workers',
+            'int',
+            None,
+            'DataLoader processes that decode and augment (none: 0 on CPUs, up to 8 a GPU)',
+            low=0,
+            high=256,
+        ),
+        Spec(
+            'threads',
+            'int',
+            None,
+            'CPU threads for torch (1 is fastest on a busy CPU)',
+            low=1,
+            high=1024,
+        ),
+    )
+}
+"""The numeric options and the device, with their allowed values."""
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
@@ -44,7 +111,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         '--model', dest='arch', choices=sorted(ARCHITECTURES), default='bayesian_segnet'
     )
-    parser.add_argument('--width', type=float, default=1.0, help='channel multiplier (1 = VGG16)')
+    add_option(parser, OPTIONS['width'])
     parser.add_argument(
         '--encoder-weights',
         type=Path,
@@ -52,9 +119,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
         metavar='FILE',
         help='start the encoder from a torchvision vgg16 or vgg16_bn state-dict file (width 1)',
     )
-    parser.add_argument(
-        '--dropout', type=float, default=None, help='dropout of a bayesian_segnet (default 0.5)'
-    )
+    add_option(parser, OPTIONS['dropout'])
     parser.add_argument(
         '--input-size',
         type=image_size,
@@ -67,61 +132,26 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
         default=None,
         help='train on random crops HxW of the input (default: whole input)',
     )
-    parser.add_argument('--epochs', type=int, default=30)
-    parser.add_argument(
-        '--batch-size', type=int, default=4, help='images per step on each device (default 4)'
-    )
-    parser.add_argument(
-        '--lr', type=float, default=2e-3, help='AdamW learning rate, cosine-annealed'
-    )
-    parser.add_argument('--weight-decay', type=float, default=1e-4)
-    parser.add_argument(
-        '--balance-power',
-        type=float,
-        default=1.0,
-        help='exponent of the median-frequency class weights (1 = SegNet, 0 = unweighted)',
-    )
-    parser.add_argument(
-        '--max-class-weight',
-        type=float,
-        default=10.0,
-        help='clip of the median-frequency class weights',
-    )
+    for name in ('epochs', 'batch_size', 'lr', 'weight_decay', 'balance_power'):
+        add_option(parser, OPTIONS[name])
+    add_option(parser, OPTIONS['max_class_weight'])
     parser.add_argument(
         '--split',
         choices=SPLITS,
         default='dataset',
         help='dataset: trn.txt/val.txt; paper: 1963/653/653 of all ids',
     )
-    parser.add_argument(
-        '--bootstrap',
-        type=int,
-        default=0,
-        metavar='K',
-        help='train K bootstrap members on resamples of the training ids',
-    )
-    parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument(
-        '--device', default='auto', help='auto (CUDA when present), cpu, cuda, cuda:1, ...'
-    )
+    add_option(parser, OPTIONS['bootstrap'])
+    add_option(parser, OPTIONS['seed'])
+    add_option(parser, OPTIONS['device'])
     parser.add_argument(
         '--precision',
         choices=PRECISIONS,
         default='auto',
         help='mixed precision; auto: bf16 (else fp16) on GPUs, fp32 on CPUs',
     )
-    parser.add_argument(
-        '--workers',
-        type=int,
-        default=None,
-        help='DataLoader processes that decode and augment (default: 0 on CPUs, up to 8 a GPU)',
-    )
-    parser.add_argument(
-        '--threads',
-        type=int,
-        default=None,
-        help='CPU threads for torch (1 is fastest on a busy CPU)',
-    )
+    add_option(parser, OPTIONS['workers'])
+    add_option(parser, OPTIONS['threads'])
     parser.add_argument(
         '--resume', action='store_true', help='continue interrupted runs from their last epoch'
     )
@@ -132,9 +162,12 @@ def run(args: argparse.Namespace) -> int:
     """Train the model(s) and print the validation figures of each best checkpoint."""
     fields = {f.name for f in dataclasses.fields(TrainConfig)}
     config = TrainConfig(**{k: v for k, v in vars(args).items() if k in fields})
+    ranks = ranks_from_env()
+    device = resolve_device(config.device, ranks.local_rank)  # refused before any work
+    if config.encoder_weights is not None:
+        check_encoder_file(config.encoder_weights)
     if config.threads:
         torch.set_num_threads(config.threads)
-    ranks = ranks_from_env()
     split = dataset_split(config.data, config.split, config.seed)
     progress = not args.quiet and sys.stderr.isatty()
     if config.bootstrap:  # member k on rank k mod N, each alone: no process group needed
@@ -150,7 +183,6 @@ def run(args: argparse.Namespace) -> int:
             )
             _report(out, trained.meta.metrics)
         return 0
-    device = resolve_device(config.device, ranks.local_rank)
     with process_group(ranks, device):
         if ranks.is_main:
             config.out.parent.mkdir(parents=True, exist_ok=True)
