@@ -40,7 +40,9 @@ def test_graph_command_turns_an_image_into_a_path_in_one_process(
     goal.header.frame_id = 'map'
     goal.pose.position.x, goal.pose.position.y = GOAL
     goals.publish(goal)
-    probe.spin_for(0.5)  # the goal first: the map then brings the plan
+    probe.spin_until(  # the goal first (planned on no map yet): the map then brings the plan
+        lambda: 'cannot plan: no map received yet' in graph.output, 20, 'the goal taken', graph
+    )
     header = Header(frame_id='camera')
     header.stamp.sec = 42
     images.publish(image_msg(header, scene(), 'rgb8'))

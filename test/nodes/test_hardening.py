@@ -68,6 +68,8 @@ def set_parameters(probe: Probe, node: NodeProcess, name: str, **values: Any) ->
 
 NS = '/hardening'
 """The planner's namespace: it must not plan on the segmentation node's maps."""
+REFUSED_MAP = ('ignoring malformed RiskCostMap:', 'refusing the full map:')
+"""How planner_node's log begins the line of a refused full map."""
 
 
 class Planner:
@@ -93,6 +95,15 @@ class Planner:
     def answers(self) -> bool:
         """A good request is still answered with a path (on the last good map)."""
         return bool(self.request(pose(2, 2), pose(2, 27)).poses) and self.node.alive()
+
+    def plan_stamp(self) -> int:
+        """The stamp (s) of the map the planner plans on: its answer has that map's header."""
+        return int(self.request(pose(2, 2), pose(2, 27)).plan.header.stamp.sec)
+
+    def refused_maps(self) -> int:
+        """How many maps the planner has refused so far (each refusal is one logged line)."""
+        output = self.node.output
+        return sum(output.count(f'{what} ') for what in REFUSED_MAP)
 
     def goal_answered(self) -> None:
         """A good start and goal on the topics still give a /plan."""
@@ -419,6 +430,8 @@ def test_sigint_during_a_long_inference_exits_cleanly(
         str(segmentation_params),
         '-p',
         'num_samples:=100',
+        '-p',
+        'max_inference_time:=0.0015',  # a bound of its own: its watchdog says it is busy
         '-r',
         '__ns:=/sigint',
     )
@@ -426,12 +439,25 @@ def test_sigint_during_a_long_inference_exits_cleanly(
         Image, '/sigint/uav/camera/image_raw', image_qos('reliable')
     )
     maps = probe.collect(RiskCostMap, '/sigint/risk_costmap/full', MAP_QOS)
+    diagnostics = probe.collect(DiagnosticArray, '/diagnostics')
     probe.wait_for_subscriber(images, node, timeout=60)
     probe.spin_until(
         lambda: images.publish(image_msg(scene(), 'rgb8', 1)) or bool(maps), 60, 'a map', node
     )
-    images.publish(image_msg(scene(), 'rgb8', 2))
-    probe.spin_for(0.1)  # the next inference is under way
+    busy = 'inference has been running for'
+    probe.spin_until(  # an inference is under way
+        lambda: (
+            any(
+                busy in s.message and 'max_inference_time = 0.0015 s' in s.message
+                for array in diagnostics
+                for s in array.status
+            )
+            or bool(images.publish(image_msg(scene(), 'rgb8', 2)))
+        ),
+        60,
+        'the watchdog seeing an inference under way',
+        node,
+    )
     assert node.stop() == 0
     assert 'terminate called' not in node.output, node.output
 
@@ -493,6 +519,10 @@ def test_fuzz_planner_poses(
     assert planner.answers()
 
 
+ODD_STAMP, WALL_STAMP = 11, 7
+"""Stamps (s) of the fuzz test's odd map and of the wall map (test_planner_node.full_map)."""
+
+
 @FUZZ
 @given(
     height=st.integers(0, 6),
@@ -510,15 +540,28 @@ def test_fuzz_planner_maps(
     costs: list[float],
 ) -> None:
     msg = full_map(wall_map())
+    msg.header.stamp.sec = ODD_STAMP  # a plan on the odd map says it was taken
     msg.info.height, msg.info.width, msg.info.resolution = height, width, resolution
     msg.info.origin.position.x = origin
     with np.errstate(over='ignore'):  # 1e308 becomes inf in float32, as intended
         cells = np.resize(np.asarray(costs or [1.0]).astype(np.float32), height * width)
     msg.cost = cells.tolist()
+    refused = planner.refused_maps()
     planner.full.publish(msg)
-    planner.probe.spin_for(0.1)  # maps are keep-last 1: let the odd one arrive first
+    # Maps are keep-last 1: the odd one is seen (refused, or planned on) before the good one.
+    planner.probe.spin_until(
+        lambda: planner.refused_maps() > refused or planner.plan_stamp() == ODD_STAMP,
+        20,
+        'the odd map refused or taken',
+        planner.node,
+    )
     planner.full.publish(full_map(wall_map()))
-    planner.probe.spin_until(planner.answers, 20, 'a plan on the wall map again', planner.node)
+    planner.probe.spin_until(
+        lambda: planner.plan_stamp() == WALL_STAMP and planner.answers(),
+        20,
+        'a plan on the wall map again',
+        planner.node,
+    )
 
 
 @FUZZ

@@ -25,7 +25,6 @@ from two_hosts import (
     wait_until_planning,
 )
 
-UNAVAILABLE = netns_unavailable()
 PHASES = [
     Phase('unlimited', None, 5.0),
     Phase('10 Mbit/s', 10.0, 6.0),
@@ -35,7 +34,14 @@ PHASES = [
 ]
 
 
-@pytest.mark.skipif(UNAVAILABLE is not None, reason=UNAVAILABLE or '')
+@pytest.fixture
+def namespaces_allowed() -> None:
+    """Skip unless network namespaces can be made here (probed by the test, not at import)."""
+    if (reason := netns_unavailable()) is not None:
+        pytest.skip(reason)
+
+
+@pytest.mark.usefixtures('namespaces_allowed')
 def test_maps_and_plans_cross_a_limited_link_and_survive_an_outage(tmp_path: Path) -> None:
     config = REPO / 'config'
     params = [config / 'riskaware_nav.yaml', config / 'link.yaml']

@@ -9,6 +9,8 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import OccupancyGrid, Path
 from nav_msgs.srv import GetPlan
+from rclpy.duration import Duration
+from rclpy.node import NodeNameNonExistentError
 from rclpy.serialization import serialize_message
 from riskaware_nav.msg import CompactRiskCostMap, RiskCostMap
 from std_msgs.msg import Header
@@ -174,7 +176,23 @@ def test_map_source_decides_the_subscriptions(probe: Probe, processes: Processes
     grid_pub = probe.node.create_publisher(OccupancyGrid, '/risk_costmap', MAP_QOS)
     node = processes.ros2_run('planner_node', '--ros-args', '-p', 'map_source:=compact')
     probe.wait_for_subscriber(compact_pub, node)
-    probe.spin_for(1.0)  # discovery of the other topics would have matched by now
+    # plan_path is made after every subscription: once the graph shows it, it shows them all
+
+    def services() -> list[tuple[str, list[str]]]:
+        try:
+            return probe.node.get_service_names_and_types_by_node('planner_node', '/')
+        except NodeNameNonExistentError:  # not in the graph yet
+            return []
+
+    probe.spin_until(
+        lambda: ('/plan_path', ['nav_msgs/srv/GetPlan']) in services(),
+        20,
+        "the planner's endpoints in the ROS graph",
+        node,
+    )
+    topics = dict(probe.node.get_subscriber_names_and_types_by_node('planner_node', '/'))
+    assert '/risk_costmap/compact' in topics and '/goal_pose' in topics, topics
+    assert '/risk_costmap/full' not in topics and '/risk_costmap' not in topics, topics
     assert (full_pub.get_subscription_count(), grid_pub.get_subscription_count()) == (0, 0)
     client = probe.node.create_client(GetPlan, '/plan_path')
     compact_pub.publish(compact_map(wall_map(), 9))
@@ -215,7 +233,13 @@ def test_auto_takes_the_newest_map_of_any_kind_and_keeps_the_most_precise_of_a_f
     around = wait_for(7, 'a plan on the full map')
     grid_pub.publish(occupancy_grid_msg(header(7), GEOMETRY, np.zeros((20, 30), np.int8)))
     compact_pub.publish(compact_map(open_ground, 7))
-    probe.spin_for(1.0)
+    for publisher in (grid_pub, compact_pub):  # both copies delivered before the next request
+        probe.spin_until(
+            lambda: publisher.wait_for_all_acked(Duration(seconds=0.05)),  # noqa: B023
+            20,
+            f'{publisher.topic_name} acknowledged',
+            node,
+        )
     assert plan_stamp_and_length() == (7, around), 'a coarser copy of frame 7 replaced it'
     grid_pub.publish(occupancy_grid_msg(header(8), GEOMETRY, np.zeros((20, 30), np.int8)))
     straight = wait_for(8, 'a plan on the newer grid')
