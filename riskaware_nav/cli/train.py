@@ -46,7 +46,7 @@ OPTIONS = {
         ),
         Spec('epochs', 'int', 30, 'training epochs', low=1, high=100_000),
         Spec('batch_size', 'int', 4, 'images per step on each device', low=1, high=4096),
-        Spec('lr', 'float', 2e-3, 'AdamW learning rate, cosine-annealed', low=1e-9, high=10.0),
+        Spec('lr', 'float', 2e-3, 'AdamW learning rate, cosine-annealed', low=0.0, high=10.0),
         Spec('weight_decay', 'float', 1e-4, 'AdamW weight decay', low=0.0, high=10.0),
         Spec(
             'balance_power',
