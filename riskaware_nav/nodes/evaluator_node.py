@@ -329,7 +329,10 @@ class EvaluatorNode(Node):
             self._log.error(f'evaluation failed: {exc}')
             self.exit_code = 1
         except Exception:  # a bug: the node must not spin on without its evaluation
-            self._log.error(f'evaluation failed:\n{traceback.format_exc()}')
+            if ok(context=self.context):
+                self._log.error(f'evaluation failed:\n{traceback.format_exc()}')
+            else:  # a call into rclpy while it shut down (SIGINT)
+                self._log.error('evaluation aborted: ROS shut down')
             self.exit_code = 1
         if self._p['shutdown_when_done'] or self.exit_code:
             try_shutdown(context=self.context)
