@@ -98,7 +98,7 @@ class Planner:
 
     def plan_stamp(self) -> int:
         """The stamp (s) of the map the planner plans on: its answer has that map's header."""
-        return int(self.request(pose(2, 2), pose(2, 27)).plan.header.stamp.sec)
+        return int(self.request(pose(2, 2), pose(2, 27)).header.stamp.sec)
 
     def refused_maps(self) -> int:
         """How many maps the planner has refused so far (each refusal is one logged line)."""
