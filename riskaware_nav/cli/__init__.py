@@ -160,7 +160,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     parser = _Parser(prog=f'riskaware-nav {name}', description=command.help)
     module.configure_parser(parser)
-    args = parser.parse_args(rest)
+    try:
+        args = parser.parse_args(rest)
+    except SystemExit as exc:  # --help (0) or a refused argument (2, its line printed)
+        return exc.code if isinstance(exc.code, int) else 2
     try:
         return int(module.run(args))
     except KeyboardInterrupt:

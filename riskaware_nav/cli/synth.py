@@ -6,14 +6,35 @@ import argparse
 from pathlib import Path
 
 from riskaware_nav.cli import MAX_IMAGE_SIDE, SEED, add_option, image_size
-from riskaware_nav.nodes.parameter_spec import Spec
+from riskaware_nav.nodes.parameter_spec import Rule, Spec, Value
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES
 from riskaware_nav.synthesis.synth import DOMAINS, write_dataset
+
+MAX_COUNT = 1_000_000
+"""Most images of a data set."""
+
+
+def _at_most(high: int) -> Rule:
+    """The rule of a number that must not exceed ``high``."""
+
+    def rule(value: Value) -> str | None:
+        return None if isinstance(value, int) and value <= high else f'must be at most {high}'
+
+    return rule
+
 
 OPTIONS = {
     spec.name: spec
     for spec in (
-        Spec('count', 'int', 500, 'number of images', low=1, high=1_000_000),
+        # at least 1: write_dataset's own check, in its words
+        Spec(
+            'count',
+            'int',
+            500,
+            'number of images',
+            rule=_at_most(MAX_COUNT),
+            rule_text=f'at least 1, at most {MAX_COUNT}',
+        ),
         SEED._replace(description='dataset seed'),
         Spec('first', 'int', 0, 'index of the first scene', low=0, high=2**31 - 1),
         Spec('val_fraction', 'float', 0.2, 'share of ids in val.txt', low=0.0, high=1.0),
