@@ -164,30 +164,17 @@ class Trained(NamedTuple):
 def resolve_device(device: str, local_rank: int = 0) -> torch.device:
     """``auto`` is CUDA when present, else the CPU; ``cuda`` is the local rank's GPU.
 
-    Raises:
-        TrainingError: not a device name, or a GPU this machine's torch does not have.
+    Raises TrainingError for another name, or a GPU this machine's torch does not have.
     """
     if device == 'auto':
         device = 'cuda' if torch.cuda.is_available() else 'cpu'
-    try:
-        resolved = torch.device(device)
-    except RuntimeError:
-        raise TrainingError(
-            f'--device must be auto, cpu, cuda or cuda:N, got {device!r}'
-        ) from None
-    if resolved.type == 'cuda' and resolved.index is None:
-        resolved = torch.device('cuda', local_rank)
-    if resolved.type == 'cuda' and not torch.cuda.is_available():
-        build = f'CUDA {torch.version.cuda}' if torch.version.cuda else 'a CPU-only torch'
-        raise TrainingError(f'--device {device}: no CUDA GPU available ({build})')
-    if resolved.type == 'cuda' and resolved.index >= torch.cuda.device_count():
-        raise TrainingError(
-            f'--device {device}: this machine has {torch.cuda.device_count()} CUDA GPU(s) '
-            f'(cuda:0..cuda:{torch.cuda.device_count() - 1})'
-        )
-    if resolved.type not in ('cpu', 'cuda'):
+    name, _, index = device.partition(':')
+    if name not in ('cpu', 'cuda') or (index and (name == 'cpu' or not index.isdigit())):
         raise TrainingError(f'--device must be auto, cpu, cuda or cuda:N, got {device!r}')
-    return resolved
+    gpus = torch.cuda.device_count() if torch.cuda.is_available() else 0
+    if name == 'cuda' and int(index or local_rank) >= gpus:
+        raise TrainingError(f'--device {device}: torch sees {gpus} CUDA GPU(s) on this machine')
+    return torch.device(name, int(index or local_rank)) if name == 'cuda' else torch.device(name)
 
 
 def resolve_precision(precision: str, device: torch.device) -> torch.dtype | None:
