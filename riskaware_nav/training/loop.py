@@ -162,13 +162,19 @@ class Trained(NamedTuple):
 
 
 def resolve_device(device: str, local_rank: int = 0) -> torch.device:
-    """``auto`` is CUDA when present, else the CPU; ``cuda`` is the local rank's GPU."""
+    """``auto`` is CUDA when present, else the CPU; ``cuda`` is the local rank's GPU.
+
+    Raises TrainingError for another name, or a GPU this machine's torch does not have.
+    """
     if device == 'auto':
         device = 'cuda' if torch.cuda.is_available() else 'cpu'
-    resolved = torch.device(device)
-    if resolved.type == 'cuda' and resolved.index is None:
-        return torch.device('cuda', local_rank)
-    return resolved
+    name, _, index = device.partition(':')
+    if name not in ('cpu', 'cuda') or (index and (name == 'cpu' or not index.isdigit())):
+        raise TrainingError(f'--device must be auto, cpu, cuda or cuda:N, got {device!r}')
+    gpus = torch.cuda.device_count() if torch.cuda.is_available() else 0
+    if name == 'cuda' and int(index or local_rank) >= gpus:
+        raise TrainingError(f'--device {device}: torch sees {gpus} CUDA GPU(s) on this machine')
+    return torch.device(name, int(index or local_rank)) if name == 'cuda' else torch.device(name)
 
 
 def resolve_precision(precision: str, device: torch.device) -> torch.dtype | None:
