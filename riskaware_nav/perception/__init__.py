@@ -30,6 +30,7 @@ from riskaware_nav.perception.sampler import (
     SamplerError,
     Segmentation,
     Segmenter,
+    resolve_device,
 )
 from riskaware_nav.perception.uncertainty import (
     ConfidenceEstimate,
@@ -58,6 +59,7 @@ __all__ = [
     'default_weights_dir',
     'load_checkpoint',
     'load_segmenter',
+    'resolve_device',
     'save_checkpoint',
     'segnet',
 ]

@@ -52,7 +52,7 @@ if TYPE_CHECKING:
 
     import numpy.typing as npt
 
-__all__ = ['METHODS', 'PRECISIONS', 'SamplerError', 'Segmentation', 'Segmenter']
+__all__ = ['METHODS', 'PRECISIONS', 'SamplerError', 'Segmentation', 'Segmenter', 'resolve_device']
 
 PRECISIONS = dict(
     zip(PRECISION_NAMES, (torch.float32, torch.float16, torch.bfloat16), strict=True)
@@ -129,7 +129,7 @@ class Segmenter:
             )
         if max_batch is not None and max_batch < 1:
             raise SamplerError(f'max_batch must be positive, got {max_batch}')
-        self.device = _resolve_device(device)
+        self.device = resolve_device(device)
         self.max_batch = max_batch or DEFAULT_MAX_BATCH.get(self.device.type, 1)
         self.seed = seed
         self.precision = precision
@@ -349,10 +349,13 @@ def _resize(array: np.ndarray, size: tuple[int, int], interpolation: int) -> np.
     return np.asarray(cv2.resize(array, (width, height), interpolation=interpolation))
 
 
-def _resolve_device(device: str | torch.device) -> torch.device:
-    """The torch device for 'auto', 'cpu', 'cuda' or 'cuda:N'; SamplerError if unavailable."""
+def resolve_device(device: str | torch.device, index: int | None = None) -> torch.device:
+    """The torch device for 'auto', 'cpu', 'cuda' or 'cuda:N'; SamplerError if unavailable.
+
+    ``index``: the GPU that 'cuda' (or 'auto' on a machine with CUDA) names; None: the current.
+    """
     if device == 'auto':
-        return torch.device('cuda' if torch.cuda.is_available() else 'cpu')
+        device = 'cuda' if torch.cuda.is_available() else 'cpu'
     try:
         resolved = torch.device(device)
     except RuntimeError:
@@ -363,6 +366,8 @@ def _resolve_device(device: str | torch.device) -> torch.device:
         if (resolved.index or 0) >= count:
             msg = f'device {device!r} is not available: torch sees {count} CUDA device(s)'
             raise SamplerError(msg)
+        if resolved.index is None and index is not None:
+            return torch.device('cuda', index)
     return resolved
 
 

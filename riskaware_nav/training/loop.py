@@ -37,6 +37,8 @@ from riskaware_nav.perception.checkpoint import (
     save_checkpoint,
 )
 from riskaware_nav.perception.model import ARCHITECTURES, SegNet
+from riskaware_nav.perception.sampler import SamplerError
+from riskaware_nav.perception.sampler import resolve_device as torch_device
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, IGNORE_LABEL
 from riskaware_nav.training.dataset import SPLITS, AeroscapesDataset, DatasetError
 from riskaware_nav.training.distributed import (
@@ -166,15 +168,10 @@ def resolve_device(device: str, local_rank: int = 0) -> torch.device:
 
     Raises TrainingError for another name, or a GPU this machine's torch does not have.
     """
-    if device == 'auto':
-        device = 'cuda' if torch.cuda.is_available() else 'cpu'
-    name, _, index = device.partition(':')
-    if name not in ('cpu', 'cuda') or (index and (name == 'cpu' or not index.isdigit())):
-        raise TrainingError(f'--device must be auto, cpu, cuda or cuda:N, got {device!r}')
-    gpus = torch.cuda.device_count() if torch.cuda.is_available() else 0
-    if name == 'cuda' and int(index or local_rank) >= gpus:
-        raise TrainingError(f'--device {device}: torch sees {gpus} CUDA GPU(s) on this machine')
-    return torch.device(name, int(index or local_rank)) if name == 'cuda' else torch.device(name)
+    try:
+        return torch_device(device, index=local_rank)
+    except SamplerError as exc:
+        raise TrainingError(f'--device {device}: {exc}') from None
 
 
 def resolve_precision(precision: str, device: torch.device) -> torch.dtype | None:
