@@ -3,7 +3,8 @@
   Fast DDS profile for a UAV and a UGV on two hosts joined by a limited radio link
   (README, "Two robots over a radio link"). In every process of both hosts:
     export FASTRTPS_DEFAULT_PROFILES_FILE=<this file>
-    export RMW_FASTRTPS_PUBLICATION_MODE=AUTO   # else rmw_fastrtps makes every writer synchronous
+  The nodes set RMW_FASTRTPS_PUBLICATION_MODE=AUTO themselves (unless it is set), so that the
+  flow controller below may make the maps' writers asynchronous.
   Verified over a rate-limited veth pair between two network namespaces by
   test/nodes/test_link.py and bench/bench_link.py (figures in BENCHMARKS.md).
 

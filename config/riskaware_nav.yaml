@@ -37,11 +37,13 @@ segmentation_node:
 
 planner_node:
   ros__parameters:
-    map_source: auto      # full (/risk_costmap/full) | compact (/risk_costmap/compact, for a
-                          # radio link) | grid (any OccupancyGrid on /risk_costmap) | auto (all
-                          # three: the newest map, unless it is a less precise copy of the
-                          # current frame: full > compact > grid). Start-up only: only the
-                          # topics it needs are subscribed.
+    map_source: compact   # compact (/risk_costmap/compact: exact labels, V quantised, what
+                          # crosses a radio link) | full (/risk_costmap/full, 2.2 MB at 360x480:
+                          # one host, exact C) | grid (any OccupancyGrid on /risk_costmap) |
+                          # auto (all three: the newest map, unless it is a less precise copy of
+                          # the current frame: full > compact > grid). Start-up only: only the
+                          # topics it needs are subscribed, so compact never pulls the full map
+                          # from another host.
     connectivity: 8       # 4 | 8 neighbours
     diagonal: uniform     # uniform (a diagonal step costs the cell's cost, as in the paper) | sqrt2
     allow_unknown: false  # plan through OccupancyGrid -1 cells (at unknown_cost) instead of not at all

@@ -28,6 +28,8 @@ def resolve_executable(executable: str, package: str = PACKAGE) -> Path:
     return path
 
 
+PARAMS_FILE = Path(__file__).resolve().parents[1] / 'config' / 'riskaware_nav.yaml'
+"""The shipped parameters of every node."""
 LARGE_DATA_PROFILE = (
     Path(__file__).resolve().parents[1] / 'config' / 'fastdds_large_data_localhost.xml'
 )

@@ -109,12 +109,12 @@ class TwoHosts:
     def start(self, host: int, name: str, command: list[str], profile: Path) -> NodeProcess:
         """Start ``command`` on host 0 (A) or 1 (B): the host's /dev/shm, DDS over the link."""
         env = dict(os.environ)
+        env.pop('RMW_FASTRTPS_PUBLICATION_MODE', None)  # the nodes set what the profile needs
         env.update(
             ROS_DOMAIN_ID=self.domain,
             ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET',
             ROS_STATIC_PEERS=ADDRESSES[1 - host],
             FASTRTPS_DEFAULT_PROFILES_FILE=str(profile),
-            RMW_FASTRTPS_PUBLICATION_MODE='AUTO',  # the profile's publication modes
             PYTHONUNBUFFERED='1',
         )
         # A private mount and host-name namespace per process: the host's own /dev/shm bound

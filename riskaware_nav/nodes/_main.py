@@ -27,6 +27,17 @@ def cap_openmp_spinning() -> None:
     os.environ.setdefault('GOMP_SPINCOUNT', '10000')
 
 
+def set_publication_mode() -> None:
+    """Let the Fast DDS profile choose each writer's publication mode; call before rclpy.init.
+
+    Unless ``RMW_FASTRTPS_PUBLICATION_MODE`` is set, rmw_fastrtps makes every writer
+    synchronous, and a profile that paces a topic with a flow controller
+    (config/fastdds_link.xml) then cannot create its writer. With ``AUTO`` the profile decides;
+    a writer it does not name stays synchronous, Fast DDS's default.
+    """
+    os.environ.setdefault('RMW_FASTRTPS_PUBLICATION_MODE', 'AUTO')
+
+
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
     """Init rclpy, spin the node until SIGINT/SIGTERM, then shut down cleanly.
 
@@ -41,6 +52,7 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
         print(make_node.__doc__ or '')
         return 0
     keep_freed_memory()  # steady per-frame latency (riskaware_nav/nodes/allocator.py)
+    set_publication_mode()
     rclpy.init(args=args)
     # The executor exists before the node: a signal while rclpy.spin() still built one would
     # leave a half-made executor whose __del__ prints a traceback (rclpy 7.1).

@@ -18,7 +18,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.utilities import try_shutdown
 
-from riskaware_nav.nodes._main import cap_openmp_spinning
+from riskaware_nav.nodes._main import cap_openmp_spinning, set_publication_mode
 from riskaware_nav.nodes.allocator import keep_freed_memory
 
 
@@ -31,6 +31,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Spin segmentation_node, planner_node and (with --bag) evaluator_node until interrupted."""
     cap_openmp_spinning()  # before the nodes import torch
+    set_publication_mode()
     from riskaware_nav.nodes.evaluator_node import EvaluatorNode
     from riskaware_nav.nodes.planner_node import PlannerNode
     from riskaware_nav.nodes.segmentation_node import SegmentationNode

@@ -41,6 +41,16 @@ MAP_QOS = QoSProfile(
 )
 
 
+#: Sensor inputs (CameraInfo, poses, odometry): best effort, volatile, so that best-effort
+#: drivers (MAVROS's sensor-data QoS) and reliable ones alike match.
+SENSOR_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+
 def image_qos(reliability: str, depth: int = 1) -> QoSProfile:
     """Camera-input QoS: 'best_effort' (sensor data, the default) or 'reliable'."""
     if reliability == 'best_effort':

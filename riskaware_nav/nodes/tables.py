@@ -198,7 +198,7 @@ PLANNER_PARAMETERS: tuple[Spec, ...] = (
     Spec(
         'map_source',
         'str',
-        'auto',
+        'compact',
         'which map topics to subscribe to and plan on',
         choices=('auto', 'full', 'compact', 'grid'),
         read_only=True,

@@ -160,7 +160,7 @@ def test_the_node_refuses_maps_made_with_other_settings(
         '-p',
         'num_samples:=3',
     )
-    planner = processes.ros2_run('planner_node')
+    planner = processes.ros2_run('planner_node', '--ros-args', '-p', 'map_source:=auto')
     probe.wait_for_node('segmentation_node', seg, planner)
     out = tmp_path / 'graph'
     evaluator = processes.ros2_run(

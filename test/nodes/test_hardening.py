@@ -119,7 +119,9 @@ class Planner:
 @pytest.fixture(scope='module')
 def planner(rclpy_session: None) -> Iterator[Planner]:
     """One planner_node for the module (the fuzz tests reuse it), with the wall map."""
-    node = NodeProcess.ros2_run('planner_node', '--ros-args', '-r', f'__ns:={NS}')
+    node = NodeProcess.ros2_run(
+        'planner_node', '--ros-args', '-r', f'__ns:={NS}', '-p', 'map_source:=auto'
+    )
     probe = Probe('hardening_planner_probe')
     graph = Planner(probe, node)
     graph.full.publish(full_map(wall_map()))

@@ -286,7 +286,7 @@ def test_the_graph_turns_a_replayed_flight_into_a_fused_map_and_a_long_plan(
     flight = read_flight(bag)
     params = yaml.safe_load(segmentation_params.read_text())
     params['segmentation_node']['ros__parameters']['method'] = 'deterministic'
-    params['planner_node'] = {'ros__parameters': {'start': [5.0, 30.0]}}
+    params['planner_node'] = {'ros__parameters': {'start': [5.0, 30.0], 'map_source': 'full'}}
     params['mapping_node'] = {
         'ros__parameters': {
             'area_origin': [0.0, 0.0],

@@ -18,7 +18,7 @@ from std_msgs.msg import Header
 from riskaware_nav.maps.grid import MapGeometry, cell_centre, cost_to_occupancy
 from riskaware_nav.nodes.cdr import compact_risk_costmap_cdr
 from riskaware_nav.nodes.messages import MAP_QOS, occupancy_grid_msg, risk_costmap_msg
-from ros_harness import Probe, Processes
+from ros_harness import PARAMS_FILE, Probe, Processes
 
 GEOMETRY = MapGeometry(height=20, width=30, resolution=0.5, origin_x=-2.0, origin_y=1.0)
 
@@ -89,7 +89,7 @@ def cells_of(path: Path) -> list[tuple[float, float]]:
 def test_goal_and_start_topics_give_a_path_around_the_wall(
     probe: Probe, processes: Processes
 ) -> None:
-    node = processes.ros2_run('planner_node')
+    node = processes.ros2_run('planner_node', '--ros-args', '-p', 'map_source:=auto')
     grid_pub = probe.node.create_publisher(OccupancyGrid, '/risk_costmap', MAP_QOS)
     start_pub = probe.node.create_publisher(PoseWithCovarianceStamped, '/initialpose', 10)
     goal_pub = probe.node.create_publisher(PoseStamped, '/goal_pose', 10)
@@ -122,7 +122,7 @@ def test_goal_and_start_topics_give_a_path_around_the_wall(
 def test_plan_path_service_on_the_full_map_and_bad_requests(
     probe: Probe, processes: Processes
 ) -> None:
-    node = processes.ros2_run('planner_node')
+    node = processes.ros2_run('planner_node', '--ros-args', '-p', 'map_source:=auto')
     client = probe.node.create_client(GetPlan, '/plan_path')
 
     def request(start: PoseStamped, goal: PoseStamped, tolerance: float = 0.0) -> Path:
@@ -170,11 +170,14 @@ def test_plan_path_service_on_the_full_map_and_bad_requests(
     assert node.alive()
 
 
-def test_map_source_decides_the_subscriptions(probe: Probe, processes: Processes) -> None:
+def test_by_default_the_planner_subscribes_only_to_the_compact_map(
+    probe: Probe, processes: Processes
+) -> None:
+    # The shipped default never pulls the 2.2 MB full map from another host.
     full_pub = probe.node.create_publisher(RiskCostMap, '/risk_costmap/full', MAP_QOS)
     compact_pub = probe.node.create_publisher(CompactRiskCostMap, '/risk_costmap/compact', MAP_QOS)
     grid_pub = probe.node.create_publisher(OccupancyGrid, '/risk_costmap', MAP_QOS)
-    node = processes.ros2_run('planner_node', '--ros-args', '-p', 'map_source:=compact')
+    node = processes.ros2_run('planner_node', '--ros-args', '--params-file', str(PARAMS_FILE))
     probe.wait_for_subscriber(compact_pub, node)
     # plan_path is made after every subscription: once the graph shows it, it shows them all
 
@@ -211,7 +214,7 @@ def test_map_source_decides_the_subscriptions(probe: Probe, processes: Processes
 def test_auto_takes_the_newest_map_of_any_kind_and_keeps_the_most_precise_of_a_frame(
     probe: Probe, processes: Processes
 ) -> None:
-    node = processes.ros2_run('planner_node')
+    node = processes.ros2_run('planner_node', '--ros-args', '-p', 'map_source:=auto')
     full_pub = probe.node.create_publisher(RiskCostMap, '/risk_costmap/full', MAP_QOS)
     compact_pub = probe.node.create_publisher(CompactRiskCostMap, '/risk_costmap/compact', MAP_QOS)
     grid_pub = probe.node.create_publisher(OccupancyGrid, '/risk_costmap', MAP_QOS)
@@ -249,7 +252,7 @@ def test_auto_takes_the_newest_map_of_any_kind_and_keeps_the_most_precise_of_a_f
 
 
 def test_node_exits_cleanly_on_sigterm(probe: Probe, processes: Processes) -> None:
-    node = processes.ros2_run('planner_node')
+    node = processes.ros2_run('planner_node', '--ros-args', '-p', 'map_source:=auto')
     probe.wait_for_node('planner_node', node)
     assert node.stop(signal.SIGTERM) == 0
     assert 'Traceback' not in node.output
