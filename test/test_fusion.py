@@ -3,11 +3,18 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
 
-from riskaware_nav.maps.fusion import FUSION_RULES, FusedMap, FusionError, bytes_per_cell
+from riskaware_nav.maps.fusion import (
+    FUSION_RULES,
+    FusedMap,
+    FusionError,
+    bytes_per_cell,
+    check_frame,
+)
 from riskaware_nav.maps.grid import MapGeometry
 from riskaware_nav.maps.projection import (
     CameraModel,
@@ -157,3 +164,37 @@ def test_a_frame_that_sets_no_cell_is_not_counted_and_a_stack_without_its_mask_i
     assert fused.fuse(unseen) == 0 and fused.frames == 0 and fused.coverage() == 0.0
     with pytest.raises(FusionError, match=r'2×2×4 float32 stack \(labels, L, V̂, seen\)'):
         fused.fuse(Projection(CORNER, frame(0, 1.0).stack[..., :3]))
+
+
+def frame_layers(label: int = 1, uncertainty: float = 1.0) -> list[np.ndarray]:
+    labels = np.full((3, 4), label, np.uint8)
+    return [labels, np.full((3, 4), 5.0, np.float32), np.full((3, 4), uncertainty, np.float32)]
+
+
+@pytest.mark.parametrize(
+    ('costs', 'risk_weight', 'layers', 'message'),
+    [
+        (COSTS, math.nan, frame_layers(), 'risk_weight must be a finite number in [0, 1e+06]'),
+        (COSTS, -1.0, frame_layers(), 'risk_weight must be a finite number in [0, 1e+06], got -1'),
+        (COSTS, math.inf, frame_layers(), 'risk_weight must be a finite number in [0, 1e+06]'),
+        ([math.nan] * 3, 8.0, frame_layers(), 'class cost 0 must be in (0, 1e+06] or +inf'),
+        ([5.0, 0.0, 1.0], 8.0, frame_layers(), 'got 0.0 (1 of 3 bad)'),
+        ([5.0, -math.inf], 8.0, frame_layers(), 'class cost 1 must be in'),
+        ([], 8.0, frame_layers(), 'number of class costs must be in 1..254, got 0'),
+        (COSTS, 8.0, frame_layers(label=7), '12 labels without a class cost (largest 7)'),
+        (COSTS, 8.0, frame_layers(uncertainty=math.nan), '12 uncertainty cells are NaN'),
+        (COSTS, 8.0, frame_layers(uncertainty=-1.0), '(e.g. -1.0): V̂ must be finite and >= 0'),
+    ],
+)
+def test_a_frame_with_bad_values_is_refused_before_it_reaches_the_map(
+    costs: object, risk_weight: float, layers: list[np.ndarray], message: str
+) -> None:
+    with pytest.raises(FusionError, match=re.escape(message)):
+        check_frame(np.asarray(costs, np.float32), risk_weight, layers, max_cost=1e6)
+
+
+def test_a_good_frame_passes_with_unknown_labels_and_untraversable_classes() -> None:
+    layers = frame_layers(label=2)  # class 2 costs +inf
+    layers[0][0, 0] = IGNORE_LABEL
+    costs = check_frame(COSTS, 8.0, layers, max_cost=1e6)
+    assert costs.dtype == np.float32 and np.isposinf(costs[2])

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import ctypes
 import math
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -32,14 +32,21 @@ from riskaware_nav.native import load_library
 from riskaware_nav.semantics.classes import IGNORE_LABEL
 
 if TYPE_CHECKING:
-    from collections.abc import Iterable
+    from collections.abc import Iterable, Sequence
 
     from numpy.typing import NDArray
 
     from riskaware_nav.maps.grid import MapGeometry
     from riskaware_nav.maps.projection import Projection
 
-__all__ = ['FUSION_RULES', 'FusedLayers', 'FusedMap', 'FusionError', 'bytes_per_cell']
+__all__ = [
+    'FUSION_RULES',
+    'FusedLayers',
+    'FusedMap',
+    'FusionError',
+    'bytes_per_cell',
+    'check_frame',
+]
 
 FUSION_RULES = ('latest', 'min_uncertainty', 'bayesian')
 """The rules, in the order of the compiled core's rule codes."""
@@ -81,6 +88,56 @@ _CORE = _load_core()
 
 class FusionError(ValueError):
     """A bad fusion rule, area or frame."""
+
+
+def check_frame(
+    class_costs: NDArray[np.floating],
+    risk_weight: float,
+    layers: Sequence[NDArray[Any]],
+    *,
+    max_cost: float = math.inf,
+) -> NDArray[np.float32]:
+    """The class costs of a per-frame map (float32); FusionError if the map must not take it.
+
+    ``layers``: labels, L, V̂ (image-shaped). Refused: a risk weight or class cost that is NaN,
+    negative or above ``max_cost`` (a class cost may be +inf: not traversable; it must be
+    positive), no class or more than ``IGNORE_LABEL - 1``, a label without a class cost (other
+    than ``IGNORE_LABEL``), an L that is NaN or negative, a V̂ that is not finite or negative.
+    """
+    costs = np.asarray(class_costs, np.float64)
+    if not (math.isfinite(risk_weight) and 0 <= risk_weight <= max_cost):
+        msg = f'risk_weight must be a finite number in [0, {max_cost:g}], got {risk_weight}'
+        raise FusionError(msg)
+    if not 0 < len(costs) < IGNORE_LABEL:
+        msg = f'number of class costs must be in 1..{IGNORE_LABEL - 1}, got {len(costs)}'
+        raise FusionError(msg)
+    bad = ~(((costs > 0) & (costs <= max_cost)) | np.isposinf(costs))
+    if bad.any():
+        k = int(np.argmax(bad))
+        msg = (
+            f'class cost {k} must be in (0, {max_cost:g}] or +inf (not traversable), '
+            f'got {costs[k]} ({int(bad.sum())} of {len(costs)} bad)'
+        )
+        raise FusionError(msg)
+    labels, class_cost, uncertainty = layers
+    stray = (labels >= len(costs)) & (labels != IGNORE_LABEL)
+    if stray.any():
+        msg = f'{int(stray.sum())} labels without a class cost (largest {int(labels.max())})'
+        raise FusionError(msg)
+    for name, values, allowed, rule in (
+        ('class_cost', class_cost, class_cost >= 0, 'L must be >= 0 (+inf: not traversable)'),
+        (
+            'uncertainty',
+            uncertainty,
+            (uncertainty >= 0) & np.isfinite(uncertainty),
+            'V̂ must be finite and >= 0',
+        ),
+    ):
+        if not allowed.all():
+            wrong = values[~allowed]
+            msg = f'{wrong.size} {name} cells are NaN, infinite or negative (e.g. {wrong[0]}): '
+            raise FusionError(msg + rule)
+    return costs.astype(np.float32)
 
 
 class FusedLayers(NamedTuple):
