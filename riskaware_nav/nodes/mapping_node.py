@@ -20,9 +20,15 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo
 from std_msgs.msg import Header
 
-from riskaware_nav.maps.fusion import FusedMap, FusionError
+from riskaware_nav.maps.fusion import FusedMap, FusionError, check_frame
 from riskaware_nav.maps.grid import MapGeometry, cost_to_occupancy
-from riskaware_nav.maps.poses import NoPoseError, PoseBuffer, PoseJumpError
+from riskaware_nav.maps.poses import (
+    NoPoseError,
+    PoseBuffer,
+    PoseJumpError,
+    StampError,
+    check_stamp,
+)
 from riskaware_nav.maps.projection import (
     CameraModel,
     OutsideAreaError,
@@ -38,7 +44,7 @@ from riskaware_nav.nodes._main import run_node
 from riskaware_nav.nodes.cdr import occupancy_grid_cdr, read_risk_costmap, risk_costmap_cdr
 from riskaware_nav.nodes.messages import MAP_QOS, costmap_layer, stamp_ns
 from riskaware_nav.nodes.parameters import declare_table
-from riskaware_nav.nodes.tables import MAPPING_PARAMETERS, area_problem
+from riskaware_nav.nodes.tables import MAPPING_PARAMETERS, MAX_COST, area_problem
 
 PENDING = 8
 """Frames that may wait for a pose newer than their stamp (poses can arrive after the map)."""
@@ -46,6 +52,8 @@ POSE_WAIT = 1.0
 """Seconds a frame waits for such a pose before it is skipped (no_pose)."""
 SKIP_REASONS = (
     'malformed',
+    'bad_values',
+    'bad_stamp',
     'no_camera_info',
     'bad_camera_info',
     'no_pose',
@@ -55,6 +63,8 @@ SKIP_REASONS = (
     'outside_area',
     'no_cells',
 )
+POSE_REASONS = ('bad_stamp', 'wrong_frame', 'bad_pose', 'pose_jump')
+"""Why a pose (or odometry message) is refused: counted as ``refused_pose_<reason>``."""
 
 
 class Waiting(NamedTuple):
@@ -81,8 +91,17 @@ class MappingNode(Node):
         self._meta: dict[str, Any] = {}
         self._stamp: Any = None
         self._dirty = False
-        self._counts = {'received': 0, 'fused': 0, 'bad_poses': 0}
+        self._counts = {
+            'received': 0,
+            'fused': 0,
+            'poses': 0,
+            'bad_poses': 0,
+            'camera_infos': 0,
+            'bad_camera_infos': 0,
+        }
         self._skipped = dict.fromkeys(SKIP_REASONS, 0)
+        self._refused_poses = dict.fromkeys(POSE_REASONS, 0)
+        self._newest_frame: int | None = None  # stamp (ns) of the newest frame received
         self._last_reason = ''
         self._last_logged: dict[str, float] = {}
         self._fuse_ms = 0.0
@@ -140,14 +159,12 @@ class MappingNode(Node):
 
     def _on_pose(self, msg: PoseStamped) -> None:
         p, q = msg.pose.position, msg.pose.orientation
-        self._add_pose(
-            stamp_ns(msg.header.stamp), lambda: camera_pose([p.x, p.y, p.z], [q.x, q.y, q.z, q.w])
-        )
+        self._add_pose(msg.header, lambda: camera_pose([p.x, p.y, p.z], [q.x, q.y, q.z, q.w]))
 
     def _on_odometry(self, msg: Odometry) -> None:
         p, q = msg.pose.pose.position, msg.pose.pose.orientation
         self._add_pose(
-            stamp_ns(msg.header.stamp),
+            msg.header,
             lambda: mounted_pose(
                 [p.x, p.y, p.z],
                 [q.x, q.y, q.z, q.w],
@@ -156,12 +173,41 @@ class MappingNode(Node):
             ),
         )
 
-    def _add_pose(self, stamp: int, make: Any) -> None:
+    def _now_ns(self) -> int | None:
+        """The node's clock in ns; None while it reads 0 (simulated time before /clock)."""
+        now = self.get_clock().now().nanoseconds
+        return int(now) or None
+
+    def _add_pose(self, header: Header, make: Any) -> None:
+        """Add a pose (its stamp and frame checked), or count and log why it is refused."""
+        self._counts['poses'] += 1
+        frame_id = self._value('frame_id')
+        at = f'{header.stamp.sec}.{header.stamp.nanosec:09d} s'
+        if header.frame_id != frame_id:
+            self._refuse_pose(
+                'wrong_frame',
+                f'{at}: in frame {header.frame_id!r}, the area is in {frame_id!r}',
+            )
+            return
+        try:
+            stamp = check_stamp(
+                header.stamp.sec, header.stamp.nanosec, self._now_ns(), self._newest_frame
+            )
+        except StampError as exc:
+            self._refuse_pose('bad_stamp', f'{at}: {exc}')
+            return
         error = self._poses.add(stamp, make)
         if error is not None:
-            self._counts['bad_poses'] += 1
-            self._log('pose', f'rejecting the pose at {stamp / 1e9:.3f} s: {error}')
+            self._refuse_pose(
+                'pose_jump' if isinstance(error, PoseJumpError) else 'bad_pose', f'{at}: {error}'
+            )
         self._retry_waiting()
+
+    def _refuse_pose(self, kind: str, text: str) -> None:
+        """Count a refused pose by reason; log it unless that reason was logged in 2 s."""
+        self._counts['bad_poses'] += 1
+        self._refused_poses[kind] += 1
+        self._log(f'pose_{kind}', f'rejecting the pose at {text}')
 
     def _retry_waiting(self) -> None:
         """Place the frames that wait for a pose again (each waits or is placed or skipped)."""
@@ -170,11 +216,14 @@ class MappingNode(Node):
             self._place(frame)
 
     def _on_camera_info(self, msg: CameraInfo) -> None:
+        self._counts['camera_infos'] += 1
         try:
             self._camera = camera_model(msg.k, msg.height, msg.width)
             self._camera_error = None
         except ProjectionError as exc:
+            self._counts['bad_camera_infos'] += 1
             self._camera, self._camera_error = None, f'bad CameraInfo: {exc}'
+            self._log('camera_info', f'{self._camera_error}; frames wait for a good one')
 
     def _on_frame(self, data: bytes) -> None:
         self._counts['received'] += 1
@@ -188,7 +237,18 @@ class MappingNode(Node):
         except ValueError as exc:
             self._skip('malformed', f'unreadable RiskCostMap: {exc}')
             return
-        stamp = stamp_ns(msg.header.stamp)
+        sec, nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
+        try:
+            stamp = check_stamp(sec, nanosec, self._now_ns())
+        except StampError as exc:
+            self._skip('bad_stamp', f'frame at {sec}.{nanosec:09d} s: {exc}')
+            return
+        try:
+            check_frame(msg.class_costs, msg.risk_weight, layers, max_cost=MAX_COST)
+        except FusionError as exc:
+            self._skip('bad_values', f'frame at {stamp / 1e9:.3f} s: {exc}')
+            return
+        self._newest_frame = max(stamp, self._newest_frame or stamp)
         if self._camera is None:
             reason = self._camera_error or 'no CameraInfo on uav/camera/camera_info yet'
             self._skip(
@@ -328,6 +388,9 @@ class MappingNode(Node):
         status.values = [KeyValue(key=k, value=str(v)) for k, v in self._counts.items()]
         status.values += [
             KeyValue(key=f'skipped_{k}', value=str(v)) for k, v in self._skipped.items()
+        ]
+        status.values += [
+            KeyValue(key=f'refused_pose_{k}', value=str(v)) for k, v in self._refused_poses.items()
         ]
         status.values.append(KeyValue(key='waiting_for_pose', value=str(len(self._pending))))
         status.values.append(KeyValue(key='coverage', value=f'{coverage:.4f}'))

@@ -29,6 +29,7 @@ if TYPE_CHECKING:
 __all__ = [
     'EVALUATOR_PARAMETERS',
     'MAPPING_PARAMETERS',
+    'MAX_AREA_ORIGIN',
     'MAX_COST',
     'MAX_FUSED_CELLS',
     'MAX_MAP_SIDE',
@@ -303,6 +304,8 @@ EVALUATOR_PARAMETERS: tuple[Spec, ...] = tuple(
 )
 """evaluator_node's parameters, all start-up only (config/riskaware_nav.yaml documents each)."""
 
+MAX_AREA_ORIGIN = 1e7
+"""Largest |x| and |y| of mapping_node's ``area_origin``, m (UTM coordinates stay below it)."""
 MAX_FUSED_CELLS = 50_000_000
 """Most cells of mapping_node's fused map: 450 MB at 9 bytes a cell (``latest``,
 ``min_uncertainty``), 3.65 GB at 73 (``bayesian``, 12 classes; :func:`fusion.bytes_per_cell`)."""
@@ -337,6 +340,8 @@ MAPPING_PARAMETERS: tuple[Spec, ...] = (
         [0.0, 0.0],
         "map (x, y) of the area's lower-left corner",
         'm',
+        low=-MAX_AREA_ORIGIN,
+        high=MAX_AREA_ORIGIN,
         length=2,
         read_only=True,
     ),

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import math
+import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
@@ -57,8 +59,14 @@ def camera_info(height: int, width: int, focal: float) -> CameraInfo:
     return msg
 
 
-def frame_cdr(sec: float) -> bytes:
-    """A 60 × 80 per-frame map: road (label 10) with some vegetation, V̂ = 1."""
+def frame_cdr(
+    sec: float, risk_weight: float = 8.0, class_costs: list[float] | None = None
+) -> bytes:
+    """A 60 × 80 per-frame map: road (label 10) with some vegetation, V̂ = 1.
+
+    ``risk_weight`` and ``class_costs`` (default: the default class costs) go into the message
+    as they are; its layers are those of the default class costs and λ = 8.
+    """
     labels = np.full((60, 80), 10, np.uint8)
     labels[:, :20] = 9
     costs = np.asarray(DEFAULT_CLASS_COSTS)
@@ -69,13 +77,13 @@ def frame_cdr(sec: float) -> bytes:
         method='dropout',
         measure='cost_std',
         num_samples=5,
-        risk_weight=8.0,
+        risk_weight=risk_weight,
         class_cost=class_cost,
         uncertainty=np.ones_like(class_cost),
         cost=class_cost + 8.0,
         labels=labels,
         class_names=AEROSCAPES_CLASSES,
-        class_costs=costs,
+        class_costs=costs if class_costs is None else np.asarray(class_costs, np.float32),
         inference_ms=1.0,
     )
 
@@ -232,6 +240,9 @@ def test_bad_parameters_are_refused_at_start_up_as_at_run_time_and_the_node_goes
             f'is 50000 × 50000 cells, must be 1..{MAX_FUSED_CELLS} cells (73 bytes a cell'
         ),
         'max_range:=-1.0': 'max_range must be a finite number in [0.001, 100000] m, got -1.0',
+        'area_origin:=[1e300, 1e300]': (
+            'area_origin must be 2 values, each a finite number in [-1e+07, 1e+07] m, got'
+        ),
     }
     with ThreadPoolExecutor(len(start_up)) as pool:  # each refusal starts a process
         lines = dict(
@@ -369,3 +380,133 @@ def test_the_graph_turns_a_replayed_flight_into_a_fused_map_and_a_long_plan(
     assert math.dist((first.x, first.y), (5.0, 30.0)) < 0.5
     assert math.dist((end.x, end.y), (35.0, 8.0)) < 0.5
     assert all(n.alive() for n in nodes)
+
+
+def fused_when(
+    probe: Probe, node: NodeProcess, diagnostics: list[DiagnosticArray], n: int
+) -> None:
+    """Wait until /diagnostics counts ``n`` frames fused."""
+    probe.spin_until(
+        lambda: diagnostics_of(diagnostics).get('fused') == str(n), 20, f'{n} frames fused', node
+    )
+
+
+def first_fused(probe: Probe, node: NodeProcess, inputs: tuple[Any, Any, Any]) -> dict[str, str]:
+    """Send a good pose and frame at 1 s until one is fused; the /diagnostics counts then.
+
+    Sent again every 3 s: the CameraInfo that camera_inputs sent may not have arrived yet.
+    """
+    frames, poses, diagnostics = inputs
+    due = [0.0]
+
+    def fused() -> bool:
+        if time.monotonic() > due[0]:
+            due[0] = time.monotonic() + 3.0
+            poses.publish(pose_msg(1, (20.0, 20.0, 30.0), NORTH_UP))
+            probe.spin_for(0.1)
+            frames.publish(frame_cdr(1))
+        return diagnostics_of(diagnostics).get('fused') == '1'
+
+    probe.spin_until(fused, 30, 'the first frame fused', node)
+    return diagnostics_of(diagnostics)
+
+
+BAD_FRAMES: dict[str, tuple[list[dict[str, Any]], str]] = {
+    'risk_weight': (
+        [{'risk_weight': math.nan}, {'risk_weight': -1.0}, {'risk_weight': math.inf}],
+        'risk_weight must be a finite number in [0, 1e+06], got nan',
+    ),
+    'class_costs': (
+        [{'class_costs': [math.nan] * 12}],
+        'class cost 0 must be in (0, 1e+06] or +inf (not traversable), got nan (12 of 12 bad)',
+    ),
+}
+
+
+@pytest.mark.parametrize('field', sorted(BAD_FRAMES))
+def test_a_frame_with_a_bad_risk_weight_or_class_costs_is_refused_and_the_map_kept(
+    probe: Probe, processes: Processes, tmp_path: Path, field: str
+) -> None:
+    node = processes.ros2_run(
+        'mapping_node', '--ros-args', '--params-file', str(mapping_params(tmp_path))
+    )
+    fused: list[bytes] = []
+    probe.node.create_subscription(
+        RiskCostMap, '/fused/risk_costmap/full', fused.append, MAP_QOS, raw=True
+    )
+    frames, poses, diagnostics = inputs = camera_inputs(probe, node)
+    good = (20.0, 20.0, 30.0)
+
+    def send(sec: float, **fields: Any) -> None:
+        poses.publish(pose_msg(sec, good, NORTH_UP))
+        probe.spin_for(0.1)
+        frames.publish(frame_cdr(sec, **fields))
+        probe.spin_for(0.2)
+
+    first_fused(probe, node, inputs)
+    bad, reason = BAD_FRAMES[field]
+    for sec, fields in enumerate(bad, start=2):
+        send(sec, **fields)
+    probe.spin_until(
+        lambda: diagnostics_of(diagnostics).get('skipped_bad_values') == str(len(bad)),
+        20,
+        'the bad frames refused',
+        node,
+    )
+    send(10)
+    fused_when(probe, node, diagnostics, 2)
+    probe.spin_until(
+        lambda: bool(fused) and read_risk_costmap(fused[-1]).header.stamp.sec == 10,
+        20,
+        'the map of frame 10',
+        node,
+    )
+    last = read_risk_costmap(fused[-1])
+    assert last.risk_weight == 8.0
+    assert not np.isnan(np.asarray(last.cost)).any()
+    assert not np.isnan(np.asarray(last.class_costs)).any()
+    assert reason in node.output
+    assert node.alive()
+
+
+def test_poses_in_another_frame_or_with_bad_stamps_are_refused_and_jumps_still_caught(
+    probe: Probe, processes: Processes, tmp_path: Path
+) -> None:
+    params = mapping_params(tmp_path, area_size=[200.0, 200.0])
+    node = processes.ros2_run('mapping_node', '--ros-args', '--params-file', str(params))
+    frames, poses, diagnostics = inputs = camera_inputs(probe, node)
+    good = (20.0, 20.0, 30.0)
+    before = first_fused(probe, node, inputs)
+    future = pose_msg(0, good, NORTH_UP)
+    future.header.stamp.sec = 2**31 - 1
+    unset = pose_msg(0, good, NORTH_UP)
+    malformed = pose_msg(3, good, NORTH_UP)
+    malformed.header.stamp.nanosec = 10**9
+    odom = pose_msg(3, good, NORTH_UP)
+    odom.header.frame_id = 'odom'
+    for msg in (future, unset, malformed, odom):
+        poses.publish(msg)
+        probe.spin_for(0.1)
+    poses.publish(pose_msg(1.1, (100.0, 20.0, 30.0), NORTH_UP))  # 80 m in 0.1 s
+    probe.spin_for(0.1)
+    frames.publish(frame_cdr(1.1))
+    probe.spin_until(
+        lambda: diagnostics_of(diagnostics).get('skipped_pose_jump') == '1',
+        20,
+        'the frame on the jump skipped',
+        node,
+    )
+    poses.publish(pose_msg(5, good, NORTH_UP))
+    probe.spin_for(0.1)
+    frames.publish(frame_cdr(5))
+    fused_when(probe, node, diagnostics, 2)
+    counts = diagnostics_of(diagnostics)
+    assert counts['refused_pose_bad_stamp'] == '3'
+    assert counts['refused_pose_wrong_frame'] == '1'
+    assert counts['refused_pose_pose_jump'] == '1'
+    assert int(counts['poses']) - int(before['poses']) == 6
+    assert int(counts['bad_poses']) - int(before['bad_poses']) == 5
+    out = node.output
+    assert "in frame 'odom', the area is in 'map'" in out
+    assert 's after the clock' in out and 'more than 30 s' in out
+    assert node.alive()
