@@ -17,7 +17,7 @@ import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from nav_msgs.msg import Odometry
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -239,9 +239,12 @@ def test_fuzz_mapping_camera_info(
     cells=st.integers(0, 60 * 80 + 1) | st.just(60 * 80),
     label=INTS.map(lambda v: v % 256),
     uncertainty=FLOAT32,
-    sec=STAMPS,
+    sec=STAMPS | st.none(),
     truncate=st.integers(0, 400) | st.just(0),
 )
+@example(math.nan, None, 60, 80, 0.1, 4800, 10, 1.0, None, 0)  # the red team's cases
+@example(math.inf, None, 60, 80, 0.1, 4800, 10, 1.0, None, 0)
+@example(8.0, [math.nan] * 12, 60, 80, 0.1, 4800, 10, 1.0, None, 0)
 def test_fuzz_mapping_frames(
     mapping: Mapping,
     risk_weight: float,
@@ -252,9 +255,10 @@ def test_fuzz_mapping_frames(
     cells: int,
     label: int,
     uncertainty: float,
-    sec: int,
+    sec: int | None,
     truncate: int,
 ) -> None:
+    """``sec`` None: stamped like a good pose sent with it, so that it reaches the fusion."""
     msg = deserialize_message(frame_cdr(mapping.sec + 0.5), RiskCostMap)
     msg.risk_weight = risk_weight
     if class_costs is not None:
@@ -262,11 +266,16 @@ def test_fuzz_mapping_frames(
     msg.info.height, msg.info.width, msg.info.resolution = height, width, resolution
     msg.labels = np.resize(np.uint8(label), cells).tolist()
     msg.uncertainty = np.resize(np.float32(uncertainty), cells).tolist()
-    msg.header.stamp.sec = sec
+    if sec is None:
+        mapping.poses.publish(mapping.good_pose(mapping.sec + 0.5))
+        mapping.probe.spin_for(0.05)
+    else:
+        msg.header.stamp.sec = sec
     data = serialize_message(msg)
     received, fused = mapping.count('received'), mapping.count('fused')
     mapping.frames.publish(data[: len(data) - truncate])
     mapping.received('received', received)
-    if truncate or not (math.isfinite(risk_weight) and math.isfinite(uncertainty)):
+    impossible = not finite(risk_weight, uncertainty, *(class_costs or [0.0]))
+    if truncate or impossible:
         assert mapping.count('fused') == fused  # refused
     mapping.answers()
