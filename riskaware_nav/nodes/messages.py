@@ -41,14 +41,18 @@ MAP_QOS = QoSProfile(
 )
 
 
-#: Sensor inputs (CameraInfo, poses, odometry): best effort, volatile, so that best-effort
-#: drivers (MAVROS's sensor-data QoS) and reliable ones alike match.
-SENSOR_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    reliability=ReliabilityPolicy.BEST_EFFORT,
-    durability=DurabilityPolicy.VOLATILE,
-)
+def sensor_qos(depth: int = 10) -> QoSProfile:
+    """Sensor-input QoS (CameraInfo, poses, odometry): best effort, volatile, keep last ``depth``.
+
+    A best-effort subscription matches best-effort drivers (MAVROS's sensor-data QoS) and
+    reliable ones alike; a reliable one would never connect to the former.
+    """
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.VOLATILE,
+    )
 
 
 def image_qos(reliability: str, depth: int = 1) -> QoSProfile:
