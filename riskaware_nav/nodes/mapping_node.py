@@ -42,7 +42,7 @@ from riskaware_nav.maps.projection import (
 from riskaware_nav.msg import RiskCostMap  # type: ignore[attr-defined]  # generated, no __all__
 from riskaware_nav.nodes._main import run_node
 from riskaware_nav.nodes.cdr import occupancy_grid_cdr, read_risk_costmap, risk_costmap_cdr
-from riskaware_nav.nodes.messages import MAP_QOS, costmap_layer, sensor_qos, stamp_ns
+from riskaware_nav.nodes.messages import MAP_QOS, SensorSubscription, costmap_layer, stamp_ns
 from riskaware_nav.nodes.parameters import declare_table
 from riskaware_nav.nodes.tables import MAPPING_PARAMETERS, MAX_COST, area_problem
 
@@ -121,14 +121,10 @@ class MappingNode(Node):
             RiskCostMap, 'risk_costmap/full', self._on_frame, frames, raw=True
         )
         if self._value('pose_source') == 'pose':
-            self.create_subscription(
-                PoseStamped, 'uav/camera/pose', self._on_pose, sensor_qos(100)
-            )
+            SensorSubscription(self, PoseStamped, 'uav/camera/pose', self._on_pose, 100)
         else:
-            self.create_subscription(Odometry, 'uav/odom', self._on_odometry, sensor_qos(100))
-        self.create_subscription(
-            CameraInfo, 'uav/camera/camera_info', self._on_camera_info, sensor_qos()
-        )
+            SensorSubscription(self, Odometry, 'uav/odom', self._on_odometry, 100)
+        SensorSubscription(self, CameraInfo, 'uav/camera/camera_info', self._on_camera_info)
         self._publish_timer = self.create_timer(1.0 / self._value('publish_rate'), self._publish)
         self.create_timer(1.0, self._publish_diagnostics)
         self.add_post_set_parameters_callback(self._apply_parameters)

@@ -4,13 +4,15 @@
 
 from __future__ import annotations
 
-from typing import Any
+from collections import deque
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import MapMetaData, OccupancyGrid, Path
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -18,7 +20,7 @@ from rclpy.qos import (
     ReliabilityPolicy,
     qos_profile_sensor_data,
 )
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
@@ -31,6 +33,11 @@ from riskaware_nav.nodes.cdr import (
     occupancy_grid_cdr,
     risk_costmap_cdr,
 )
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from rclpy.node import Node
 
 #: Maps: reliable, transient local, keep last 1 (the map_server / Nav2 convention).
 MAP_QOS = QoSProfile(
@@ -53,6 +60,51 @@ def sensor_qos(depth: int = 10) -> QoSProfile:
         reliability=ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.VOLATILE,
     )
+
+
+class SensorSubscription:
+    """A sensor topic read from best-effort and reliable publishers alike, each message once.
+
+    A best-effort subscription (:func:`sensor_qos`) matches both kinds of publisher, but drops
+    what a publisher sends before the subscription has discovered it — a CameraInfo published
+    once, say. A second, reliable subscription gets those from reliable publishers (a
+    best-effort publisher does not match it, which is expected and not logged). A reliable
+    publisher's message then comes through both: the second copy, byte for byte one that came
+    through the other subscription and was passed on, is dropped.
+    """
+
+    def __init__(
+        self,
+        node: Node,
+        kind: type[Any],
+        topic: str,
+        callback: Callable[[Any], None],
+        depth: int = 10,
+    ) -> None:
+        self._callback = callback
+        # Messages passed on from each subscription whose copy has not come through the other.
+        self._unpaired: tuple[deque[bytes], deque[bytes]] = (
+            deque(maxlen=depth),
+            deque(maxlen=depth),
+        )
+        quiet = SubscriptionEventCallbacks(incompatible_qos=lambda _: None)
+        node.create_subscription(kind, topic, lambda msg: self._receive(msg, 0), sensor_qos(depth))
+        node.create_subscription(
+            kind,
+            topic,
+            lambda msg: self._receive(msg, 1),
+            QoSProfile(depth=depth),
+            event_callbacks=quiet,
+        )
+
+    def _receive(self, msg: Any, via: int) -> None:
+        data = serialize_message(msg)
+        other = self._unpaired[1 - via]
+        if data in other:  # the copy of a message already passed on
+            other.remove(data)
+            return
+        self._unpaired[via].append(data)
+        self._callback(msg)
 
 
 def image_qos(reliability: str, depth: int = 1) -> QoSProfile:

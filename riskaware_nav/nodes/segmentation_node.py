@@ -37,7 +37,7 @@ from riskaware_nav.nodes.cdr import (
 )
 from riskaware_nav.nodes.counts import Counts
 from riskaware_nav.nodes.latest_slot import LatestSlot
-from riskaware_nav.nodes.messages import MAP_QOS, image_msg, image_qos, sensor_qos
+from riskaware_nav.nodes.messages import MAP_QOS, SensorSubscription, image_msg, image_qos
 from riskaware_nav.nodes.parameter_spec import ParameterError
 from riskaware_nav.nodes.parameters import declare_table
 from riskaware_nav.nodes.tables import SEGMENTATION_PARAMETERS
@@ -129,9 +129,7 @@ class SegmentationNode(Node):
         self.create_subscription(
             CompressedImage, 'uav/camera/image_raw/compressed', self._on_compressed, qos
         )
-        self.create_subscription(
-            CameraInfo, 'uav/camera/camera_info', self._on_camera_info, sensor_qos()
-        )
+        SensorSubscription(self, CameraInfo, 'uav/camera/camera_info', self._on_camera_info)
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(
             f'ready: {self._value("method")}, {self._num_bootstraps_loaded} bootstrap members, '
