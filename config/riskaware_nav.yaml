@@ -56,7 +56,7 @@ planner_node:
 mapping_node:
   ros__parameters:
     fusion: bayesian             # latest | min_uncertainty (lowest V wins) | bayesian (start-up)
-    area_origin: [0.0, 0.0]      # map-frame (x, y) of the area's lower-left corner, m, finite (start-up)
+    area_origin: [0.0, 0.0]      # map-frame (x, y) of the area's lower-left corner, m, |x|, |y| <= 1e7 (start-up)
     area_size: [100.0, 100.0]    # [width, height] of the area, each 0.001..1e5 m (start-up)
     resolution: 0.2              # metres per fused cell, 0.001..1000 (start-up); area_size /
                                  # resolution: at most 50 000 000 cells (9 bytes a cell for latest
