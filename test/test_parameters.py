@@ -223,8 +223,9 @@ def test_evaluator_refusals_name_the_parameter_and_range(
         (
             'area_origin',
             [math.inf, 0.0],
-            'area_origin must be 2 values, each a finite number, in m',
+            r'area_origin must be 2 values, each a finite number in \[-1e\+07, 1e\+07\] m, got',
         ),
+        ('area_origin', [1e300, 1e300], r'in \[-1e\+07, 1e\+07\] m, got \[1e\+300, 1e\+300\]'),
         ('mount_translation', [0.0, 0.0], 'mount_translation must be 3 values'),
         ('mount_translation', [0.0, math.nan, 0.0], 'got'),
         ('mount_rotation', [1.0, 1.0, 0.0, 0.0], 'mount_rotation: .*norm 1.4142.*unit quaternion'),
