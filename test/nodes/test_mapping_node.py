@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -103,16 +102,62 @@ def diagnostics_of(arrays: list[DiagnosticArray]) -> dict[str, str]:
     return {}
 
 
+def count_of(diagnostics: list[DiagnosticArray], key: str) -> int:
+    """The node's last /diagnostics count of ``key`` (0 before the first)."""
+    return int(diagnostics_of(diagnostics).get(key, 0))
+
+
+def handled(diagnostics: list[DiagnosticArray]) -> int:
+    """Frames the node is done with: fused or skipped (a frame waiting for its pose is neither)."""
+    counts = diagnostics_of(diagnostics)
+    return sum(int(v) for k, v in counts.items() if k == 'fused' or k.startswith('skipped_'))
+
+
+def counted(
+    probe: Probe, node: NodeProcess, diagnostics: list[DiagnosticArray], key: str, n: int
+) -> None:
+    """Wait until /diagnostics counts at least ``n`` of ``key``: the node has handled them."""
+    probe.spin_until(lambda: count_of(diagnostics, key) >= n, 20, f'{n} {key} counted', node)
+
+
+def publish_counted(
+    probe: Probe,
+    node: NodeProcess,
+    diagnostics: list[DiagnosticArray],
+    publisher: Any,
+    msg: Any,
+    key: str,
+) -> None:
+    """Publish ``msg`` and wait until /diagnostics counts one more ``key`` (poses, say).
+
+    Every input before it must have been counted already (each is sent this way), so that
+    the last count read is the node's.
+    """
+    before = count_of(diagnostics, key)
+    publisher.publish(msg)
+    counted(probe, node, diagnostics, key, before + 1)
+
+
+def publish_handled(
+    probe: Probe, node: NodeProcess, diagnostics: list[DiagnosticArray], frames: Any, data: bytes
+) -> None:
+    """Publish a frame and wait until /diagnostics counts it fused or skipped."""
+    before = handled(diagnostics)
+    frames.publish(data)
+    probe.spin_until(
+        lambda: handled(diagnostics) > before, 20, f'frame {before + 1} fused or skipped', node
+    )
+
+
 def camera_inputs(probe: Probe, node: NodeProcess) -> tuple[Any, Any, list[DiagnosticArray]]:
-    """Publishers of frames and poses, matched, a sent CameraInfo, and the diagnostics."""
+    """Publishers of frames and poses, matched, a CameraInfo counted, and the diagnostics."""
     frames = probe.node.create_publisher(RiskCostMap, '/risk_costmap/full', MAP_QOS)
     poses = probe.node.create_publisher(PoseStamped, '/uav/camera/pose', 10)
     infos = probe.node.create_publisher(CameraInfo, '/uav/camera/camera_info', 1)
     diagnostics = probe.collect(DiagnosticArray, '/diagnostics')
     for publisher in (frames, poses, infos):
         probe.wait_for_subscriber(publisher, node)
-    infos.publish(camera_info(60, 80, 50.0))
-    probe.spin_for(0.3)
+    publish_counted(probe, node, diagnostics, infos, camera_info(60, 80, 50.0), 'camera_infos')
     return frames, poses, diagnostics
 
 
@@ -131,18 +176,16 @@ def test_bad_frames_are_skipped_and_counted_by_reason_and_good_ones_still_fuse(
         probe.wait_for_subscriber(publisher, node)
 
     def send(sec: float, pose: PoseStamped | None = None) -> None:
+        """The pose (once counted), then the frame, until /diagnostics counts it handled."""
         if pose is not None:
-            poses.publish(pose)
-            probe.spin_for(0.1)
-        frames.publish(frame_cdr(sec))
-        probe.spin_for(0.2)
+            publish_counted(probe, node, diagnostics, poses, pose, 'poses')
+        publish_handled(probe, node, diagnostics, frames, frame_cdr(sec))
 
     good = (20.0, 20.0, 30.0)
-    infos.publish(camera_info(60, 80, 0.0))  # zero focal length
-    probe.spin_for(0.3)
+    zero_focal = camera_info(60, 80, 0.0)
+    publish_counted(probe, node, diagnostics, infos, zero_focal, 'camera_infos')
     send(1, pose_msg(1, good, NORTH_UP))  # bad_camera_info
-    infos.publish(camera_info(60, 80, 50.0))
-    probe.spin_for(0.3)
+    publish_counted(probe, node, diagnostics, infos, camera_info(60, 80, 50.0), 'camera_infos')
     send(2, pose_msg(2, good, (math.nan, 0.0, 0.0, 1.0)))  # bad_pose: NaN
     send(3, pose_msg(3, good, (0.0, 0.0, 0.0, 2.0)))  # bad_pose: not a unit quaternion
     send(4, pose_msg(4, good, NORTH_UP))  # fused
@@ -152,11 +195,7 @@ def test_bad_frames_are_skipped_and_counted_by_reason_and_good_ones_still_fuse(
     send(11, pose_msg(11, (20.0, 25.0, 30.0), sky))  # no_ground
     send(20, pose_msg(20, (150.0, 150.0, 30.0), NORTH_UP))  # outside_area
 
-    def accounted() -> int:
-        counts = diagnostics_of(diagnostics)
-        return sum(int(v) for k, v in counts.items() if k == 'fused' or k.startswith('skipped_'))
-
-    probe.spin_until(lambda: accounted() == 8, 20, 'all 8 frames fused or skipped', node)
+    probe.spin_until(lambda: handled(diagnostics) == 8, 20, 'all 8 frames fused or skipped', node)
     probe.spin_until(lambda: bool(grids), 10, 'a fused map', node)
     counts = diagnostics_of(diagnostics)
     assert counts['fused'] == '1'
@@ -183,10 +222,10 @@ def test_a_frame_that_sees_no_cell_within_range_is_skipped_as_no_cells(
     # 10 m range's bounding box but beyond the range.
     ahead = tuple(quaternion_of(look_rotation(math.pi / 4, math.radians(53))))
     for sec, q in ((1, ahead), (2, NORTH_UP)):
-        poses.publish(pose_msg(sec, (20.0, 20.0, 30.0), q))
-        probe.spin_for(0.1)
-        frames.publish(frame_cdr(sec))
-        probe.spin_for(0.2)
+        publish_counted(
+            probe, node, diagnostics, poses, pose_msg(sec, (20.0, 20.0, 30.0), q), 'poses'
+        )
+        publish_handled(probe, node, diagnostics, frames, frame_cdr(sec))
     probe.spin_until(
         lambda: diagnostics_of(diagnostics).get('fused') == '1', 20, 'the nadir frame fused', node
     )
@@ -205,16 +244,15 @@ def test_odometry_with_the_default_mount_places_frames_like_a_nadir_camera_pose(
     odometry = probe.node.create_publisher(Odometry, '/uav/odom', 10)
     infos = probe.node.create_publisher(CameraInfo, '/uav/camera/camera_info', 1)
     grids = probe.collect(OccupancyGrid, '/fused/risk_costmap', MAP_QOS)
+    diagnostics = probe.collect(DiagnosticArray, '/diagnostics')
     for publisher in (frames, odometry, infos):
         probe.wait_for_subscriber(publisher, node)
-    infos.publish(camera_info(60, 80, 50.0))
+    publish_counted(probe, node, diagnostics, infos, camera_info(60, 80, 50.0), 'camera_infos')
     body = Odometry(header=header(4), child_frame_id='base_link')
     position = body.pose.pose.position
     position.x, position.y, position.z = 20.0, 20.0, 30.0
     body.pose.pose.orientation.z = body.pose.pose.orientation.w = math.sqrt(0.5)  # nose at +y
-    probe.spin_for(0.3)
-    odometry.publish(body)
-    probe.spin_for(0.2)
+    publish_counted(probe, node, diagnostics, odometry, body, 'poses')  # odometry counts as poses
     frames.publish(frame_cdr(4))
     probe.spin_until(lambda: bool(grids), 20, 'a fused map', node)
     values = grid_to_image(np.asarray(grids[-1].data), 80, 80)
@@ -273,8 +311,9 @@ def test_bad_parameters_are_refused_at_start_up_as_at_run_time_and_the_node_goes
     assert all(r.successful for r in results), results
     # The new pose_tolerance is applied: a frame 0.15 s from its pose (0.05 s at start-up) fuses.
     frames, poses, diagnostics = camera_inputs(probe, node)
-    poses.publish(pose_msg(1.0, (20.0, 20.0, 30.0), NORTH_UP))
-    probe.spin_for(0.1)
+    publish_counted(
+        probe, node, diagnostics, poses, pose_msg(1.0, (20.0, 20.0, 30.0), NORTH_UP), 'poses'
+    )
     frames.publish(frame_cdr(1.15))
     probe.spin_until(
         lambda: diagnostics_of(diagnostics).get('fused') == '1', 20, 'the frame fused', node
@@ -338,8 +377,8 @@ def test_the_graph_turns_a_replayed_flight_into_a_fused_map_and_a_long_plan(
     )
     diagnostics = probe.collect(DiagnosticArray, '/diagnostics')
     camera = flight.camera
-    infos.publish(camera_info(camera.height, camera.width, camera.fx))
-    probe.spin_for(0.3)
+    info = camera_info(camera.height, camera.width, camera.fx)
+    publish_counted(probe, mapping, diagnostics, infos, info, 'camera_infos')
     frames = list(read_frames(bag))
 
     def send(frame: Frame) -> None:
@@ -349,13 +388,13 @@ def test_the_graph_turns_a_replayed_flight_into_a_fused_map_and_a_long_plan(
         poses.publish(pose_msg(sec, (x, y, z), q))
         images.publish(image_msg(header(sec, 'camera_optical'), frame.image, 'rgb8'))
 
-    # Until segmentation_node → mapping_node is matched (DDS discovery), the first frame is
-    # sent again; then every frame, one at a time.
-    for _ in range(10):
-        send(frames[0])
-        probe.spin_for(1.5)
-        if int(diagnostics_of(diagnostics).get('received', 0)):
-            break
+    # The first frame, until mapping_node counts its map received: segmentation_node →
+    # mapping_node is matched (DDS discovery; the map is transient local, so it arrives once
+    # they are); then every frame, one at a time.
+    send(frames[0])
+    probe.spin_until(
+        lambda: count_of(diagnostics, 'received') >= 1, 60, 'the first map received', *nodes
+    )
     for count, frame in enumerate(frames, start=len(per_frame) + 1):
         send(frame)
         probe.spin_until(lambda n=count: len(per_frame) >= n, 30, f'frame {count}', *nodes)
@@ -392,22 +431,18 @@ def fused_when(
 
 
 def first_fused(probe: Probe, node: NodeProcess, inputs: tuple[Any, Any, Any]) -> dict[str, str]:
-    """Send a good pose and frame at 1 s until one is fused; the /diagnostics counts then.
+    """Send a good pose and (once it is counted) frame at 1 s; the /diagnostics once it is fused.
 
-    Sent again every 3 s: the CameraInfo that camera_inputs sent may not have arrived yet.
+    camera_inputs has had its CameraInfo counted: the frame is placed.
     """
     frames, poses, diagnostics = inputs
-    due = [0.0]
-
-    def fused() -> bool:
-        if time.monotonic() > due[0]:
-            due[0] = time.monotonic() + 3.0
-            poses.publish(pose_msg(1, (20.0, 20.0, 30.0), NORTH_UP))
-            probe.spin_for(0.1)
-            frames.publish(frame_cdr(1))
-        return diagnostics_of(diagnostics).get('fused') == '1'
-
-    probe.spin_until(fused, 30, 'the first frame fused', node)
+    publish_counted(
+        probe, node, diagnostics, poses, pose_msg(1, (20.0, 20.0, 30.0), NORTH_UP), 'poses'
+    )
+    frames.publish(frame_cdr(1))
+    probe.spin_until(
+        lambda: diagnostics_of(diagnostics).get('fused') == '1', 30, 'the first frame fused', node
+    )
     return diagnostics_of(diagnostics)
 
 
@@ -438,10 +473,9 @@ def test_a_frame_with_a_bad_risk_weight_or_class_costs_is_refused_and_the_map_ke
     good = (20.0, 20.0, 30.0)
 
     def send(sec: float, **fields: Any) -> None:
-        poses.publish(pose_msg(sec, good, NORTH_UP))
-        probe.spin_for(0.1)
-        frames.publish(frame_cdr(sec, **fields))
-        probe.spin_for(0.2)
+        """The pose (once counted), then the frame, until /diagnostics counts it handled."""
+        publish_counted(probe, node, diagnostics, poses, pose_msg(sec, good, NORTH_UP), 'poses')
+        publish_handled(probe, node, diagnostics, frames, frame_cdr(sec, **fields))
 
     first_fused(probe, node, inputs)
     bad, reason = BAD_FRAMES[field]
@@ -485,10 +519,9 @@ def test_poses_in_another_frame_or_with_bad_stamps_are_refused_and_jumps_still_c
     odom = pose_msg(3, good, NORTH_UP)
     odom.header.frame_id = 'odom'
     for msg in (future, unset, malformed, odom):
-        poses.publish(msg)
-        probe.spin_for(0.1)
-    poses.publish(pose_msg(1.1, (100.0, 20.0, 30.0), NORTH_UP))  # 80 m in 0.1 s
-    probe.spin_for(0.1)
+        publish_counted(probe, node, diagnostics, poses, msg, 'poses')
+    jump = pose_msg(1.1, (100.0, 20.0, 30.0), NORTH_UP)  # 80 m in 0.1 s
+    publish_counted(probe, node, diagnostics, poses, jump, 'poses')
     frames.publish(frame_cdr(1.1))
     probe.spin_until(
         lambda: diagnostics_of(diagnostics).get('skipped_pose_jump') == '1',
@@ -496,8 +529,7 @@ def test_poses_in_another_frame_or_with_bad_stamps_are_refused_and_jumps_still_c
         'the frame on the jump skipped',
         node,
     )
-    poses.publish(pose_msg(5, good, NORTH_UP))
-    probe.spin_for(0.1)
+    publish_counted(probe, node, diagnostics, poses, pose_msg(5, good, NORTH_UP), 'poses')
     frames.publish(frame_cdr(5))
     fused_when(probe, node, diagnostics, 2)
     counts = diagnostics_of(diagnostics)
