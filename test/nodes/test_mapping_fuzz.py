@@ -82,19 +82,25 @@ class Mapping:
         odometry.pose.pose.orientation.w = 1.0
         return odometry
 
+    def now(self) -> float:
+        return self.probe.node.get_clock().now().nanoseconds / 1e9
+
     def answers(self) -> None:
-        """A good pose and frame are still fused (sent again each 2 s until they are)."""
+        """A good pose and frame are still fused (sent again each 2 s until they are).
+
+        The frame goes once /diagnostics counts the pose received.
+        """
         fused = self.count('fused')
         resend = [0.0]
 
         def fused_again() -> bool:
-            now = self.probe.node.get_clock().now().nanoseconds / 1e9
-            if now > resend[0]:
-                resend[0] = now + 2.0
+            if self.now() > resend[0]:
                 self.sec += 1.0
+                poses = self.count('poses')
                 self.poses.publish(self.good_pose(self.sec))
-                self.probe.spin_for(0.05)
+                self.received('poses', poses)
                 self.frames.publish(frame_cdr(self.sec))
+                resend[0] = self.now() + 2.0
             return self.count('fused') > fused
 
         self.probe.spin_until(fused_again, 30, 'a good frame fused', self.node)
@@ -267,8 +273,9 @@ def test_fuzz_mapping_frames(
     msg.labels = np.resize(np.uint8(label), cells).tolist()
     msg.uncertainty = np.resize(np.float32(uncertainty), cells).tolist()
     if sec is None:
+        poses = mapping.count('poses')
         mapping.poses.publish(mapping.good_pose(mapping.sec + 0.5))
-        mapping.probe.spin_for(0.05)
+        mapping.received('poses', poses)
     else:
         msg.header.stamp.sec = sec
     data = serialize_message(msg)
