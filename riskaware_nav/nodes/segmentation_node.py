@@ -73,7 +73,7 @@ class SegmentationNode(Node):
     def __init__(self) -> None:
         super().__init__('segmentation_node')
         declare_table(self, SEGMENTATION_PARAMETERS, self._invalid)
-        self.counts = Counts(('received', 'processed', 'bad_input', 'errors'))
+        self.counts = Counts(('received', 'processed', 'bad_input', 'errors', 'camera_infos'))
         self._cancel_loading = threading.Event()
         # Every torch call of the node runs on the inference thread, which loads the models
         # too. Torch work on a second thread gives OpenMP a second thread pool, more pool
@@ -213,12 +213,14 @@ class SegmentationNode(Node):
         time.sleep(0)
 
     def _on_camera_info(self, msg: CameraInfo) -> None:
+        """Take a CameraInfo's focal length, or ignore a bad one; count either once handled."""
         fx = float(msg.k[0])
-        if not (MIN_FOCAL_PX <= fx <= MAX_FOCAL_PX and msg.width > 0):
+        if MIN_FOCAL_PX <= fx <= MAX_FOCAL_PX and msg.width > 0:
+            self._focal_px = (fx, int(msg.width))
+        else:
             text = f'ignoring CameraInfo with fx={fx} and width={msg.width}'
             self._bad_input('camera_info', text, text)
-            return
-        self._focal_px = (fx, int(msg.width))
+        self.counts.add('camera_infos')
 
     def _bad_input(self, kind: str, reason: object, text: str) -> None:
         """Count a bad input by kind; log it unless its reason was logged in the last 2 s."""

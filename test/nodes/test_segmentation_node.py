@@ -103,6 +103,14 @@ class Graph:
         return list(response.results)
 
 
+def segmentation_counts(diagnostics: list[DiagnosticArray]) -> dict[str, int]:
+    """The counts of the last segmentation_node status received ({} before the first)."""
+    statuses = [s for d in diagnostics for s in d.status if s.name.endswith('segmentation_node')]
+    if not statuses:
+        return {}
+    return {kv.key: int(kv.value) for kv in statuses[-1].values if kv.key != 'inference_ms'}
+
+
 def start(processes: Processes, params: Path) -> NodeProcess:
     return processes.ros2_run('segmentation_node', '--ros-args', '--params-file', str(params))
 
@@ -268,8 +276,13 @@ def test_debug_images_when_subscribed(
         'overlay': 'rgb8',
     }
     received = {t: probe.collect(Image, f'/segmentation/{t}') for t in topics}
-    probe.spin_for(1.0)
-    graph.result(lambda: graph.images.publish(image_msg(scene(), 'rgb8', 1)), 1)
+    # The node publishes a frame's debug images to the subscribers it has matched by then
+    # (DDS discovery, which the probe cannot see from its side): a frame, and once its map
+    # is back another, until every topic has had an image.
+    for sec in range(1, 11):
+        graph.result(lambda s=sec: graph.images.publish(image_msg(scene(), 'rgb8', s)), sec)
+        if all(received.values()):
+            break
     for topic, encoding in topics.items():
         msg = probe.wait_for_messages(received[topic], 1, graph.node)[0]
         assert (msg.encoding, msg.height, msg.width) == (encoding, 48, 64), topic
@@ -317,16 +330,23 @@ def test_a_burst_of_frames_is_dropped_to_the_newest_and_counted(
         graph.images.publish(msg)
 
     def counts() -> dict[str, int]:
-        latest = [s for d in diagnostics for s in d.status if s.name.endswith('segmentation_node')]
-        return {kv.key: int(kv.value) for kv in latest[-1].values if kv.key != 'inference_ms'}
+        return segmentation_counts(diagnostics[seen:])
 
     def settled() -> bool:
-        if not diagnostics:
+        if len(diagnostics) <= seen:
             return False
         c = counts()
         return c['received'] >= 2 and c['processed'] + c['dropped'] == c['received']
 
-    probe.spin_for(5.0)
+    # The newest frame is never dropped (keep last, here and in the node's slot): once its map
+    # is back, every frame that reaches the node has; a /diagnostics after that counts them all.
+    probe.spin_until(
+        lambda: any(m.header.stamp.sec == len(frames) for m in graph.maps),
+        60,
+        'the map of the last frame',
+        graph.node,
+    )
+    seen = len(diagnostics)
     probe.spin_until(settled, 60, 'every frame processed or counted as dropped', graph.node)
     assert counts()['dropped'] >= 1, counts()
     stamps = [m.header.stamp.sec for m in graph.maps]
@@ -349,12 +369,18 @@ def test_resolution_from_camera_info_and_altitude_and_remapped_topics(
         'uav/camera/camera_info:=/drone/info',
     )
     graph = Graph(probe, node)
+    diagnostics = probe.collect(DiagnosticArray, '/diagnostics')
     info_pub = probe.node.create_publisher(CameraInfo, '/drone/info', 1)
     probe.wait_for_subscriber(info_pub, node)
     info = CameraInfo(width=128, height=96)
     info.k[0] = 200.0  # fx for a 128-px-wide image: 100 px at our 64-px width
     info_pub.publish(info)
-    probe.spin_for(0.5)
+    probe.spin_until(
+        lambda: segmentation_counts(diagnostics).get('camera_infos', 0) >= 1,
+        20,
+        'the CameraInfo counted',
+        node,
+    )
     m = graph.result(lambda: graph.images.publish(image_msg(scene(), 'rgb8', 1)), 1)
     assert (m.info.height, m.info.width) == (24, 32)
     # ground sample distance 20 m / 100 px = 0.2 m per image pixel; a map cell is 2 pixels
