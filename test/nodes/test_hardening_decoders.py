@@ -109,13 +109,15 @@ def test_planner_node_refuses_a_zlib_bomb_and_plans_on_the_next_map(
     goal.header.frame_id = 'map'
     goal.pose.position.x, goal.pose.position.y = cell_centre(GEOMETRY, 2, 27)
     goal.pose.orientation.w = 1.0
-
-    def planned() -> bool:
-        goals.publish(goal)
-        probe.spin_for(0.2)
-        return any(p.header.stamp.sec == 2 for p in paths)
-
-    probe.spin_until(planned, 20, 'a plan on the good map after the bomb', node)
+    # One goal: the planner plans when the goal comes and again when a map comes after it,
+    # so whichever of map 2 and the goal arrives last brings the plan on map 2.
+    goals.publish(goal)
+    probe.spin_until(
+        lambda: any(p.header.stamp.sec == 2 for p in paths),
+        20,
+        'a plan on the good map after the bomb',
+        node,
+    )
     (line,) = [line for line in node.output.splitlines() if 'CompactRiskCostMap' in line]
     assert 'labels inflates to more than 30 × 20 cells' in line
 
@@ -225,8 +227,15 @@ def test_every_skipped_frame_s_reason_reaches_the_log_with_a_count(
     assert '60000×60000' in out
 
     def repeated() -> bool:
+        """Send the frame again, once the last one is counted, until the count is logged."""
+        bad = diagnostic_counts(diagnostics).get('bad_input_image', 0)
         graph.images.publish(wrong_encoding)  # the same reason: counted, logged once per 2 s
-        probe.spin_for(0.1)
+        probe.spin_until(
+            lambda: diagnostic_counts(diagnostics).get('bad_input_image', 0) > bad,
+            10,
+            'the repeated frame counted',
+            graph.node,
+        )
         return 'more like it not logged)' in graph.node.output
 
     probe.spin_until(repeated, 20, 'a repeated reason logged with its count', graph.node)
