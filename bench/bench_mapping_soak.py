@@ -102,7 +102,9 @@ def main() -> int:
     info = CameraInfo(header=header(1, 'camera_optical'), height=HEIGHT, width=WIDTH)
     info.k = [FOCAL, 0.0, (WIDTH - 1) / 2, 0.0, FOCAL, (HEIGHT - 1) / 2, 0.0, 0.0, 1.0]
     infos.publish(info)
-    probe.spin_for(0.5)
+    probe.spin_until(
+        lambda: int(counts(diagnostics).get('camera_infos', 0)) >= 1, 20, 'the CameraInfo', node
+    )
 
     rng = np.random.default_rng(0)
     labels = rng.integers(0, len(AEROSCAPES_CLASSES), (HEIGHT, WIDTH)).astype(np.uint8)
@@ -155,7 +157,9 @@ def main() -> int:
             if elapsed >= 60 * minute:
                 report(elapsed)
                 minute += 1
-            probe.spin_for(max(0.0, started + sent * period - time.monotonic()))
+            # Until the next frame's time (--rate Hz); the node is checked below.
+            due = started + sent * period
+            probe.spin_until(lambda d=due: time.monotonic() >= d, period + 1, 'the next frame')
             if not node.alive():
                 print(f'mapping_node exited:\n{node.output}', file=sys.stderr)
                 return 1

@@ -118,12 +118,6 @@ class Probe:
                     raise AssertionError(f'{node.executable} exited early:\n{node.output}')
             rclpy.spin_once(self.node, timeout_sec=0.05)
 
-    def spin_for(self, seconds: float) -> None:
-        """Spin the probe for a while (lets DDS deliver)."""
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            rclpy.spin_once(self.node, timeout_sec=0.05)
-
     def wait_for_subscriber(
         self, publisher: Any, *nodes: NodeProcess, timeout: float = 20.0
     ) -> None:
