@@ -21,6 +21,7 @@ from test_mapping_node import (
     header,
     mapping_params,
     pose_msg,
+    publish_counted,
 )
 
 from riskaware_nav.maps.grid import MapGeometry
@@ -76,8 +77,13 @@ def test_frames_on_refused_poses_do_not_grow_the_node(
     diagnostics = probe.collect(DiagnosticArray, '/diagnostics')
     for publisher in (frames, poses, infos):
         probe.wait_for_subscriber(publisher, node)
-    infos.publish(camera_info(HEIGHT, WIDTH, 150.0))
-    poses.publish(pose_msg(100.0, (20.0, 20.0, 30.0), NORTH_UP))  # the one accepted pose
+    publish_counted(
+        probe, node, diagnostics, infos, camera_info(HEIGHT, WIDTH, 150.0), 'camera_infos'
+    )
+    # The one accepted pose, taken before the jumps (else the first jump would be the reference).
+    publish_counted(
+        probe, node, diagnostics, poses, pose_msg(100.0, (20.0, 20.0, 30.0), NORTH_UP), 'poses'
+    )
     sent = [0]
     started = time.monotonic()
 
