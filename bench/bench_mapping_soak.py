@@ -34,33 +34,16 @@ from riskaware_nav.nodes.messages import MAP_QOS
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
-from ros_harness import NodeProcess, Probe
+from ros_harness import NodeProcess, Probe, diagnostics_of, rss_mb
 
 HEIGHT, WIDTH, FOCAL, ALTITUDE = 360, 480, 400.0, 40.0
 SPEED, LEG = 5.0, 12.0  # m/s, s: a leg of 60 m, then a jump back to its start
-
-
-def rss_mb(pid: int) -> float:
-    """Resident set size of a process, MB."""
-    for line in Path(f'/proc/{pid}/status').read_text().splitlines():
-        if line.startswith('VmRSS:'):
-            return int(line.split()[1]) / 1024
-    raise RuntimeError(f'no VmRSS for process {pid}')
 
 
 def header(stamp_ns: int, frame_id: str = 'map') -> Header:
     h = Header(frame_id=frame_id)
     h.stamp.sec, h.stamp.nanosec = divmod(stamp_ns, 10**9)
     return h
-
-
-def counts(arrays: list[DiagnosticArray]) -> dict[str, str]:
-    """The mapping node's last /diagnostics key-values."""
-    for array in reversed(arrays):
-        for status in array.status:
-            if status.name == 'riskaware_nav: mapping_node':
-                return {kv.key: kv.value for kv in status.values}
-    return {}
 
 
 def main() -> int:
@@ -103,7 +86,10 @@ def main() -> int:
     info.k = [FOCAL, 0.0, (WIDTH - 1) / 2, 0.0, FOCAL, (HEIGHT - 1) / 2, 0.0, 0.0, 1.0]
     infos.publish(info)
     probe.spin_until(
-        lambda: int(counts(diagnostics).get('camera_infos', 0)) >= 1, 20, 'the CameraInfo', node
+        lambda: int(diagnostics_of(diagnostics).get('camera_infos', 0)) >= 1,
+        20,
+        'the CameraInfo',
+        node,
     )
 
     rng = np.random.default_rng(0)
@@ -118,7 +104,7 @@ def main() -> int:
     sent, minute = 0, 1
 
     def report(elapsed: float) -> None:
-        c = counts(diagnostics)
+        c = diagnostics_of(diagnostics)
         print(
             f'minute {elapsed / 60:.0f}: RSS {rss_mb(node.process.pid):.1f} MB, {sent} frames '
             f'sent ({sent / elapsed:.1f} Hz), {c.get("received")} received, '

@@ -50,6 +50,23 @@ def ros_env() -> dict[str, str]:
     return env
 
 
+def rss_mb(pid: int) -> float:
+    """Resident set size of a process, MB."""
+    for line in Path(f'/proc/{pid}/status').read_text().splitlines():
+        if line.startswith('VmRSS:'):
+            return int(line.split()[1]) / 1024
+    raise RuntimeError(f'no VmRSS for process {pid}')
+
+
+def diagnostics_of(arrays: list[Any], node: str = 'mapping_node') -> dict[str, str]:
+    """The key-values of ``node``'s last status in received /diagnostics arrays ({} before)."""
+    for array in reversed(arrays):
+        for status in array.status:
+            if status.name == f'riskaware_nav: {node}':
+                return {kv.key: kv.value for kv in status.values}
+    return {}
+
+
 class NodeProcess:
     """A process of the graph; its stdout and stderr go to a log file."""
 

@@ -33,7 +33,7 @@ from riskaware_nav.synthesis.flight import (
     read_flight,
     write_flight_bag,
 )
-from ros_harness import NodeProcess, Probe, Processes
+from ros_harness import NodeProcess, Probe, Processes, diagnostics_of
 
 NORTH_UP = (1.0, 0.0, 0.0, 0.0)  # a nadir camera, image top towards map +y
 
@@ -92,14 +92,6 @@ def mapping_params(tmp_path: Path, **extra: object) -> Path:
     path = tmp_path / 'mapping_node.yaml'
     path.write_text(yaml.safe_dump({'mapping_node': {'ros__parameters': params}}))
     return path
-
-
-def diagnostics_of(arrays: list[DiagnosticArray]) -> dict[str, str]:
-    for array in reversed(arrays):
-        for status in array.status:
-            if status.name == 'riskaware_nav: mapping_node':
-                return {kv.key: kv.value for kv in status.values}
-    return {}
 
 
 def count_of(diagnostics: list[DiagnosticArray], key: str) -> int:

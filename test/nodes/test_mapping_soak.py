@@ -28,20 +28,13 @@ from riskaware_nav.maps.grid import MapGeometry
 from riskaware_nav.nodes.cdr import risk_costmap_cdr
 from riskaware_nav.nodes.messages import MAP_QOS
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
-from ros_harness import Probe, Processes
+from ros_harness import Probe, Processes, rss_mb
 
 HEIGHT, WIDTH = 180, 240
 RATE = 20.0
 WARM_UP, MEASURED = 40, 200
 """Frames skipped before the first RSS reading, and between it and the last."""
 MAX_GROWTH_MB = 50.0
-
-
-def rss_mb(pid: int) -> float:
-    for line in Path(f'/proc/{pid}/status').read_text().splitlines():
-        if line.startswith('VmRSS:'):
-            return int(line.split()[1]) / 1024
-    raise AssertionError(f'no VmRSS for process {pid}')
 
 
 def big_frame(sec: float) -> bytes:
