@@ -4,6 +4,7 @@ project(riskaware_nav C CXX)
 find_package(ament_cmake REQUIRED)
 find_package(ament_cmake_python REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
+find_package(builtin_interfaces REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(nav_msgs REQUIRED)
 find_package(geometry_msgs REQUIRED)
@@ -31,8 +32,9 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/RiskCostMap.msg"
   "msg/CompactRiskCostMap.msg"
   "msg/MethodResult.msg"
+  "msg/SkippedFrame.msg"
   "msg/EvaluationSummary.msg"
-  DEPENDENCIES std_msgs nav_msgs geometry_msgs
+  DEPENDENCIES builtin_interfaces std_msgs nav_msgs geometry_msgs
 )
 
 # Second part of the workaround: with the venv inside this checkout, the numpy include path

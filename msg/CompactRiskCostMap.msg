@@ -5,21 +5,40 @@
 # image's bottom row), compressed as `compression` says. V is quantised: its cells are within
 # uncertainty_step / 2 of the segmentation node's, so each cost is within
 # risk_weight * uncertainty_step / 2 of /risk_costmap/full's; labels and class costs are exact.
+# method, uncertainty_measure and the unit of V per measure are RiskCostMap's (see there):
+# cost units (cost_std, max_prob), cost units squared (cost_variance), nats (entropy,
+# mutual_information).
+
+string METHOD_DETERMINISTIC="deterministic"  # one pass, dropout off
+string METHOD_DROPOUT="dropout"              # MC dropout, T passes
+string METHOD_BOOTSTRAP="bootstrap"          # K bootstrap ensemble members
+string METHOD_COMBINED="combined"            # dropout and bootstrap, the larger V
+
+string MEASURE_COST_STD="cost_std"                      # the paper's V; cost units
+string MEASURE_COST_VARIANCE="cost_variance"            # cost units squared
+string MEASURE_ENTROPY="entropy"                        # nats
+string MEASURE_MUTUAL_INFORMATION="mutual_information"  # nats
+string MEASURE_MAX_PROB="max_prob"                      # cost units
+
+string COMPRESSION_ZLIB="zlib"  # each layer zlib-compressed (level 1)
+string COMPRESSION_NONE="none"  # the layers' bytes as they are
 
 std_msgs/Header header          # stamp of the source image; frame_id of the map
 nav_msgs/MapMetaData info       # resolution (m/cell), width, height, origin
 
-string method                   # deterministic | dropout | bootstrap | combined | ground_truth
-string uncertainty_measure      # cost_std (the paper's) | entropy | mutual_information | cost_variance
-uint16 num_samples              # T: stochastic passes or ensemble members used
+string method                   # a METHOD_* value
+string uncertainty_measure      # a MEASURE_* value: the unit of V
+uint16 num_samples              # stochastic outputs used: T, K or T + K (combined); 1 for
+                                # deterministic
 float32 risk_weight             # lambda in C = L + lambda * V
 
 string[] class_names            # class index -> name
 float32[] class_costs           # class index -> traversal cost L (+inf = not traversable)
 
-string compression              # zlib | none: how labels and uncertainty are packed
+string compression              # a COMPRESSION_* value: how labels and uncertainty are packed
 uint8[] labels                  # predicted class index per cell
-float32 uncertainty_step        # V per quantisation step (max V / 255 of this map; 0 = V is 0)
+float32 uncertainty_step        # V per quantisation step, in V's unit (max V / 255 of this map;
+                                # 0 = V is 0)
 uint8[] uncertainty             # round(V / uncertainty_step) per cell, uint8, each row
                                 # delta-coded: a cell holds its value minus its left neighbour's
                                 # (the first cell of a row: its value), modulo 256

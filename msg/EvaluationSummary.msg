@@ -5,5 +5,5 @@ string bag                      # path of the replayed bag
 uint32 frames_total
 uint32 frames_evaluated
 uint32 frames_skipped
-string[] skipped_reasons        # one "index stamp: reason" line per skipped frame
+SkippedFrame[] skipped          # each skipped frame with its reason
 MethodResult[] results

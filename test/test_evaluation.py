@@ -267,7 +267,10 @@ def test_ground_truth_method_has_exactly_zero_surprise_and_every_frame_is_listed
     assert summary.mean_surprise == 0.0 and summary.paths == 12 and summary.failed_paths == 0
     assert all(r.result.surprise == 0.0 for r in evaluation.records)
     assert evaluation.frames.total == 5 and evaluation.frames.evaluated == 3
-    assert [(s.index, s.stamp_ns) for s in evaluation.frames.skipped] == [(3, 20), (4, 21)]
+    assert [(s.index, s.stamp_ns, s.cause) for s in evaluation.frames.skipped] == [
+        (3, 20, 'unusable_frame'),
+        (4, 21, 'unusable_frame'),
+    ]
     account, prepared = prepare_frames(bag, config)  # the node's way: the same frames and pairs
     assert account == evaluation.frames
     starts = {(r.frame_index, r.result.pair): r.result.start for r in evaluation.records}
@@ -517,7 +520,9 @@ def test_the_loop_plans_controls_on_their_own_uncertainty_with_the_injected_plan
     evaluation = run_evaluation(bag, account, frames, config, source, planner)
     assert source.ground_truth_frames == [0, 1, 2]
     assert [i for i, _ in source.requests] == [0, 1, 2]  # one request: dropout λ=2 T=2
-    assert [s.reason for s in evaluation.frames.skipped] == ['no answer for frame 2']
+    assert [(s.cause, s.reason) for s in evaluation.frames.skipped] == [
+        ('no_map', 'no answer for frame 2')
+    ]
     assert evaluation.frames.evaluated == 2
     assert {r.frame_index for r in evaluation.records} == {0, 1}
     # ground truth: 3 frames; placebo, constant, oracle: 2 frames each (dropout: its own plan)

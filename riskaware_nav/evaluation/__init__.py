@@ -23,6 +23,7 @@ from riskaware_nav.evaluation.experiments import (
 )
 from riskaware_nav.evaluation.flight import FlightEvaluation, FusedResult, evaluate_flight
 from riskaware_nav.evaluation.frames import (
+    SKIP_CAUSES,
     Evaluation,
     FrameAccount,
     FrameSegmentation,
@@ -94,6 +95,7 @@ __all__ = [
     'REFERENCE',
     'RISK_WEIGHTS',
     'SAMPLES',
+    'SKIP_CAUSES',
     'STOCHASTIC',
     'SURPRISE_DEFINITIONS',
     'Calibration',

@@ -142,7 +142,7 @@ def evaluate_flight(
         account.total += 1
         if frame.skip_reason is not None or frame.image is None or frame.labels is None:
             account.skipped.append(
-                SkippedFrame(frame.index, frame.stamp_ns, str(frame.skip_reason))
+                SkippedFrame(frame.index, frame.stamp_ns, 'unusable_frame', str(frame.skip_reason))
             )
             continue
         assert frame.stamp_ns is not None
@@ -175,7 +175,9 @@ def evaluate_flight(
             )
             projected = time.perf_counter() - start
         except (ProjectionError, ValueError) as exc:
-            account.skipped.append(SkippedFrame(frame.index, frame.stamp_ns, str(exc)))
+            account.skipped.append(
+                SkippedFrame(frame.index, frame.stamp_ns, 'no_projection', str(exc))
+            )
             continue
         seen_rows, seen_cols = (
             np.nonzero(projection.valid.any(axis=1))[0],

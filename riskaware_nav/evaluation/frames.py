@@ -23,6 +23,7 @@ if TYPE_CHECKING:
     from riskaware_nav.io.bags import Frame
 
 __all__ = [
+    'SKIP_CAUSES',
     'Evaluation',
     'FrameAccount',
     'FrameSegmentation',
@@ -49,12 +50,19 @@ class FrameSegmentation(NamedTuple):
     """Time the segmentation took."""
 
 
+SKIP_CAUSES = ('unusable_frame', 'unusable_labels', 'no_map', 'no_projection')
+"""Why a frame is skipped: the bag's image or labels are missing or unreadable; the labels give
+no ground-truth cost map or start/goal pairs; the map source gave no map; (flights) the frame
+could not be projected."""
+
+
 @dataclass(frozen=True)
 class SkippedFrame:
-    """A frame of the bag that was not evaluated, and why."""
+    """A frame of the bag that was not evaluated: one of :data:`SKIP_CAUSES`, and the reason."""
 
     index: int
     stamp_ns: int | None
+    cause: str
     reason: str
 
 
@@ -108,7 +116,7 @@ class PreparedFrame:
 def prepare_frame(frame: Frame, config: EvaluationConfig) -> PreparedFrame | SkippedFrame:
     """Return a bag frame ready to evaluate, or why it cannot be evaluated."""
     if frame.skip_reason is not None or frame.image is None or frame.labels is None:
-        return SkippedFrame(frame.index, frame.stamp_ns, str(frame.skip_reason))
+        return SkippedFrame(frame.index, frame.stamp_ns, 'unusable_frame', str(frame.skip_reason))
     assert frame.stamp_ns is not None
     class_costs = np.asarray(config.class_costs, dtype=np.float32)
     try:
@@ -122,7 +130,7 @@ def prepare_frame(frame: Frame, config: EvaluationConfig) -> PreparedFrame | Ski
             non_traversable=config.non_traversable,
         )
     except EvaluationError as exc:
-        return SkippedFrame(frame.index, frame.stamp_ns, str(exc))
+        return SkippedFrame(frame.index, frame.stamp_ns, 'unusable_labels', str(exc))
     return PreparedFrame(frame.index, frame.stamp_ns, frame.image, frame.labels, gt_cost, pairs)
 
 

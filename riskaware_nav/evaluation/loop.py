@@ -257,7 +257,9 @@ def run_evaluation(
             answer = source.segment(frame, request)
             bar.update()
             if isinstance(answer, str):
-                failed.setdefault(frame.index, SkippedFrame(frame.index, frame.stamp_ns, answer))
+                failed.setdefault(
+                    frame.index, SkippedFrame(frame.index, frame.stamp_ns, 'no_map', answer)
+                )
                 answers.append(None)
                 continue
             answers.append(answer)

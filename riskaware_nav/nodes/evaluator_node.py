@@ -37,6 +37,7 @@ from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
 from riskaware_nav.evaluation import (
+    SKIP_CAUSES,
     Evaluation,
     EvaluationConfig,
     FrameSegmentation,
@@ -54,6 +55,7 @@ from riskaware_nav.msg import (  # type: ignore[attr-defined]  # generated, no _
     MethodResult,
     RiskCostMap,
 )
+from riskaware_nav.msg import SkippedFrame as SkippedFrameMsg  # type: ignore[attr-defined]
 from riskaware_nav.nodes._main import run_node
 from riskaware_nav.nodes.cdr import read_image
 from riskaware_nav.nodes.messages import (
@@ -81,6 +83,11 @@ of subscribers that started with it (DDS discovery takes up to a second or so on
 
 
 RCLError = rclpy_implementation.RCLError
+
+SKIP_REASONS: dict[str, int] = {
+    cause: getattr(SkippedFrameMsg, f'REASON_{cause.upper()}') for cause in SKIP_CAUSES
+}
+"""SkippedFrame's reason code of each cause the evaluation reports."""
 
 
 class _Logger(Protocol):
@@ -284,8 +291,8 @@ class EvaluatorNode(Node):
         msg = risk_costmap_msg(
             header,
             MapGeometry(height, width, 1.0, 0.0, 0.0),
-            method='ground_truth',
-            measure='none',
+            method=RiskCostMap.METHOD_GROUND_TRUTH,
+            measure=RiskCostMap.MEASURE_NONE,
             num_samples=0,
             risk_weight=0.0,
             class_cost=cost,
@@ -390,15 +397,26 @@ def _summary_msg(evaluation: Evaluation, stamp: Any) -> EvaluationSummary:
     msg.frames_total = evaluation.frames.total
     msg.frames_evaluated = evaluation.frames.evaluated
     msg.frames_skipped = len(evaluation.frames.skipped)
-    msg.skipped_reasons = [
-        f'{s.index} {s.stamp_ns}: {s.reason}' for s in evaluation.frames.skipped
-    ]
+    for skipped in evaluation.frames.skipped:
+        entry = SkippedFrameMsg(  # type: ignore[no-untyped-call]
+            index=skipped.index, reason=SKIP_REASONS[skipped.cause], detail=skipped.reason
+        )
+        entry.stamp.sec, entry.stamp.nanosec = divmod(skipped.stamp_ns or 0, 1_000_000_000)
+        msg.skipped.append(entry)
     for s in evaluation.summaries:
+        setting = s.setting
         msg.results.append(
             MethodResult(  # type: ignore[no-untyped-call]
-                method=f'{s.method}/{s.setting.base}' if s.setting.base else s.method,
+                method=setting.base or setting.method,
+                control=setting.method if setting.base else MethodResult.CONTROL_NONE,
+                uncertainty_measure=(
+                    MethodResult.MEASURE_NONE
+                    if setting.method == MethodResult.METHOD_GROUND_TRUTH
+                    else setting.measure
+                ),
                 risk_weight=s.risk_weight,
-                num_samples=s.samples,
+                num_samples=s.num_samples,
+                num_bootstraps=s.num_bootstraps,
                 mean_expected_cost=s.mean_expected_cost,
                 mean_actual_cost=s.mean_actual_cost,
                 mean_surprise=s.mean_surprise,

@@ -14,7 +14,7 @@ from typing import Any
 import pytest
 import yaml
 from rcl_interfaces.srv import DescribeParameters
-from riskaware_nav.msg import EvaluationSummary, RiskCostMap
+from riskaware_nav.msg import EvaluationSummary, MethodResult, RiskCostMap, SkippedFrame
 from test_hardening import refusal_at_start_up, set_parameters
 
 from riskaware_nav.io.bags import LabelledImage, write_bag
@@ -101,8 +101,12 @@ def test_the_node_and_the_command_write_the_same_report_for_the_same_bag_and_see
     graph = json.loads((out / 'report.json').read_text())
     assert graph['frames']['total'] == 3 and graph['frames']['evaluated'] == 3
     probe.spin_until(lambda: bool(ground_truth), 10.0, 'a ground-truth map')
-    assert {m.method for m in ground_truth} == {'ground_truth'}
-    assert all(m.method != 'ground_truth' for m in live)  # never on the live topic
+    assert {(m.method, m.uncertainty_measure) for m in ground_truth} == {
+        (RiskCostMap.METHOD_GROUND_TRUTH, RiskCostMap.MEASURE_NONE)
+    }
+    assert all(
+        m.method != RiskCostMap.METHOD_GROUND_TRUTH for m in live
+    )  # never on the live topic
     assert all(math.isinf(m.class_costs[AEROSCAPES_CLASSES.index('Car')]) for m in live)
 
     offline = tmp_path / 'offline'
@@ -141,6 +145,26 @@ def test_the_node_and_the_command_write_the_same_report_for_the_same_bag_and_see
     }
     summary = summaries[0]
     assert summary.frames_evaluated == 3 and len(summary.results) == len(graph['results'])
+    # A control's row: its base method and the control, each a constant of MethodResult.
+    for row, result in zip(summary.results, graph['results'], strict=True):
+        assert row.method == (result['base'] or result['method'])
+        assert row.control == (result['method'] if result['base'] else MethodResult.CONTROL_NONE)
+        assert row.uncertainty_measure == (result['measure'] or MethodResult.MEASURE_NONE)
+        assert (row.num_samples, row.num_bootstraps) == (
+            result['num_samples'],
+            result['num_bootstraps'],
+        )
+    rows = {(r.method, r.control, r.num_samples, r.num_bootstraps) for r in summary.results}
+    assert {
+        (MethodResult.METHOD_GROUND_TRUTH, MethodResult.CONTROL_NONE, 0, 0),
+        (MethodResult.METHOD_MAX_PROB, MethodResult.CONTROL_NONE, 0, 0),
+        (MethodResult.METHOD_DROPOUT, MethodResult.CONTROL_NONE, 2, 0),
+        (MethodResult.METHOD_DROPOUT, MethodResult.CONTROL_PLACEBO, 2, 0),
+        (MethodResult.METHOD_BOOTSTRAP, MethodResult.CONTROL_ORACLE, 0, 2),
+        (MethodResult.METHOD_BOOTSTRAP, MethodResult.CONTROL_CONSTANT, 0, 2),
+    } <= rows
+    kappa0 = [r for r in summary.results if r.method == 'dropout' and r.risk_weight == 0]
+    assert len(kappa0) == 1 and kappa0[0].control == MethodResult.CONTROL_NONE
 
 
 def test_the_node_refuses_maps_made_with_other_settings(
@@ -162,6 +186,7 @@ def test_the_node_refuses_maps_made_with_other_settings(
     )
     planner = processes.ros2_run('planner_node', '--ros-args', '-p', 'map_source:=auto')
     probe.wait_for_node('segmentation_node', seg, planner)
+    summaries = probe.collect(EvaluationSummary, '/evaluation/summary', MAP_QOS)
     out = tmp_path / 'graph'
     evaluator = processes.ros2_run(
         'evaluator_node',
@@ -182,8 +207,16 @@ def test_the_node_refuses_maps_made_with_other_settings(
     assert all('no cost map made with dropout λ=8 T=2' in r for r in reasons)
     assert 'refused 2 made with T/K 3 (wanted 2)' in reasons[1]  # sent twice
     assert report['results'][0]['paths'] == 0
+    # The summary lists them too: index, stamp, the reason code and the reason in words.
+    probe.spin_until(lambda: bool(summaries), 10, 'the evaluation summary', seg, planner)
+    skipped = summaries[0].skipped
+    assert [s.reason for s in skipped] == [SkippedFrame.REASON_NO_MAP] * 3
+    assert [s.detail for s in skipped] == reasons
+    assert [(s.index, s.stamp.sec * 10**9 + s.stamp.nanosec) for s in skipped] == [
+        (s['index'], s['stamp']) for s in report['frames']['skipped']
+    ]
     for node in (seg, planner, impostor):
-        assert node.alive, node.output
+        assert node.alive(), node.output
 
 
 def test_a_bag_without_images_is_a_clear_error(tmp_path: Path) -> None:
