@@ -34,6 +34,8 @@ segmentation_node:
     max_image_pixels: 16777216   # bigger frames (w x h, from the PNG/JPEG header) are skipped
     max_inference_time: 5.0      # s; a longer inference: /diagnostics WARN (done), ERROR (running)
     compact_compression: zlib    # zlib | none: the layers of /risk_costmap/compact (run-time)
+    diagnostics_window: 10.0     # s, 2..86400: a bad input or error keeps /diagnostics WARN this
+                                 # long (the counts in it stay cumulative)
 
 planner_node:
   ros__parameters:
@@ -73,6 +75,7 @@ mapping_node:
     publish_rate: 1.0            # Hz, 0.001..100, fused maps (only when a frame was fused)
     unknown_cost: -1.0           # cost of never-seen cells in /fused/risk_costmap/full; < 0 = +inf, else >= 0.001
     occupancy_max_cost: 250.0    # cost C published as 99 in /fused/risk_costmap, 1e-6..1e6
+    diagnostics_window: 10.0     # s, 2..86400: a skipped frame keeps /diagnostics WARN this long
 
 # evaluator_node: replays a bag into the graph (lossless: one frame at a time, matched by stamp,
 # every map checked against the requested settings) and writes the report of

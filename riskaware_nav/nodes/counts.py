@@ -1,4 +1,4 @@
-"""A node's counters, shared by its threads, and its problems logged at a bounded rate."""
+"""A node's counters, its problems logged at a bounded rate, and those of a recent window."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import math
 import threading
 import time
 import traceback
+from collections import deque
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -18,12 +19,46 @@ def unexpected(what: str, exc: BaseException) -> str:
     return f'{what}: unexpected {type(exc).__name__}: {exc}\n{trace}'
 
 
+class RecentWindow:
+    """The events of the last ``window`` seconds, for a /diagnostics level that recovers.
+
+    A level from cumulative counts stays WARN forever after one bad input; one from
+    :meth:`count` is back to OK ``window`` seconds after the last event. Any thread may
+    :meth:`add`; ``window`` may change at any time (events already forgotten stay forgotten).
+    """
+
+    def __init__(self, window: float, *, clock: Callable[[], float] = time.monotonic) -> None:
+        self.window = window
+        self._clock = clock
+        self._lock = threading.Lock()
+        self._times: deque[float] = deque()
+
+    def add(self) -> None:
+        """Note an event now."""
+        now = self._clock()
+        with self._lock:
+            self._times.append(now)
+            self._forget(now)
+
+    def count(self) -> int:
+        """The events of the last ``window`` seconds (their age at most ``window``)."""
+        now = self._clock()
+        with self._lock:
+            self._forget(now)
+            return len(self._times)
+
+    def _forget(self, now: float) -> None:
+        while self._times and now - self._times[0] > self.window:
+            self._times.popleft()
+
+
 class Counts:
     """Counters that any thread may add to, and the problems of a node, counted by kind.
 
     :meth:`problem` counts a problem and says whether to log it: the first of a reason, then
     at most one of that reason every ``log_every`` seconds, saying how many were not logged.
-    :meth:`failure` does so for an unexpected exception (a bug), with its traceback.
+    :meth:`failure` does so for an unexpected exception (a bug), with its traceback. Both note
+    the problem in :attr:`recent`, the problems of the last ``window`` seconds.
     """
 
     def __init__(
@@ -31,6 +66,7 @@ class Counts:
         names: Iterable[str],
         *,
         log_every: float = 2.0,
+        window: float = 10.0,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self._lock = threading.Lock()
@@ -39,6 +75,7 @@ class Counts:
         self._log_every = log_every
         self._logged: dict[tuple[str, str, str], tuple[float, int]] = {}
         self.last_problem = ''
+        self.recent = RecentWindow(window, clock=clock)
 
     def add(self, name: str, amount: int = 1) -> None:
         """Add ``amount`` to a counter."""
@@ -56,6 +93,7 @@ class Counts:
         ``reason`` is what problems are rate-limited by, ``text`` the line (which may name the
         one frame, say); the problem counts in ``counter`` and in ``<counter>_<kind>``.
         """
+        self.recent.add()
         now = self._clock()
         with self._lock:
             for name in (counter, f'{counter}_{kind}'):

@@ -42,6 +42,7 @@ from riskaware_nav.maps.projection import (
 from riskaware_nav.msg import RiskCostMap  # type: ignore[attr-defined]  # generated, no __all__
 from riskaware_nav.nodes._main import run_node
 from riskaware_nav.nodes.cdr import occupancy_grid_cdr, read_risk_costmap, risk_costmap_cdr
+from riskaware_nav.nodes.counts import RecentWindow
 from riskaware_nav.nodes.messages import MAP_QOS, SensorSubscription, costmap_layer, stamp_ns
 from riskaware_nav.nodes.parameters import declare_table
 from riskaware_nav.nodes.tables import MAPPING_PARAMETERS, MAX_COST, area_problem
@@ -100,6 +101,7 @@ class MappingNode(Node):
             'bad_camera_infos': 0,
         }
         self._skipped = dict.fromkeys(SKIP_REASONS, 0)
+        self._recent_skips = RecentWindow(self._value('diagnostics_window'))
         self._refused_poses = dict.fromkeys(POSE_REASONS, 0)
         self._newest_frame: int | None = None  # stamp (ns) of the newest frame received
         self._last_reason = ''
@@ -335,6 +337,7 @@ class MappingNode(Node):
     def _skip(self, kind: str, text: str) -> None:
         """Count a skipped frame by reason; log it unless that reason was logged in 2 s."""
         self._skipped[kind] += 1
+        self._recent_skips.add()
         self._last_reason = text
         self._log(kind, f'skipping {text}')
 
@@ -376,16 +379,23 @@ class MappingNode(Node):
         )
 
     def _publish_diagnostics(self) -> None:
+        """Publish the counts (cumulative) and the level.
+
+        The level is WARN after a skipped frame in the last ``diagnostics_window`` seconds.
+        """
         self._retry_waiting()  # frames whose pose never came are skipped here
         skipped = sum(self._skipped.values())
+        window = self._recent_skips.window = float(self._value('diagnostics_window'))
+        recent = self._recent_skips.count()
         status = DiagnosticStatus(name=f'riskaware_nav: {self.get_name()}', hardware_id='uav')
-        status.level = DiagnosticStatus.WARN if skipped else DiagnosticStatus.OK
+        status.level = DiagnosticStatus.WARN if recent else DiagnosticStatus.OK
         coverage = self._fused.coverage() if self._fused is not None else 0.0
         status.message = (
-            f'{self._counts["fused"]} frames fused, {skipped} skipped, '
-            f'{100 * coverage:.1f} % of the area covered'
+            f'{self._counts["fused"]} frames fused, {skipped} skipped '
+            f'({recent} in the last {window:g} s), {100 * coverage:.1f} % of the area covered'
         )
         status.values = [KeyValue(key=k, value=str(v)) for k, v in self._counts.items()]
+        status.values.append(KeyValue(key='recent_skipped', value=str(recent)))
         status.values += [
             KeyValue(key=f'skipped_{k}', value=str(v)) for k, v in self._skipped.items()
         ]

@@ -360,16 +360,23 @@ class SegmentationNode(Node):
             self._debug['overlay'].publish(image_msg(header, overlay, 'rgb8'))
 
     def _publish_diagnostics(self) -> None:
-        """Publish the counts, and the watchdog: ERROR while an inference runs too long."""
+        """Publish the counts, the level and the watchdog.
+
+        The counts are cumulative; the level is WARN after a problem in the last
+        ``diagnostics_window`` seconds, ERROR while an inference runs too long.
+        """
         status = DiagnosticStatus(name=f'riskaware_nav: {self.get_name()}', hardware_id='camera')
         counts = {
             **self.counts.snapshot(),
             'dropped': self._inference.superseded,
             'unhandled': self._inference.dropped,  # put after the inference thread ended
         }
-        problems = counts['bad_input'] or counts['errors']
-        status.level = DiagnosticStatus.WARN if problems else DiagnosticStatus.OK
+        window = self.counts.recent.window = float(self._value('diagnostics_window'))
+        recent = self.counts.recent.count()
+        status.level = DiagnosticStatus.WARN if recent else DiagnosticStatus.OK
         status.message = f'{counts["processed"]} frames, {counts["dropped"]} dropped'
+        if recent:
+            status.message += f'; {recent} problems in the last {window:g} s'
         if self.counts.last_problem:
             status.message += f'; last problem: {self.counts.last_problem}'
         bound = float(self._value('max_inference_time'))
@@ -389,6 +396,7 @@ class SegmentationNode(Node):
                 f'max_inference_time = {bound:g} s; ' + status.message
             )
         status.values = [KeyValue(key=k, value=str(v)) for k, v in counts.items()]
+        status.values.append(KeyValue(key='recent_problems', value=str(recent)))
         for name, thread in self._map_threads.items():
             status.values.append(KeyValue(key=f'superseded_{name}', value=str(thread.superseded)))
             if name in self._map_bytes:

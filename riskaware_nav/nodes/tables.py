@@ -27,6 +27,7 @@ if TYPE_CHECKING:
     from riskaware_nav.nodes.parameter_spec import Value
 
 __all__ = [
+    'DIAGNOSTICS_WINDOW',
     'EVALUATOR_PARAMETERS',
     'MAPPING_PARAMETERS',
     'MAX_AREA_ORIGIN',
@@ -54,6 +55,18 @@ MIN_COST = 1e-3
 """Smallest class cost and unknown-cell cost: A* needs positive costs."""
 MAX_PAIRS = 1000
 """Largest number of start/goal pairs per frame of an evaluation (each is one A* per setting)."""
+
+
+DIAGNOSTICS_WINDOW = Spec(
+    'diagnostics_window',
+    'float',
+    10.0,
+    'a problem keeps /diagnostics at WARN this long',
+    's',
+    low=2.0,  # two 1 s diagnostics periods: every problem shows in a status
+    high=86400.0,
+)
+"""The recent window of a node's /diagnostics level (the counts stay cumulative)."""
 
 
 def _map_size_rule(value: Value) -> str | None:
@@ -192,6 +205,7 @@ SEGMENTATION_PARAMETERS: tuple[Spec, ...] = (
         low=0.001,
         high=3600.0,
     ),
+    DIAGNOSTICS_WINDOW,
 )
 """segmentation_node's parameters (config/riskaware_nav.yaml documents each one)."""
 
@@ -414,5 +428,6 @@ MAPPING_PARAMETERS: tuple[Spec, ...] = (
         rule_text='< 0 or >= 0.001',
     ),
     Spec('occupancy_max_cost', 'float', 250.0, 'cost C published as 99', low=1e-6, high=MAX_COST),
+    DIAGNOSTICS_WINDOW,
 )
 """mapping_node's parameters (config/riskaware_nav.yaml documents each one)."""

@@ -1,11 +1,12 @@
-"""Counts: counters shared by threads, problems counted by kind and logged at a bounded rate."""
+"""Counts: counters shared by threads, problems counted by kind and logged at a bounded rate, and
+the problems of a recent window."""
 
 from __future__ import annotations
 
 import sys
 import threading
 
-from riskaware_nav.nodes.counts import Counts, unexpected
+from riskaware_nav.nodes.counts import Counts, RecentWindow, unexpected
 
 
 def test_counts_from_several_threads_add_up() -> None:
@@ -66,3 +67,54 @@ def test_a_failure_counts_in_errors_and_is_logged_with_its_traceback_at_a_bounde
     assert first.startswith('frame 4 skipped: unexpected RuntimeError: a bug\n')
     assert 'Traceback (most recent call last)' in first
     assert counts.snapshot() == {'errors': 3, 'errors_inference': 3}
+
+
+def test_an_event_counts_for_the_window_after_it_and_not_later() -> None:
+    now = [100.0]
+    recent = RecentWindow(10.0, clock=lambda: now[0])
+    assert recent.count() == 0
+    recent.add()
+    now[0] = 105.0
+    recent.add()
+    assert recent.count() == 2
+    now[0] = 110.0  # the first is 10 s old: still in the window
+    assert recent.count() == 2
+    now[0] = 110.5
+    assert recent.count() == 1
+    now[0] = 115.5
+    assert recent.count() == 0
+    recent.add()
+    assert recent.count() == 1
+
+
+def test_a_shorter_window_forgets_at_once() -> None:
+    now = [0.0]
+    recent = RecentWindow(60.0, clock=lambda: now[0])
+    recent.add()
+    now[0] = 5.0
+    assert recent.count() == 1
+    recent.window = 2.0
+    assert recent.count() == 0
+
+
+def test_problems_and_failures_count_in_the_recent_window_and_the_totals_stay() -> None:
+    now = [0.0]
+    counts = Counts(('bad_input', 'errors'), window=2.0, clock=lambda: now[0])
+    counts.problem('image', 'truncated', 'frame 1: truncated')
+    counts.failure('inference', 'frame 2 skipped', RuntimeError('a bug'))
+    assert counts.recent.count() == 2
+    now[0] = 2.5
+    assert counts.recent.count() == 0
+    assert counts.snapshot()['bad_input'] == 1 and counts.snapshot()['errors'] == 1
+
+
+def test_events_from_several_threads_all_count() -> None:
+    recent = RecentWindow(3600.0)
+    workers = [
+        threading.Thread(target=lambda: [recent.add() for _ in range(5000)]) for _ in range(4)
+    ]
+    for worker in workers:
+        worker.start()
+    for worker in workers:
+        worker.join()
+    assert recent.count() == 20000

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
 from nav_msgs.msg import Path as PathMsg
@@ -534,3 +534,41 @@ def test_poses_in_another_frame_or_with_bad_stamps_are_refused_and_jumps_still_c
     assert "in frame 'odom', the area is in 'map'" in out
     assert 's after the clock' in out and 'more than 30 s' in out
     assert node.alive()
+
+
+def test_a_skipped_frame_turns_diagnostics_warn_for_the_window_then_a_fused_one_makes_it_ok(
+    probe: Probe, processes: Processes, tmp_path: Path
+) -> None:
+    params = mapping_params(tmp_path, diagnostics_window=2.0)
+    node = processes.ros2_run('mapping_node', '--ros-args', '--params-file', str(params))
+    frames, poses, diagnostics = camera_inputs(probe, node)
+
+    def level_after(seen: int, level: bytes) -> dict[str, str] | None:
+        """The values of the first mapping_node status at ``level`` after ``seen`` arrays."""
+        return next(
+            (
+                {kv.key: kv.value for kv in s.values}
+                for d in diagnostics[seen:]
+                for s in d.status
+                if s.name == 'riskaware_nav: mapping_node' and s.level == level
+            ),
+            None,
+        )
+
+    assert level_after(0, DiagnosticStatus.OK) is not None  # the CameraInfo's status
+    seen = len(diagnostics)
+    publish_handled(probe, node, diagnostics, frames, frame_cdr(1, risk_weight=math.nan))
+    probe.spin_until(
+        lambda: level_after(seen, DiagnosticStatus.WARN) is not None, 20, 'WARN', node
+    )
+    warn = level_after(seen, DiagnosticStatus.WARN)
+    assert warn is not None and warn['skipped_bad_values'] == '1' and warn['recent_skipped'] == '1'
+    seen = len(diagnostics)
+    publish_counted(
+        probe, node, diagnostics, poses, pose_msg(2, (20.0, 20.0, 30.0), NORTH_UP), 'poses'
+    )
+    publish_handled(probe, node, diagnostics, frames, frame_cdr(2))
+    probe.spin_until(lambda: level_after(seen, DiagnosticStatus.OK) is not None, 20, 'OK', node)
+    ok = level_after(seen, DiagnosticStatus.OK)
+    assert ok is not None and ok['skipped_bad_values'] == '1' and ok['recent_skipped'] == '0'
+    probe.spin_until(lambda: count_of(diagnostics, 'fused') == 1, 20, 'the frame fused', node)

@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import OccupancyGrid
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
@@ -238,6 +238,53 @@ def test_bad_frames_are_reported_and_the_next_good_frame_works(
     assert 'unsupported image encoding' in graph.node.output
     assert 'unreadable Image message: message truncated' in graph.node.output
     assert graph.node.alive()
+
+
+def test_a_bad_frame_turns_diagnostics_warn_for_the_window_then_good_frames_make_it_ok(
+    probe: Probe, processes: Processes, segmentation_params: Path
+) -> None:
+    node = processes.ros2_run(
+        'segmentation_node',
+        '--ros-args',
+        *('--params-file', str(segmentation_params), '-p', 'diagnostics_window:=2.0'),
+    )
+    graph = Graph(probe, node)
+    diagnostics = probe.collect(DiagnosticArray, '/diagnostics')
+    pixels = scene()
+
+    def status_after(seen: int, level: bytes) -> DiagnosticStatus | None:
+        """The first segmentation_node status at ``level`` received after ``seen`` arrays."""
+        return next(
+            (
+                s
+                for d in diagnostics[seen:]
+                for s in d.status
+                if s.name.endswith('segmentation_node') and s.level == level
+            ),
+            None,
+        )
+
+    graph.result(lambda: graph.images.publish(image_msg(pixels, 'rgb8', 1)), 1)
+    probe.spin_until(lambda: status_after(0, DiagnosticStatus.OK) is not None, 20, 'OK', node)
+    seen = len(diagnostics)
+    wrong_encoding = image_msg(pixels, 'rgb8', 2)
+    wrong_encoding.encoding = '16UC1'
+    graph.images.publish(wrong_encoding)
+    probe.spin_until(
+        lambda: status_after(seen, DiagnosticStatus.WARN) is not None, 20, 'WARN', node
+    )
+    warn = status_after(seen, DiagnosticStatus.WARN)
+    assert warn is not None and '1 problems in the last 2 s' in warn.message, warn
+    assert 'unsupported image encoding' in warn.message
+    seen = len(diagnostics)
+    graph.result(lambda: graph.images.publish(image_msg(pixels, 'rgb8', 3)), 3)
+    probe.spin_until(
+        lambda: status_after(seen, DiagnosticStatus.OK) is not None, 20, 'OK again', node
+    )
+    ok = status_after(seen, DiagnosticStatus.OK)
+    assert ok is not None
+    values = {kv.key: kv.value for kv in ok.values}
+    assert values['bad_input'] == '1' and values['recent_problems'] == '0'  # counts stay
 
 
 def test_large_frames_over_best_effort_dds_and_the_real_aeroscapes_frame(
