@@ -49,6 +49,7 @@ from riskaware_nav.perception.checkpoint import (
     shipped_bootstrap_checkpoints,
 )
 from riskaware_nav.perception.sampler import Segmenter
+from riskaware_nav.perception.threads import pin_thread_pool
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, colorize
 
 NAMES = tuple(spec.name for spec in SEGMENTATION_PARAMETERS)
@@ -139,7 +140,8 @@ class SegmentationNode(Node):
     # -- set-up -----------------------------------------------------------------------------
 
     def _load_segmenter(self) -> None:
-        """Load the models (on the inference thread)."""
+        """Load the models (on the inference thread, on a CPU of its own: pin_thread_pool)."""
+        pin_thread_pool()
         weights = default_weights_dir()
         dropout = self._value('dropout_checkpoint') or str(weights / DROPOUT_CHECKPOINT)
         bootstraps = self._value('bootstrap_checkpoints') or [

@@ -32,6 +32,7 @@ from riskaware_nav.perception.sampler import (
     Segmenter,
     resolve_device,
 )
+from riskaware_nav.perception.threads import pin_thread_pool
 from riskaware_nav.perception.uncertainty import (
     ConfidenceEstimate,
     UncertaintyError,
@@ -59,6 +60,7 @@ __all__ = [
     'default_weights_dir',
     'load_checkpoint',
     'load_segmenter',
+    'pin_thread_pool',
     'resolve_device',
     'save_checkpoint',
     'segnet',
