@@ -7,10 +7,13 @@ same frames, the same machine, the same minutes — and prints, per setting, bot
 over the rounds and the paired difference B − A of image → plan and of the node's inference,
 with a 95 % t interval over the rounds. Each side's bench is its own revision's, so revisions
 from before and after a change of layout compare; only the table bench_graph prints must be
-the same.
+the same. ``--methods`` picks the settings (a side whose bench_graph has no such option runs
+all of them, and the others are left out of the table). Where a side's bench_graph also times
+``Segmenter.segment`` in its own process, the table gives that side's node inference over it
+(median over rounds of each round's median ratio).
 
 Run: scripts/with_env.sh python bench/bench_ab.py REV_A [--b REV_B] [--rounds 6] [--frames 20]
-     [--keep]
+     [--methods deterministic dropout bootstrap] [--keep]
 """
 
 from __future__ import annotations
@@ -29,13 +32,16 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 ROW = re.compile(
     r'^(?P<setting>\S+(?: [TK]=\d+)?)\s+(?P<map>[\d.]+)\s+(?P<plan>[\d.]+)\s+(?P<inference>[\d.]+)'
+    r'(?:.*%\s+(?P<segment>[\d.]+)\s+(?P<ratio>[\d.]+))?'
 )
 T_975 = {1: 12.71, 2: 4.30, 3: 3.18, 4: 2.78, 5: 2.57, 6: 2.45, 7: 2.36, 8: 2.31, 9: 2.26}
 """Student's t, 97.5 % quantile, by degrees of freedom (10 and more: 2.23 down to 1.96)."""
 
 
-Runs = dict[str, list[dict[str, tuple[float, float]]]]
-"""Each side's bench results, round by round: setting → (image → plan, inference) ms."""
+Figures = tuple[float, float, float]
+"""One run's medians of a setting: image → plan ms, inference ms, inference / segment (or NaN)."""
+Runs = dict[str, list[dict[str, Figures]]]
+"""Each side's bench results, round by round, by setting."""
 
 
 def worktree(revision: str, parent: Path) -> Path:
@@ -49,10 +55,13 @@ def worktree(revision: str, parent: Path) -> Path:
     return folder
 
 
-def run_bench(tree: Path, frames: int) -> dict[str, tuple[float, float]]:
-    """(image → plan, inference) medians in ms by setting, from ``tree``'s own bench_graph."""
+def run_bench(tree: Path, frames: int, methods: list[str]) -> dict[str, Figures]:
+    """The figures of the ``methods``' settings, from ``tree``'s own bench_graph."""
+    command = ['scripts/with_env.sh', 'python', 'bench/bench_graph.py', '--frames', str(frames)]
+    if '--methods' in (tree / 'bench' / 'bench_graph.py').read_text():
+        command += ['--methods', *methods]
     result = subprocess.run(
-        ['scripts/with_env.sh', 'python', 'bench/bench_graph.py', '--frames', str(frames)],
+        command,
         cwd=tree,
         env=own_environment(),
         capture_output=True,
@@ -62,7 +71,11 @@ def run_bench(tree: Path, frames: int) -> dict[str, tuple[float, float]]:
     if result.returncode != 0:
         raise RuntimeError(f'bench_graph failed in {tree}:\n{result.stdout}{result.stderr}')
     rows = (ROW.match(line) for line in result.stdout.splitlines())
-    return {m['setting']: (float(m['plan']), float(m['inference'])) for m in rows if m}
+    return {
+        m['setting']: (float(m['plan']), float(m['inference']), float(m['ratio'] or 'nan'))
+        for m in rows
+        if m and m['setting'].split()[0] in methods
+    }
 
 
 def own_environment() -> dict[str, str]:
@@ -93,6 +106,12 @@ def main() -> int:
     parser.add_argument('--b', help='git revision of side B (default: this working tree)')
     parser.add_argument('--rounds', type=int, default=6, help='runs of each side')
     parser.add_argument('--frames', type=int, default=20, help='frames per setting and run')
+    parser.add_argument(
+        '--methods',
+        nargs='+',
+        choices=('deterministic', 'dropout', 'bootstrap'),
+        default=['deterministic', 'dropout', 'bootstrap'],
+    )
     parser.add_argument('--keep', action='store_true', help='keep the worktrees')
     args = parser.parse_args()
     if args.rounds < 2 or args.frames < 1:
@@ -107,7 +126,7 @@ def main() -> int:
         runs: Runs = {'A': [], 'B': []}
         for k in range(args.rounds):
             for side in ('A', 'B') if k % 2 == 0 else ('B', 'A'):
-                runs[side].append(run_bench(sides[side], args.frames))
+                runs[side].append(run_bench(sides[side], args.frames, args.methods))
                 load = os.getloadavg()[0]
                 print(f'round {k + 1} {side}: {runs[side][-1]} (load {load:.2f})', flush=True)
         report(args, runs)
@@ -131,6 +150,14 @@ def report(args: argparse.Namespace, runs: Runs) -> None:
             print(
                 f'{setting:<16}{figure:<12}{statistics.median(a):>8.1f}'
                 f'{statistics.median(b):>8.1f}{mean:>+10.1f} [{low:+.1f}, {high:+.1f}]'
+            )
+        ratios = {side: [run[setting][2] for run in runs[side]] for side in runs}
+        if not all(math.isnan(r) for side in ratios.values() for r in side):
+            a_ratio, b_ratio = (statistics.median(ratios[side]) for side in ('A', 'B'))
+            spread = {side: f'{min(r):.2f}–{max(r):.2f}' for side, r in ratios.items()}
+            print(
+                f'{setting:<16}{"node/segment":<12}{a_ratio:>8.2f}{b_ratio:>8.2f}'
+                f'   (rounds: A {spread["A"]}, B {spread["B"]})'
             )
 
 

@@ -4,6 +4,10 @@ image published → /risk_costmap received → /plan received, for deterministic
 bootstrap K=5 at 360×480, a goal across the map. Prints the median latency of each stage, the
 inference time (reported by the node), the A* time on the same map (measured here), and the rest
 (total − inference − A*, frame by frame): decoding, message conversion and DDS transport.
+After each of the node's frames it times the same ``Segmenter.segment`` call on the same image
+here (``segment``: the shipped weights and the node's defaults, on a thread placed as the
+node's inference thread, with the node's OpenMP spin cap and allocator), and the node's
+inference over it frame by frame (``node/segment``).
 
 The bench publishes the frames serialized, as rosbag2's player does, and takes its arrival
 times from raw (serialized) messages, reading only their stamps; it deserializes the maps
@@ -13,6 +17,7 @@ well under 1 ms.
 
 Run: scripts/with_env.sh python bench/bench_graph.py [--frames 10] [--one-process]
      [--map-source auto|full|compact|grid] [--compression zlib|none]
+     [--methods deterministic dropout bootstrap]
 
 ``--one-process`` runs both nodes in one ``riskaware-nav graph`` process instead.
 ``--map-source`` is the planner's (default ``full``: the RiskCostMap, as before the compact
@@ -22,6 +27,7 @@ map existed); ``--compression`` the compact map's (``compact_compression``).
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import json
 import shutil
 import statistics
@@ -45,6 +51,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
 from riskaware_nav.msg import RiskCostMap
 
 from riskaware_nav.maps.grid import point_to_pixel
+from riskaware_nav.nodes._main import cap_openmp_spinning
 from riskaware_nav.nodes.cdr import CdrReader, RiskCostMapFields, read_risk_costmap
 from riskaware_nav.nodes.messages import (
     MAP_QOS,
@@ -56,6 +63,12 @@ from riskaware_nav.nodes.messages import (
 from riskaware_nav.planning.planner import plan
 from riskaware_nav.synthesis.synth import render_scene
 from ros_harness import NodeProcess, Probe
+
+cap_openmp_spinning()  # before torch loads, as the node's entry point does
+
+from riskaware_nav.nodes.allocator import keep_freed_memory  # noqa: E402
+from riskaware_nav.perception.sampler import Segmenter  # noqa: E402
+from riskaware_nav.perception.threads import pin_thread_pool  # noqa: E402
 
 START = (1.0, 1.0)
 SETTINGS = {
@@ -88,7 +101,18 @@ def main() -> None:
         '--map-source', choices=('auto', 'full', 'compact', 'grid'), default='full'
     )
     parser.add_argument('--compression', choices=('zlib', 'none'), default='zlib')
+    parser.add_argument(
+        '--methods',
+        nargs='+',
+        choices=[values['method'] for values in SETTINGS.values()],
+        default=[values['method'] for values in SETTINGS.values()],
+    )
     args = parser.parse_args()
+    keep_freed_memory()  # as the node does, for the in-process segment
+    # Every torch call here on one thread, as in the node (one OpenMP pool, pinned the same way).
+    here_thread = concurrent.futures.ThreadPoolExecutor(1, initializer=pin_thread_pool)
+    # The node's defaults: device auto, float32, seed 0.
+    segmenter = here_thread.submit(Segmenter.default).result()
     seg_params = {'image_reliability': 'reliable', 'compact_compression': args.compression}
     planner_params = {'start': list(START), 'map_source': args.map_source}
     rclpy.init()
@@ -154,15 +178,18 @@ def main() -> None:
         scenes = [render_scene(0, k).image for k in range(3)]
         print(
             f'{"setting":<16}{"→ map":>8}{"→ plan":>8}{"inference":>11}{"A*":>7}'
-            f'{"rest":>7}{"inference share":>17}{"rest share":>12}   (medians over frames, ms)'
+            f'{"rest":>7}{"inference share":>17}{"rest share":>12}{"segment":>9}'
+            f'{"node/segment":>14}   (medians over frames, ms)'
         )
         sec = 0
         for name, values in SETTINGS.items():
+            if values['method'] not in args.methods:
+                continue
             request = SetParameters.Request(
                 parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
             )
             probe.call(client, request, seg)
-            to_map, to_plan, infer, astar = [], [], [], []
+            to_map, to_plan, infer, astar, here = [], [], [], [], []
             for k in range(args.frames + 1):  # the first frame warms up
                 sec += 1
                 msg = image_msg(Header(), scenes[k % 3], 'rgb8')
@@ -177,6 +204,9 @@ def main() -> None:
                     seg,
                     planner,
                 )
+                # The same call here, the node idle (the first frame warms up both sides).
+                done = here_thread.submit(segmenter.segment, scenes[k % 3], **values)
+                here.append(done.result().inference_ms)
                 if k:
                     to_map.append(1000 * (arrivals['grid'][sec] - sent))
                     to_plan.append(1000 * (arrivals['plan'][sec] - sent))
@@ -192,6 +222,8 @@ def main() -> None:
                 f'{median(astar):>7.1f}{median(rest):>7.1f}'
                 f'{median(i / t for i, t in zip(infer, to_plan, strict=True)):>17.0%}'
                 f'{median(r / t for r, t in zip(rest, to_plan, strict=True)):>12.0%}'
+                f'{median(here[1:]):>9.1f}'
+                f'{median(i / h for i, h in zip(infer, here[1:], strict=True)):>14.2f}'
             )
     finally:
         for process in {seg, planner}:
@@ -200,6 +232,7 @@ def main() -> None:
             params.close()
         probe.node.destroy_node()
         rclpy.try_shutdown()
+        here_thread.shutdown()
 
 
 if __name__ == '__main__':
