@@ -16,10 +16,10 @@ def pin_thread_pool() -> bool:
     """Put the calling thread on one CPU and the OpenMP pool torch starts for it on the others.
 
     libgomp's threads spin-wait for each other between parallel regions (``GOMP_SPINCOUNT``).
-    When the scheduler puts a thread and its pool worker on the same core, every region waits
-    out the whole spin before the other one runs; on the shared 2-core machine that happened
-    to about half the processes and lasted for the process's life (deterministic inference
-    75–90 ms instead of 20–40 ms, BENCHMARKS.md). Pool threads take the CPUs of the thread
+    When a thread and its pool worker share a core, every region waits out the whole spin
+    before the other one runs; on the shared 2-core machine about half the processes behaved
+    so for their whole life (deterministic inference 75–90 ms instead of 20–40 ms,
+    BENCHMARKS.md). Pool threads take the CPUs of the thread
     that starts them, so the pool starts while this thread may use only the other CPUs, and
     this thread then moves to the remaining one.
 
