@@ -15,6 +15,7 @@ from rclpy.utilities import try_shutdown
 
 from riskaware_nav.nodes.allocator import keep_freed_memory
 from riskaware_nav.nodes.counts import Counts, unexpected
+from riskaware_nav.nodes.lifecycle import ManagedNode
 
 
 def cap_openmp_spinning() -> None:
@@ -42,10 +43,13 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
     """Init rclpy, spin the node until SIGINT/SIGTERM, then shut down cleanly.
 
     A ValueError or OSError while the node is made (bad parameters, a missing checkpoint) is
-    one line on stderr and exit status 1. SIGINT or SIGTERM, during start-up too, end the node
-    with status 0 (or its ``exit_code``). Once it spins, an unexpected exception of a callback
-    is logged with its traceback (ERROR) and the node goes on spinning; a node with ``counts``
-    counts it there (``errors``) and logs each exception at a bounded rate.
+    one line on stderr and exit status 1. A managed node with ``autostart`` true configures
+    and activates itself, and a failed transition is that line and status 1 too; with
+    ``autostart`` false it waits, unconfigured, for a lifecycle manager. SIGINT or SIGTERM,
+    during start-up too, end the node with status 0 (or its ``exit_code``). Once it spins, an
+    unexpected exception of a callback is logged with its traceback (ERROR) and the node goes
+    on spinning; a node with ``counts`` counts it there (``errors``) and logs each exception
+    at a bounded rate.
     """
     args = sys.argv if args is None else args
     if '-h' in args or '--help' in args:
@@ -63,6 +67,9 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
             node = make_node()
         except (ValueError, OSError) as exc:  # bad parameters or checkpoints at start-up
             print(f'{make_node.__name__}: error: {exc}', file=sys.stderr)
+            return 1
+        if isinstance(node, ManagedNode) and (reason := node.autostart()) is not None:
+            print(f'{make_node.__name__}: error: {reason}', file=sys.stderr)
             return 1
         executor.add_node(node)
         _spin(executor, node)

@@ -42,19 +42,27 @@ def descriptor(spec: Spec) -> ParameterDescriptor:
 
 
 def declare_table(
-    node: Node, specs: Sequence[Spec], extra: Callable[[str, Any], str | None] | None = None
+    node: Node,
+    specs: Sequence[Spec],
+    extra: Callable[[str, Any], str | None] | None = None,
+    *,
+    refused: dict[str, str] | None = None,
 ) -> None:
     """Declare every parameter of ``specs`` on ``node``, refusing values the table refuses.
 
     ``extra(name, value)`` adds checks that need the node's state. A refused start-up value
-    raises :class:`ParameterError` with the reason ``ros2 param set`` would get.
+    raises :class:`ParameterError` with the reason ``ros2 param set`` would get; with
+    ``refused`` (a lifecycle node, which fails its configure instead) the reason is put there
+    under the parameter's name, the parameter declared with its default, and the entry removed
+    once a value is accepted for it.
     """
     table = {spec.name: spec for spec in specs}
+    defaults: set[str] = set()  # declared with their default after a refusal: not checked
 
     def on_set(params: list[Parameter]) -> SetParametersResult:
         for p in params:
             spec = table.get(p.name)
-            if spec is None:
+            if spec is None or p.name in defaults:
                 continue
             # dynamic typing set the stored descriptor's type to the request's: keep the table's
             if node.has_parameter(p.name):
@@ -64,6 +72,9 @@ def declare_table(
             reason = check(spec, value) or (extra(p.name, value) if extra else None)
             if reason is not None:
                 return SetParametersResult(successful=False, reason=reason)
+        if refused is not None:
+            for p in params:
+                refused.pop(p.name, None)
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(on_set)
@@ -72,4 +83,10 @@ def declare_table(
             node.declare_parameter(spec.name, spec.default, descriptor(spec))
         except InvalidParameterValueException as exc:
             text = str(exc).removesuffix(f': {spec.name}')  # rclpy appends the name
-            raise ParameterError(text.partition(' Reason: ')[2] or text) from None
+            reason = text.partition(' Reason: ')[2] or text
+            if refused is None:
+                raise ParameterError(reason) from None
+            defaults.add(spec.name)  # a default the state refuses too (an area too large)
+            node.declare_parameter(spec.name, spec.default, descriptor(spec), ignore_override=True)
+            defaults.remove(spec.name)
+            refused[spec.name] = reason

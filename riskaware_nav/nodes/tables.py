@@ -27,6 +27,7 @@ if TYPE_CHECKING:
     from riskaware_nav.nodes.parameter_spec import Value
 
 __all__ = [
+    'AUTOSTART',
     'EVALUATOR_PARAMETERS',
     'MAPPING_PARAMETERS',
     'MAX_AREA_ORIGIN',
@@ -54,6 +55,16 @@ MIN_COST = 1e-3
 """Smallest class cost and unknown-cell cost: A* needs positive costs."""
 MAX_PAIRS = 1000
 """Largest number of start/goal pairs per frame of an evaluation (each is one A* per setting)."""
+
+
+AUTOSTART = Spec(
+    'autostart',
+    'bool',
+    True,
+    'configure and activate at start-up; false: wait for a lifecycle manager',
+    read_only=True,
+)
+"""The managed nodes' (segmentation, planner, mapping) start: by themselves or by a manager."""
 
 
 def _map_size_rule(value: Value) -> str | None:
@@ -192,6 +203,7 @@ SEGMENTATION_PARAMETERS: tuple[Spec, ...] = (
         low=0.001,
         high=3600.0,
     ),
+    AUTOSTART,
 )
 """segmentation_node's parameters (config/riskaware_nav.yaml documents each one)."""
 
@@ -216,6 +228,7 @@ PLANNER_PARAMETERS: tuple[Spec, ...] = (
     Spec('allow_unknown', 'bool', False, 'plan through unknown OccupancyGrid cells'),
     Spec('unknown_cost', 'float', 50.0, 'cost of an unknown cell', low=MIN_COST, high=MAX_COST),
     Spec('start', 'float_array', None, 'start (x, y) until /initialpose', 'm', length=2),
+    AUTOSTART,
 )
 """planner_node's parameters (config/riskaware_nav.yaml documents each one)."""
 
@@ -414,5 +427,6 @@ MAPPING_PARAMETERS: tuple[Spec, ...] = (
         rule_text='< 0 or >= 0.001',
     ),
     Spec('occupancy_max_cost', 'float', 250.0, 'cost C published as 99', low=1e-6, high=MAX_COST),
+    AUTOSTART,
 )
 """mapping_node's parameters (config/riskaware_nav.yaml documents each one)."""
