@@ -12,6 +12,7 @@ GIL with the inference thread, image → path took 38–280 ms instead of 23–2
 from __future__ import annotations
 
 import argparse
+import sys
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -20,6 +21,7 @@ from rclpy.utilities import try_shutdown
 
 from riskaware_nav.nodes._main import cap_openmp_spinning, set_publication_mode
 from riskaware_nav.nodes.allocator import keep_freed_memory
+from riskaware_nav.nodes.lifecycle import ManagedNode
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
@@ -54,7 +56,11 @@ def run(args: argparse.Namespace) -> int:
     try:
         for make_node in (SegmentationNode, PlannerNode, *([EvaluatorNode] if args.bag else [])):
             nodes.append(make_node())  # one by one: an interrupt still destroys the made ones
-            executor.add_node(nodes[-1])
+            node = nodes[-1]
+            if isinstance(node, ManagedNode) and (reason := node.autostart()) is not None:
+                print(f'riskaware-nav graph: error: {node.get_name()}: {reason}', file=sys.stderr)
+                return 1
+            executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -16,7 +16,6 @@ import numpy.typing as npt
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import OccupancyGrid
 from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
 from rclpy.publisher import Publisher
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from std_msgs.msg import Header
@@ -37,9 +36,9 @@ from riskaware_nav.nodes.cdr import (
 )
 from riskaware_nav.nodes.counts import Counts
 from riskaware_nav.nodes.latest_slot import LatestSlot
+from riskaware_nav.nodes.lifecycle import ManagedNode
 from riskaware_nav.nodes.messages import MAP_QOS, SensorSubscription, image_msg, image_qos
 from riskaware_nav.nodes.parameter_spec import ParameterError
-from riskaware_nav.nodes.parameters import declare_table
 from riskaware_nav.nodes.tables import SEGMENTATION_PARAMETERS
 from riskaware_nav.perception.checkpoint import (
     DROPOUT_CHECKPOINT,
@@ -67,14 +66,20 @@ class Frame(NamedTuple):
     image: npt.NDArray[np.uint8]
 
 
-class SegmentationNode(Node):
+class SegmentationNode(ManagedNode):
     """Segments /uav/camera/image_raw(/compressed) and publishes /risk_costmap(/full)."""
 
     def __init__(self) -> None:
         super().__init__('segmentation_node')
-        declare_table(self, SEGMENTATION_PARAMETERS, self._invalid)
+        self.declare_table(SEGMENTATION_PARAMETERS, self._invalid)
         self.counts = Counts(('received', 'processed', 'bad_input', 'errors', 'camera_infos'))
         self._cancel_loading = threading.Event()
+        self._segmenter: Segmenter | None = None
+        self._threads: list[tuple[LatestSlot[Any], float]] = []  # (thread, seconds to stop)
+
+    def configure(self) -> None:
+        """Load the models on a new inference thread, make the publishers and their threads."""
+        self._cancel_loading.clear()
         # Every torch call of the node runs on the inference thread, which loads the models
         # too. Torch work on a second thread gives OpenMP a second thread pool, more pool
         # threads than cores, and libgomp then stops spinning between parallel regions: every
@@ -83,6 +88,7 @@ class SegmentationNode(Node):
         self._inference: LatestSlot[Frame] = LatestSlot(
             'inference', self._process, self._inference_failed, setup=self._load_segmenter
         )
+        self._threads = [(self._inference, 5.0)]
         # Raises for a missing or bad checkpoint. SIGINT or SIGTERM while the models load end
         # the node: the loading stops at its next checkpoint, so no thread of torch outlives it.
         try:
@@ -98,11 +104,11 @@ class SegmentationNode(Node):
         self._last_inference_ms = 0.0
         self._focal_px: tuple[float, int] | None = None  # (fx, image width) from CameraInfo
 
-        self._grid_pub = self.create_publisher(OccupancyGrid, 'risk_costmap', MAP_QOS)
-        self._compact_pub = self.create_publisher(
+        self._grid_pub = self.create_lifecycle_publisher(OccupancyGrid, 'risk_costmap', MAP_QOS)
+        self._compact_pub = self.create_lifecycle_publisher(
             CompactRiskCostMap, 'risk_costmap/compact', MAP_QOS
         )
-        self._full_pub = self.create_publisher(RiskCostMap, 'risk_costmap/full', MAP_QOS)
+        self._full_pub = self.create_lifecycle_publisher(RiskCostMap, 'risk_costmap/full', MAP_QOS)
         # Each map goes out on its own thread, newest first: a write that blocks on a slow
         # link holds up that topic only, and a map it could not send yet is replaced (keep last).
         self._map_threads: dict[str, LatestSlot[Callable[[], None]]] = {
@@ -113,14 +119,26 @@ class SegmentationNode(Node):
             )
             for name in ('compact', 'grid', 'full', 'debug')
         }
+        self._threads += [(thread, 1.0) for thread in self._map_threads.values()]
         self._map_bytes = dict.fromkeys(('compact', 'grid', 'full'), 0)  # of the last map sent
         self._debug = {
-            name: self.create_publisher(Image, f'segmentation/{name}', 1)
+            name: self.create_lifecycle_publisher(Image, f'segmentation/{name}', 1)
             for name in ('labels', 'colour', 'uncertainty', 'uncertainty/heat_map', 'overlay')
         }
         # The top mean softmax probability per cell (32FC1), for calibration (evaluator_node).
-        self._confidence_pub = self.create_publisher(Image, 'segmentation/confidence', MAP_QOS)
-        self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._confidence_pub = self.create_lifecycle_publisher(
+            Image, 'segmentation/confidence', MAP_QOS
+        )
+        self._diagnostics = self.create_lifecycle_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_timer(1.0, self._publish_diagnostics)
+        assert self._segmenter is not None  # loaded: wait_ready returned
+        self.get_logger().info(
+            f'ready: {self._value("method")}, {self._num_bootstraps_loaded} bootstrap members, '
+            f'device {self._segmenter.device}'
+        )
+
+    def activate(self) -> None:
+        """Subscribe to the camera."""
         # DDS keeps a few frames so every one reaches the callback: the node's own depth-1
         # slot does the dropping, and counts it.
         qos = image_qos(self.get_parameter('image_reliability').value, depth=5)
@@ -130,11 +148,6 @@ class SegmentationNode(Node):
             CompressedImage, 'uav/camera/image_raw/compressed', self._on_compressed, qos
         )
         SensorSubscription(self, CameraInfo, 'uav/camera/camera_info', self._on_camera_info)
-        self.create_timer(1.0, self._publish_diagnostics)
-        self.get_logger().info(
-            f'ready: {self._value("method")}, {self._num_bootstraps_loaded} bootstrap members, '
-            f'device {self._segmenter.device}'
-        )
 
     # -- set-up -----------------------------------------------------------------------------
 
@@ -243,6 +256,7 @@ class SegmentationNode(Node):
         height, width = frame.image.shape[:2]
         map_h, map_w = p['map_size'] if min(p['map_size']) > 0 else (height, width)
         class_costs = np.asarray(p['class_costs'], dtype=np.float32)
+        assert self._segmenter is not None  # loaded before the first frame, kept while running
         seg = self._segmenter.segment(
             frame.image,
             method=p['method'],
@@ -400,20 +414,20 @@ class SegmentationNode(Node):
         array.header.stamp = self.get_clock().now().to_msg()
         self._diagnostics.publish(array)
 
-    def destroy_node(self) -> None:
-        """Stop the inference thread (after its frame, 5 s at most), the publishers, the node.
+    def release(self) -> None:
+        """Stop the inference thread (after its frame, 5 s at most) and the publisher threads.
 
         A frame or map still waiting is dropped; that, and a thread that did not stop, is logged.
+        The models are let go.
         """
         log = self.get_logger()
-        slots: list[tuple[LatestSlot[Any], float]] = [(self._inference, 5.0)]
-        slots += [(publisher, 1.0) for publisher in self._map_threads.values()]
-        for slot, timeout in slots:
+        for slot, timeout in self._threads:
             if not slot.stop(timeout):
                 log.error(f'the {slot.name} thread did not stop within {timeout:g} s')
             if slot.dropped:
                 log.warning(f'the {slot.name} thread dropped {slot.dropped} item(s) unhandled')
-        super().destroy_node()
+        self._threads = []
+        self._segmenter = None
 
 
 def main(args: list[str] | None = None) -> int:
