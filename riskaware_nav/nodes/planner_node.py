@@ -12,7 +12,6 @@ import numpy.typing as npt
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import OccupancyGrid, Path
 from nav_msgs.srv import GetPlan
-from rclpy.node import Node
 from std_msgs.msg import Header
 
 from riskaware_nav.maps.grid import MapGeometry, OffMapError, occupancy_to_cost, point_to_pixel
@@ -22,6 +21,7 @@ from riskaware_nav.msg import (  # type: ignore[attr-defined]  # generated, no _
 )
 from riskaware_nav.nodes._main import run_node
 from riskaware_nav.nodes.cdr import path_cdr, read_compact_risk_costmap, read_risk_costmap
+from riskaware_nav.nodes.lifecycle import ManagedNode
 from riskaware_nav.nodes.messages import (
     MAP_QOS,
     compact_costmap_cost,
@@ -31,7 +31,6 @@ from riskaware_nav.nodes.messages import (
     path_msg,
     stamp_ns,
 )
-from riskaware_nav.nodes.parameters import declare_table
 from riskaware_nav.nodes.tables import PLANNER_PARAMETERS
 from riskaware_nav.planning.planner import NoPathError, PlanningError, check_cost_map, plan
 
@@ -56,17 +55,27 @@ class Planned(NamedTuple):
     path: npt.NDArray[np.int64] | None
 
 
-class PlannerNode(Node):
+class PlannerNode(ManagedNode):
     """A* on /risk_costmap/full, /compact or an OccupancyGrid → /plan, /plan_path."""
 
     def __init__(self) -> None:
         super().__init__('planner_node')
-        declare_table(self, PLANNER_PARAMETERS)
+        self.declare_table(PLANNER_PARAMETERS)
 
         self._map: CostMap | None = None
         self._start: tuple[float, float] | None = None
         self._goal: PoseStamped | None = None
-        self._path_pub = self.create_publisher(Path, 'plan', 1)
+
+    def configure(self) -> None:
+        """Make the path publisher."""
+        self._path_pub = self.create_lifecycle_publisher(Path, 'plan', 1)
+
+    def release(self) -> None:
+        """Forget the map, the start and the goal."""
+        self._map = self._start = self._goal = None
+
+    def activate(self) -> None:
+        """Subscribe to the maps, goals and starts; serve plan_path (only while active)."""
         # Only the maps map_source needs: over a radio link every subscription is a copy sent.
         source = self.get_parameter('map_source').value
         if source in ('auto', 'full'):

@@ -4,10 +4,18 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from geometry_msgs.msg import PoseStamped
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
+from nav_msgs.msg import OccupancyGrid
+from nav_msgs.msg import Path as PathMsg
+from nav_msgs.srv import GetPlan
+from test_hardening import set_parameters
+from test_planner_node import GEOMETRY, header, pose, wall_map
 from test_segmentation_node import Graph, image_msg, scene
 
+from riskaware_nav.maps.grid import cell_centre, cost_to_occupancy
+from riskaware_nav.nodes.messages import MAP_QOS, occupancy_grid_msg
 from ros_harness import NodeProcess, Probe, Processes
 
 MANAGED = ('-p', 'autostart:=false')
@@ -110,3 +118,71 @@ def test_a_bad_checkpoint_fails_configure_with_its_reason_and_the_node_stays_unc
     assert 'Traceback' not in node.output
     assert not managed.change(Transition.TRANSITION_CONFIGURE)  # again, the same reason
     assert managed.state() == 'unconfigured' and node.alive()
+
+
+def test_planner_node_answers_and_publishes_only_while_active_and_keeps_its_map(
+    probe: Probe, processes: Processes
+) -> None:
+    x, y = cell_centre(GEOMETRY, 2, 2)
+    node = processes.ros2_run(
+        'planner_node',
+        '--ros-args',
+        '-p',
+        'map_source:=grid',
+        '-p',
+        f'start:=[{x}, {y}]',
+        *MANAGED,
+    )
+    managed = Managed(probe, node, 'planner_node')
+    plan_path = probe.node.create_client(GetPlan, '/plan_path')
+    paths = probe.collect(PathMsg, '/plan')
+    request = GetPlan.Request(start=pose(2, 2), goal=pose(2, 27))
+    assert managed.state() == 'unconfigured'
+
+    managed.go(Transition.TRANSITION_CONFIGURE, 'inactive')
+    managed.until(lambda: managed.publishes('/plan'), 'the /plan publisher')
+    assert not managed.serves('/plan_path') and not managed.subscribes('/risk_costmap')
+
+    managed.go(Transition.TRANSITION_ACTIVATE, 'active')
+    grids = probe.node.create_publisher(OccupancyGrid, '/risk_costmap', MAP_QOS)
+    goals = probe.node.create_publisher(PoseStamped, '/goal_pose', 10)
+    probe.wait_for_subscriber(grids, node)
+    grids.publish(
+        occupancy_grid_msg(header(), GEOMETRY, cost_to_occupancy(wall_map(), max_cost=150.0))
+    )
+    managed.until(lambda: len(probe.call(plan_path, request, node).plan.poses) > 0, 'a plan')
+    probe.node.destroy_publisher(grids)  # transient local: the map would come again
+    probe.wait_for_subscriber(goals, node)
+    goals.publish(pose(2, 27))
+    probe.wait_for_messages(paths, 1, node)
+
+    managed.go(Transition.TRANSITION_DEACTIVATE, 'inactive')
+    managed.until(lambda: not managed.serves('/plan_path'), 'plan_path withdrawn')
+    assert not managed.subscribes('/goal_pose') and not managed.subscribes('/risk_costmap')
+
+    managed.go(Transition.TRANSITION_ACTIVATE, 'active')
+    assert len(probe.call(plan_path, request, node).plan.poses) > 0  # the map was kept
+    managed.go(Transition.TRANSITION_DEACTIVATE, 'inactive')
+    managed.go(Transition.TRANSITION_CLEANUP, 'unconfigured')
+    managed.until(lambda: not managed.publishes('/plan'), 'no /plan publisher')
+
+    # A new configuration starts without the old map.
+    managed.go(Transition.TRANSITION_CONFIGURE, 'inactive')
+    managed.go(Transition.TRANSITION_ACTIVATE, 'active')
+    assert len(probe.call(plan_path, request, node).plan.poses) == 0
+    managed.go(Transition.TRANSITION_ACTIVE_SHUTDOWN, 'finalized')
+    assert 'cannot plan: no map received yet' in node.output
+
+
+def test_a_refused_parameter_fails_configure_until_a_good_value_is_set(
+    probe: Probe, processes: Processes
+) -> None:
+    node = processes.ros2_run('planner_node', '--ros-args', '-p', 'connectivity:=5', *MANAGED)
+    managed = Managed(probe, node, 'planner_node')
+    assert not managed.change(Transition.TRANSITION_CONFIGURE)
+    assert managed.state() == 'unconfigured'
+    (line,) = [line for line in node.output.splitlines() if 'configure failed' in line]
+    assert 'connectivity: must be 4 or 8, got 5' in line
+    (result,) = set_parameters(probe, node, 'planner_node', connectivity=4)
+    assert result.successful, result.reason
+    managed.go(Transition.TRANSITION_CONFIGURE, 'inactive')
