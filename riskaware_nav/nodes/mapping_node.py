@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from collections import deque
@@ -14,7 +15,6 @@ import numpy.typing as npt
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo
@@ -42,8 +42,8 @@ from riskaware_nav.maps.projection import (
 from riskaware_nav.msg import RiskCostMap  # type: ignore[attr-defined]  # generated, no __all__
 from riskaware_nav.nodes._main import run_node
 from riskaware_nav.nodes.cdr import occupancy_grid_cdr, read_risk_costmap, risk_costmap_cdr
+from riskaware_nav.nodes.lifecycle import ManagedNode
 from riskaware_nav.nodes.messages import MAP_QOS, SensorSubscription, costmap_layer, stamp_ns
-from riskaware_nav.nodes.parameters import declare_table
 from riskaware_nav.nodes.tables import MAPPING_PARAMETERS, MAX_COST, area_problem
 
 PENDING = 8
@@ -75,12 +75,15 @@ class Waiting(NamedTuple):
     arrived: float
 
 
-class MappingNode(Node):
+class MappingNode(ManagedNode):
     """Fuses risk_costmap/full frames placed by uav/camera/pose into fused/risk_costmap(/full)."""
 
     def __init__(self) -> None:
         super().__init__('mapping_node')
-        declare_table(self, MAPPING_PARAMETERS, self._invalid)
+        self.declare_table(MAPPING_PARAMETERS, self._invalid)
+
+    def configure(self) -> None:
+        """Allocate the area's map and the pose buffer, make the publishers and timers."""
         (x0, y0), (width_m, height_m) = self._value('area_origin'), self._value('area_size')
         res = self._value('resolution')
         self._area = MapGeometry(round(height_m / res), round(width_m / res), res, x0, y0)
@@ -107,9 +110,24 @@ class MappingNode(Node):
         self._fuse_ms = 0.0
         self._pending: deque[Waiting] = deque()
 
-        self._grid_pub = self.create_publisher(OccupancyGrid, 'fused/risk_costmap', MAP_QOS)
-        self._full_pub = self.create_publisher(RiskCostMap, 'fused/risk_costmap/full', MAP_QOS)
-        self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._grid_pub = self.create_lifecycle_publisher(
+            OccupancyGrid, 'fused/risk_costmap', MAP_QOS
+        )
+        self._full_pub = self.create_lifecycle_publisher(
+            RiskCostMap, 'fused/risk_costmap/full', MAP_QOS
+        )
+        self._diagnostics = self.create_lifecycle_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._publish_timer = self.create_timer(1.0 / self._value('publish_rate'), self._publish)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.get_logger().info(
+            f'ready: {self._value("fusion")} fusion of a {width_m:g} × {height_m:g} m area at '
+            f'({x0:g}, {y0:g}), {self._area.width} × {self._area.height} cells of {res:g} m'
+        )
+
+    def activate(self) -> None:
+        """Subscribe to the per-frame maps, the poses and CameraInfo; send the kept map again."""
+        self._dirty = self._fused is not None
         # Reliable and transient local, like the maps it reads: a frame published before the
         # subscription matched (start-up) still arrives; depth 10 while a frame is fused.
         frames = QoSProfile(
@@ -125,13 +143,13 @@ class MappingNode(Node):
         else:
             SensorSubscription(self, Odometry, 'uav/odom', self._on_odometry, 100)
         SensorSubscription(self, CameraInfo, 'uav/camera/camera_info', self._on_camera_info)
-        self._publish_timer = self.create_timer(1.0 / self._value('publish_rate'), self._publish)
-        self.create_timer(1.0, self._publish_diagnostics)
-        self.add_post_set_parameters_callback(self._apply_parameters)
-        self.get_logger().info(
-            f'ready: {self._value("fusion")} fusion of a {width_m:g} × {height_m:g} m area at '
-            f'({x0:g}, {y0:g}), {self._area.width} × {self._area.height} cells of {res:g} m'
-        )
+
+    def release(self) -> None:
+        """Drop the fused map and the frames waiting for their poses."""
+        with contextlib.suppress(ValueError):  # not added before the first configure
+            self.remove_post_set_parameters_callback(self._apply_parameters)
+        self._fused = None
+        self._pending = deque()
 
     # -- parameters -------------------------------------------------------------------------
 

@@ -11,6 +11,14 @@ from nav_msgs.msg import OccupancyGrid
 from nav_msgs.msg import Path as PathMsg
 from nav_msgs.srv import GetPlan
 from test_hardening import set_parameters
+from test_mapping_node import (
+    NORTH_UP,
+    camera_inputs,
+    frame_cdr,
+    mapping_params,
+    pose_msg,
+    publish_counted,
+)
 from test_planner_node import GEOMETRY, header, pose, wall_map
 from test_segmentation_node import Graph, image_msg, scene
 
@@ -186,3 +194,38 @@ def test_a_refused_parameter_fails_configure_until_a_good_value_is_set(
     (result,) = set_parameters(probe, node, 'planner_node', connectivity=4)
     assert result.successful, result.reason
     managed.go(Transition.TRANSITION_CONFIGURE, 'inactive')
+
+
+def test_mapping_node_fuses_only_while_active_and_sends_its_kept_map_on_activate(
+    probe: Probe, processes: Processes, tmp_path: Path
+) -> None:
+    params = mapping_params(tmp_path)
+    node = processes.ros2_run('mapping_node', '--ros-args', '--params-file', str(params), *MANAGED)
+    managed = Managed(probe, node, 'mapping_node')
+    grids = probe.collect(OccupancyGrid, '/fused/risk_costmap', MAP_QOS)
+    assert managed.state() == 'unconfigured'
+
+    managed.go(Transition.TRANSITION_CONFIGURE, 'inactive')
+    managed.until(lambda: managed.publishes('/fused/risk_costmap'), 'the fused map publisher')
+    assert not managed.subscribes('/risk_costmap/full')
+
+    managed.go(Transition.TRANSITION_ACTIVATE, 'active')
+    frames, poses, diagnostics = camera_inputs(probe, node)
+    publish_counted(
+        probe, node, diagnostics, poses, pose_msg(1, (20.0, 20.0, 30.0), NORTH_UP), 'poses'
+    )
+    frames.publish(frame_cdr(1))
+    managed.until(lambda: bool(grids), 'a fused map')
+    probe.node.destroy_publisher(frames)  # transient local: it would come again
+
+    managed.go(Transition.TRANSITION_DEACTIVATE, 'inactive')
+    managed.until(lambda: not managed.subscribes('/risk_costmap/full'), 'no frame input')
+    sent = len(grids)
+    managed.go(Transition.TRANSITION_ACTIVATE, 'active')
+    managed.until(lambda: len(grids) > sent, 'the kept map sent again')
+    assert grids[-1].data == grids[0].data
+
+    managed.go(Transition.TRANSITION_DEACTIVATE, 'inactive')
+    managed.go(Transition.TRANSITION_CLEANUP, 'unconfigured')
+    managed.until(lambda: not managed.publishes('/fused/risk_costmap'), 'no fused publisher')
+    managed.go(Transition.TRANSITION_UNCONFIGURED_SHUTDOWN, 'finalized')
