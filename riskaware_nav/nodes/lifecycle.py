@@ -9,6 +9,7 @@ from typing import Any
 
 from rclpy.client import Client
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, LifecyclePublisher, LifecycleState
 from rclpy.lifecycle import TransitionCallbackReturn as Return
 from rclpy.publisher import Publisher
@@ -39,10 +40,8 @@ class ManagedNode(LifecycleNode):
 
     def __init__(self, name: str) -> None:
         super().__init__(name)
-        self.failure: str | None = None
-        """Why the last transition failed (its one line), None when it succeeded."""
-        self.report_failures = True
-        """Whether a failed transition is logged (not while :meth:`autostart` runs)."""
+        self._failure: str | None = None  # why the last transition failed (one line)
+        self._report_failures = True  # log a failed transition (autostart's caller reports it)
         self._refused: dict[str, str] = {}
         self._configured: set[Entity] = set()
         self._activated: set[Entity] = set()
@@ -70,7 +69,7 @@ class ManagedNode(LifecycleNode):
         """Check the start-up parameter values, then :meth:`configure`."""
         created = self._creating(self._configure, 'configure')
         if created is None:
-            return Return.FAILURE if self.failure else Return.ERROR
+            return Return.FAILURE if self._failure else Return.ERROR
         self._configured = created
         return super().on_configure(state)
 
@@ -78,7 +77,7 @@ class ManagedNode(LifecycleNode):
         """:meth:`activate`, then enable the lifecycle publishers."""
         created = self._creating(self.activate, 'activate')
         if created is None:
-            return Return.FAILURE if self.failure else Return.ERROR
+            return Return.FAILURE if self._failure else Return.ERROR
         self._activated = created
         return super().on_activate(state)
 
@@ -114,21 +113,26 @@ class ManagedNode(LifecycleNode):
     def autostart(self) -> str | None:
         """Configure and activate if ``autostart`` is true: why that failed (one line), or None.
 
-        A failure is not logged: the caller reports it.
+        A failure is not logged: the caller reports it. Raises ExternalShutdownException if ROS
+        was shut down meanwhile (SIGTERM while the models load).
         """
         if not self.get_parameter('autostart').value:
             return None
-        self.report_failures = False
+        self._report_failures = False
         try:
             started = (
                 self.trigger_configure() == Return.SUCCESS
                 and self.trigger_activate() == Return.SUCCESS
             )
+        except _rclpy.RCLError:  # the transition event cannot go out once ROS shut down
+            if self.context.ok():
+                raise
+            started = False
         finally:
-            self.report_failures = True
-        if not self.context.ok():  # SIGTERM during the configuration
+            self._report_failures = True
+        if not self.context.ok():
             raise ExternalShutdownException
-        return None if started else self.failure or 'a transition failed (logged above)'
+        return None if started else self._failure or 'a transition failed (logged above)'
 
     def _configure(self) -> None:
         if self._refused:  # the first refused start-up value
@@ -138,12 +142,12 @@ class ManagedNode(LifecycleNode):
     def _creating(self, action: Callable[[], None], transition: str) -> set[Entity] | None:
         """Run ``action``: the interfaces it created, or None after a failure (undone)."""
         before = self._entities()
-        self.failure = None
+        self._failure = None
         try:
             action()
         except (ValueError, OSError) as exc:
-            self.failure = str(exc)
-            if self.report_failures:
+            self._failure = str(exc)
+            if self._report_failures:
                 self.get_logger().error(f'{transition} failed: {exc}')
         except ExternalShutdownException:
             pass  # ERROR: rclpy's error processing releases everything (on_error)
