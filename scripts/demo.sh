@@ -10,6 +10,7 @@ bag="${DEMO_BAG:-bags/aeroscapes_synth_val}"
 out="${DEMO_OUT:-out/demo}"
 pairs="${DEMO_PAIRS:-10}"
 params=config/riskaware_nav.yaml
+overlay=config/evaluate.yaml  # the evaluation's overrides, as the launch file's evaluate:=true
 lib="$(python -c 'from ament_index_python.packages import get_package_prefix as p; print(p("riskaware_nav"))')/lib/riskaware_nav"
 
 pids=()
@@ -27,12 +28,10 @@ cleanup() {  # SIGTERM: background jobs of a script ignore SIGINT
 trap cleanup EXIT
 mkdir -p "$out"
 echo "demo: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, DDS on loopback, Fast DDS profile $(basename "$FASTRTPS_DEFAULT_PROFILES_FILE")"
-"$lib/segmentation_node" --ros-args --params-file "$params" -p image_reliability:=reliable \
+"$lib/segmentation_node" --ros-args --params-file "$params" --params-file "$overlay" \
   >"$out/segmentation_node.log" 2>&1 &
 pids+=($!)
-# map_source full: exact A* on the full map, as `riskaware-nav evaluate` plans (in auto a compact
-# map of the same frame may come first).
-"$lib/planner_node" --ros-args --params-file "$params" -p map_source:=full \
+"$lib/planner_node" --ros-args --params-file "$params" --params-file "$overlay" \
   >"$out/planner_node.log" 2>&1 &
 pids+=($!)
 echo "demo: replaying $bag through segmentation_node and planner_node (logs in $out/)"

@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 import rclpy
+from ament_index_python.packages import get_package_share_directory
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.utilities import try_shutdown
@@ -42,13 +44,9 @@ def run(args: argparse.Namespace) -> int:
     if args.params_file:
         ros_args += ['--params-file', args.params_file]
     if args.bag:
-        # Exact A* on the full map, as `riskaware-nav evaluate` plans (see evaluator_node).
-        ros_args += [
-            '-p',
-            f'evaluator_node:bag:={args.bag}',
-            '-p',
-            'planner_node:map_source:=full',
-        ]
+        # The evaluation's overrides (lossless input, A* on the full map), as in the demo.
+        overlay = Path(get_package_share_directory('riskaware_nav')) / 'config/evaluate.yaml'
+        ros_args += ['--params-file', str(overlay), '-p', f'evaluator_node:bag:={args.bag}']
     keep_freed_memory()
     rclpy.init(args=ros_args)
     nodes: list[Node] = []
