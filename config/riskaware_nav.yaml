@@ -34,6 +34,8 @@ segmentation_node:
     max_image_pixels: 16777216   # bigger frames (w x h, from the PNG/JPEG header) are skipped
     max_inference_time: 5.0      # s; a longer inference: /diagnostics WARN (done), ERROR (running)
     compact_compression: zlib    # zlib | none: the layers of /risk_costmap/compact (run-time)
+    autostart: true              # configure and activate at start-up; false: stay unconfigured
+                                 # for a lifecycle manager (lifecycle_msgs services; start-up)
 
 planner_node:
   ros__parameters:
@@ -49,6 +51,7 @@ planner_node:
     allow_unknown: false  # plan through OccupancyGrid -1 cells (at unknown_cost) instead of not at all
     unknown_cost: 50.0    # cost of an unknown cell when allow_unknown is true (0.001..1e6)
     # start: [0.0, 0.0]   # map-frame start (x, y) until a /initialpose arrives
+    autostart: true       # configure and activate at start-up; false: a lifecycle manager does
 
 # mapping_node: per-frame maps (/risk_costmap/full) placed by the camera's pose and fused into one
 # persistent map of an area: /fused/risk_costmap (OccupancyGrid), /fused/risk_costmap/full.
@@ -73,6 +76,8 @@ mapping_node:
     publish_rate: 1.0            # Hz, 0.001..100, fused maps (only when a frame was fused)
     unknown_cost: -1.0           # cost of never-seen cells in /fused/risk_costmap/full; < 0 = +inf, else >= 0.001
     occupancy_max_cost: 250.0    # cost C published as 99 in /fused/risk_costmap, 1e-6..1e6
+    autostart: true              # configure and activate at start-up; false: stay unconfigured
+                                 # for a lifecycle manager (lifecycle_msgs services; start-up)
 
 # evaluator_node: replays a bag into the graph (lossless: one frame at a time, matched by stamp,
 # every map checked against the requested settings) and writes the report of
