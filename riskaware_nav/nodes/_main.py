@@ -11,7 +11,7 @@ from collections.abc import Callable
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.utilities import try_shutdown
+from rclpy.utilities import ok, try_shutdown
 
 from riskaware_nav.nodes.allocator import keep_freed_memory
 from riskaware_nav.nodes.counts import Counts, unexpected
@@ -68,6 +68,10 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
         except (ValueError, OSError) as exc:  # bad parameters or checkpoints at start-up
             print(f'{make_node.__name__}: error: {exc}', file=sys.stderr)
             return 1
+        except Exception:
+            if ok():
+                raise
+            raise ExternalShutdownException from None  # a signal while rclpy made the node
         if isinstance(node, ManagedNode) and (reason := node.autostart()) is not None:
             print(f'{make_node.__name__}: error: {reason}', file=sys.stderr)
             return 1

@@ -149,10 +149,9 @@ class ManagedNode(LifecycleNode):
             self._failure = str(exc)
             if self._report_failures:
                 self.get_logger().error(f'{transition} failed: {exc}')
-        except ExternalShutdownException:
-            pass  # ERROR: rclpy's error processing releases everything (on_error)
-        except Exception as exc:
-            self.get_logger().error(unexpected(f'{transition} failed', exc))
+        except Exception as exc:  # ERROR: rclpy's error processing releases all (on_error)
+            if self.context.ok():  # else a signal shut ROS down meanwhile: nothing to report
+                self.get_logger().error(unexpected(f'{transition} failed', exc))
         else:
             return self._entities() - before
         self._destroy(self._entities() - before)
