@@ -36,6 +36,8 @@ segmentation_node:
     compact_compression: zlib    # zlib | none: the layers of /risk_costmap/compact (run-time)
     diagnostics_window: 10.0     # s, 2..86400: a bad input or error keeps /diagnostics WARN this
                                  # long (the counts in it stay cumulative)
+    autostart: true              # configure and activate at start-up; false: stay unconfigured
+                                 # for a lifecycle manager (lifecycle_msgs services; start-up)
 
 planner_node:
   ros__parameters:
@@ -51,6 +53,7 @@ planner_node:
     allow_unknown: false  # plan through OccupancyGrid -1 cells (at unknown_cost) instead of not at all
     unknown_cost: 50.0    # cost of an unknown cell when allow_unknown is true (0.001..1e6)
     # start: [0.0, 0.0]   # map-frame start (x, y) until a /initialpose arrives
+    autostart: true       # configure and activate at start-up; false: a lifecycle manager does
 
 # mapping_node: per-frame maps (/risk_costmap/full) placed by the camera's pose and fused into one
 # persistent map of an area: /fused/risk_costmap (OccupancyGrid), /fused/risk_costmap/full.
@@ -76,6 +79,8 @@ mapping_node:
     unknown_cost: -1.0           # cost of never-seen cells in /fused/risk_costmap/full; < 0 = +inf, else >= 0.001
     occupancy_max_cost: 250.0    # cost C published as 99 in /fused/risk_costmap, 1e-6..1e6
     diagnostics_window: 10.0     # s, 2..86400: a skipped frame keeps /diagnostics WARN this long
+    autostart: true              # configure and activate at start-up; false: stay unconfigured
+                                 # for a lifecycle manager (lifecycle_msgs services; start-up)
 
 # evaluator_node: replays a bag into the graph (lossless: one frame at a time, matched by stamp,
 # every map checked against the requested settings) and writes the report of

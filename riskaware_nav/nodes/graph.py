@@ -12,14 +12,18 @@ GIL with the inference thread, image → path took 38–280 ms instead of 23–2
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
 
 import rclpy
+from ament_index_python.packages import get_package_share_directory
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.utilities import try_shutdown
 
 from riskaware_nav.nodes._main import cap_openmp_spinning, set_publication_mode
 from riskaware_nav.nodes.allocator import keep_freed_memory
+from riskaware_nav.nodes.lifecycle import ManagedNode
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
@@ -40,13 +44,9 @@ def run(args: argparse.Namespace) -> int:
     if args.params_file:
         ros_args += ['--params-file', args.params_file]
     if args.bag:
-        # Exact A* on the full map, as `riskaware-nav evaluate` plans (see evaluator_node).
-        ros_args += [
-            '-p',
-            f'evaluator_node:bag:={args.bag}',
-            '-p',
-            'planner_node:map_source:=full',
-        ]
+        # The evaluation's overrides (lossless input, A* on the full map), as in the demo.
+        overlay = Path(get_package_share_directory('riskaware_nav')) / 'config/evaluate.yaml'
+        ros_args += ['--params-file', str(overlay), '-p', f'evaluator_node:bag:={args.bag}']
     keep_freed_memory()
     rclpy.init(args=ros_args)
     nodes: list[Node] = []
@@ -54,7 +54,11 @@ def run(args: argparse.Namespace) -> int:
     try:
         for make_node in (SegmentationNode, PlannerNode, *([EvaluatorNode] if args.bag else [])):
             nodes.append(make_node())  # one by one: an interrupt still destroys the made ones
-            executor.add_node(nodes[-1])
+            node = nodes[-1]
+            if isinstance(node, ManagedNode) and (reason := node.autostart()) is not None:
+                print(f'riskaware-nav graph: error: {node.get_name()}: {reason}', file=sys.stderr)
+                return 1
+            executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

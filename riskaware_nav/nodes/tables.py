@@ -28,6 +28,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     'DIAGNOSTICS_WINDOW',
+    'AUTOSTART',
     'EVALUATOR_PARAMETERS',
     'MAPPING_PARAMETERS',
     'MAX_AREA_ORIGIN',
@@ -67,6 +68,14 @@ DIAGNOSTICS_WINDOW = Spec(
     high=86400.0,
 )
 """The recent window of a node's /diagnostics level (the counts stay cumulative)."""
+AUTOSTART = Spec(
+    'autostart',
+    'bool',
+    True,
+    'configure and activate at start-up; false: wait for a lifecycle manager',
+    read_only=True,
+)
+"""The managed nodes' (segmentation, planner, mapping) start: by themselves or by a manager."""
 
 
 def _map_size_rule(value: Value) -> str | None:
@@ -206,6 +215,7 @@ SEGMENTATION_PARAMETERS: tuple[Spec, ...] = (
         high=3600.0,
     ),
     DIAGNOSTICS_WINDOW,
+    AUTOSTART,
 )
 """segmentation_node's parameters (config/riskaware_nav.yaml documents each one)."""
 
@@ -230,6 +240,7 @@ PLANNER_PARAMETERS: tuple[Spec, ...] = (
     Spec('allow_unknown', 'bool', False, 'plan through unknown OccupancyGrid cells'),
     Spec('unknown_cost', 'float', 50.0, 'cost of an unknown cell', low=MIN_COST, high=MAX_COST),
     Spec('start', 'float_array', None, 'start (x, y) until /initialpose', 'm', length=2),
+    AUTOSTART,
 )
 """planner_node's parameters (config/riskaware_nav.yaml documents each one)."""
 
@@ -429,5 +440,6 @@ MAPPING_PARAMETERS: tuple[Spec, ...] = (
     ),
     Spec('occupancy_max_cost', 'float', 250.0, 'cost C published as 99', low=1e-6, high=MAX_COST),
     DIAGNOSTICS_WINDOW,
+    AUTOSTART,
 )
 """mapping_node's parameters (config/riskaware_nav.yaml documents each one)."""
