@@ -7,6 +7,8 @@ find_package(rosidl_default_generators REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(nav_msgs REQUIRED)
 find_package(geometry_msgs REQUIRED)
+find_package(builtin_interfaces REQUIRED)
+find_package(action_msgs REQUIRED)
 
 # PyPI-wheel workaround (harmless on an apt-installed Jazzy): the ROS wheels export CMake
 # targets whose include directories name paths of the machine that built them. Drop the
@@ -32,7 +34,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/CompactRiskCostMap.msg"
   "msg/MethodResult.msg"
   "msg/EvaluationSummary.msg"
-  DEPENDENCIES std_msgs nav_msgs geometry_msgs
+  "action/ComputePathToPose.action"
+  DEPENDENCIES std_msgs nav_msgs geometry_msgs builtin_interfaces action_msgs
 )
 
 # Second part of the workaround: with the venv inside this checkout, the numpy include path
