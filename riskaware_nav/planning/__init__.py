@@ -4,16 +4,22 @@ from __future__ import annotations
 
 from riskaware_nav.planning.planner import (
     NoPathError,
+    PlanAborted,
+    PlanFailure,
     PlanningError,
     PlanResult,
+    StopFlag,
     check_cost_map,
     plan,
 )
 
 __all__ = [
     'NoPathError',
+    'PlanAborted',
+    'PlanFailure',
     'PlanResult',
     'PlanningError',
+    'StopFlag',
     'check_cost_map',
     'plan',
 ]

@@ -4,14 +4,40 @@
  * Plain C99 without the Python C API, loaded with ctypes. The path cost is the sum of the
  * costs of the cells on the path, start included; a diagonal step costs sqrt(2) times the
  * entered cell's cost when sqrt2_diagonal is set. Costs are read as float32 or float64 and
- * accumulated in double. +inf cells are impassable.
+ * accumulated in double. +inf cells are impassable. A search can be stopped: it reads a
+ * stop flag (set by another thread) and the clock every CHECK_EVERY expansions.
  */
+#if !defined(_WIN32)
+#define _POSIX_C_SOURCE 199309L /* clock_gettime */
+#endif
 #include <float.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
+#if defined(_WIN32)
+#include <windows.h>
+#else
+#include <time.h>
+#endif
+
 #define SQRT2 1.41421356237309504880
+#define CHECK_EVERY 1024 /* expansions between two looks at the stop flag and the clock */
+
+/* Seconds of a monotonic clock. */
+static double now_seconds(void)
+{
+#if defined(_WIN32)
+  LARGE_INTEGER frequency, counter;
+  QueryPerformanceFrequency(&frequency);
+  QueryPerformanceCounter(&counter);
+  return (double)counter.QuadPart / (double)frequency.QuadPart;
+#else
+  struct timespec now;
+  clock_gettime(CLOCK_MONOTONIC, &now);
+  return (double)now.tv_sec + 1e-9 * (double)now.tv_nsec;
+#endif
+}
 
 /*
  * A monotone priority queue (a radix heap): A* with a consistent heuristic never pushes a
@@ -207,8 +233,11 @@ static int64_t trace_back(
 static inline int64_t search(
   const float *cost32, const double *cost64, int32_t rows, int32_t cols, int32_t start,
   int32_t goal, const uint8_t *targets, int32_t connectivity, int32_t sqrt2_diagonal,
-  double h_scale, int32_t *path, double *path_cost)
+  double h_scale, const volatile int32_t *stop, double time_limit, int32_t *path,
+  double *path_cost)
 {
+  const double deadline = now_seconds() + time_limit;
+  uint64_t expansions = 0;
   const size_t cells = (size_t)rows * (size_t)cols;
   const int32_t goal_row = goal / cols;
   const int32_t goal_col = goal % cols;
@@ -232,6 +261,16 @@ static inline int64_t search(
   }
   length = 0;
   while (queue.size > 0) {
+    if (expansions++ % CHECK_EVERY == 0) {
+      if (stop != NULL && *stop != 0) {
+        length = -3;
+        goto done;
+      }
+      if (now_seconds() > deadline) {
+        length = -4;
+        goto done;
+      }
+    }
     Entry top;
     if (queue_pop(&queue, &top) != 0) {
       length = -1;
@@ -294,19 +333,22 @@ done:
  * h_scale: a lower bound of every passable cell's cost (the heuristic is h_scale x distance).
  * path: capacity rows x cols; receives the cell indices (row-major) from the end cell back
  * to start.
+ * stop: NULL, or a flag another thread may set non-zero to stop the search.
+ * time_limit: seconds the search may run (+inf: no limit).
  * path_cost: receives the path's cost.
  * Returns the number of cells on the path, 0 when no path exists, -1 when out of memory,
- * -2 when the path cannot be traced back (see trace_back).
+ * -2 when the path cannot be traced back (see trace_back), -3 when stopped by the flag, -4
+ * when out of time. Both are looked at before the first expansion and every CHECK_EVERY after.
  */
 int64_t ra_astar(
   const void *cost, int32_t is_float32, int32_t rows, int32_t cols, int32_t start, int32_t goal,
   const uint8_t *targets, int32_t connectivity, int32_t sqrt2_diagonal, double h_scale,
-  int32_t *path, double *path_cost)
+  const volatile int32_t *stop, double time_limit, int32_t *path, double *path_cost)
 {
   if (is_float32) {
     return search((const float *)cost, NULL, rows, cols, start, goal, targets, connectivity,
-      sqrt2_diagonal, h_scale, path, path_cost);
+      sqrt2_diagonal, h_scale, stop, time_limit, path, path_cost);
   }
   return search(NULL, (const double *)cost, rows, cols, start, goal, targets, connectivity,
-    sqrt2_diagonal, h_scale, path, path_cost);
+    sqrt2_diagonal, h_scale, stop, time_limit, path, path_cost);
 }
