@@ -49,6 +49,11 @@ planner_node:
     allow_unknown: false  # plan through OccupancyGrid -1 cells (at unknown_cost) instead of not at all
     unknown_cost: 50.0    # cost of an unknown cell when allow_unknown is true (0.001..1e6)
     # start: [0.0, 0.0]   # map-frame start (x, y) until a /initialpose arrives
+    start_source: initialpose  # initialpose (only /initialpose) | pose (also PoseStamped on
+                          # ugv/pose) | odometry (also nav_msgs/Odometry on ugv/odom): the UGV's
+                          # pose as the start, best-effort or reliable publishers, in the map's
+                          # frame (other frames, NaN and off-map poses are refused). Start-up only
+    max_planning_time: 5.0  # s, 0.001..3600: a longer search is stopped (action: TIMEOUT)
 
 # mapping_node: per-frame maps (/risk_costmap/full) placed by the camera's pose and fused into one
 # persistent map of an area: /fused/risk_costmap (OccupancyGrid), /fused/risk_costmap/full.

@@ -11,7 +11,7 @@ import pytest
 
 from riskaware_nav.planning import (
     NoPathError,
-    PlanAborted,
+    PlanAbortedError,
     PlanFailure,
     PlanningError,
     StopFlag,
@@ -66,7 +66,7 @@ def test_a_time_limit_must_be_positive(limit: float) -> None:
 def test_a_search_longer_than_its_time_limit_is_stopped() -> None:
     cost = walled_off_goal(1000)  # a search of the whole million cells before NO_VALID_PATH
     started = time.monotonic()
-    with pytest.raises(PlanAborted) as raised:
+    with pytest.raises(PlanAbortedError) as raised:
         plan(cost, (0, 0), (999, 999), time_limit=1e-3)
     assert raised.value.failure is PlanFailure.TIMEOUT
     with pytest.raises(NoPathError):  # the same search, unlimited, ends
@@ -78,7 +78,7 @@ def test_a_set_stop_flag_stops_the_search_before_it_expands() -> None:
     stop = StopFlag()
     assert plan(np.ones((3, 3)), (0, 0), (2, 2), stop=stop).path.shape == (3, 2)
     stop.set()
-    with pytest.raises(PlanAborted, match='cancelled') as raised:
+    with pytest.raises(PlanAbortedError, match='cancelled') as raised:
         plan(np.ones((3, 3)), (0, 0), (0, 0), stop=stop)
     assert raised.value.failure is PlanFailure.CANCELLED and stop.is_set()
 

@@ -9,7 +9,7 @@ import sys
 from collections.abc import Callable
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.utilities import try_shutdown
 
@@ -38,14 +38,19 @@ def set_publication_mode() -> None:
     os.environ.setdefault('RMW_FASTRTPS_PUBLICATION_MODE', 'AUTO')
 
 
-def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
+def run_node(
+    make_node: Callable[[], Node],
+    args: list[str] | None = None,
+    executor: Callable[[], Executor] = SingleThreadedExecutor,
+) -> int:
     """Init rclpy, spin the node until SIGINT/SIGTERM, then shut down cleanly.
 
     A ValueError or OSError while the node is made (bad parameters, a missing checkpoint) is
     one line on stderr and exit status 1. SIGINT or SIGTERM, during start-up too, end the node
     with status 0 (or its ``exit_code``). Once it spins, an unexpected exception of a callback
     is logged with its traceback (ERROR) and the node goes on spinning; a node with ``counts``
-    counts it there (``errors``) and logs each exception at a bounded rate.
+    counts it there (``errors``) and logs each exception at a bounded rate. ``executor``
+    makes the executor (one thread unless the node needs more).
     """
     args = sys.argv if args is None else args
     if '-h' in args or '--help' in args:
@@ -56,7 +61,7 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
     rclpy.init(args=args)
     # The executor exists before the node: a signal while rclpy.spin() still built one would
     # leave a half-made executor whose __del__ prints a traceback (rclpy 7.1).
-    executor = SingleThreadedExecutor()
+    spinner = executor()
     node: Node | None = None
     try:
         try:
@@ -64,8 +69,8 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
         except (ValueError, OSError) as exc:  # bad parameters or checkpoints at start-up
             print(f'{make_node.__name__}: error: {exc}', file=sys.stderr)
             return 1
-        executor.add_node(node)
-        _spin(executor, node)
+        spinner.add_node(node)
+        _spin(spinner, node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -75,7 +80,7 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
     return int(getattr(node, 'exit_code', 0))
 
 
-def _spin(executor: SingleThreadedExecutor, node: Node) -> None:
+def _spin(executor: Executor, node: Node) -> None:
     """Spin until shutdown; a callback's unexpected exception is logged, counted, survived."""
     while True:
         try:

@@ -1,20 +1,29 @@
 # mypy: disable-error-code="no-untyped-call"
 # (rclpy leaves Node.get_logger, Node.destroy_node, QoSProfile and Timer.reset unannotated.)
-"""planner_node: A* on the latest risk-aware cost map → nav_msgs/Path, and /plan_path."""
+"""planner_node: A* on the latest risk-aware cost map → /plan, /plan_path, compute_path_to_pose."""
 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+import threading
+import time
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
-from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
-from nav_msgs.msg import OccupancyGrid, Path
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, PoseStamped, PoseWithCovarianceStamped
+from nav_msgs.msg import OccupancyGrid, Odometry, Path
 from nav_msgs.srv import GetPlan
+from rclpy.action.server import ActionServer, CancelResponse, ServerGoalHandle
+from rclpy.duration import Duration
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from std_msgs.msg import Header
 
+from riskaware_nav.action import (  # type: ignore[attr-defined]  # generated, no __all__
+    ComputePathToPose,
+)
 from riskaware_nav.maps.grid import MapGeometry, OffMapError, occupancy_to_cost, point_to_pixel
 from riskaware_nav.msg import (  # type: ignore[attr-defined]  # generated, no __all__
     CompactRiskCostMap,
@@ -22,8 +31,10 @@ from riskaware_nav.msg import (  # type: ignore[attr-defined]  # generated, no _
 )
 from riskaware_nav.nodes._main import run_node
 from riskaware_nav.nodes.cdr import path_cdr, read_compact_risk_costmap, read_risk_costmap
+from riskaware_nav.nodes.counts import Counts
 from riskaware_nav.nodes.messages import (
     MAP_QOS,
+    SensorSubscription,
     compact_costmap_cost,
     costmap_layer,
     geometry_of,
@@ -33,7 +44,14 @@ from riskaware_nav.nodes.messages import (
 )
 from riskaware_nav.nodes.parameters import declare_table
 from riskaware_nav.nodes.tables import PLANNER_PARAMETERS
-from riskaware_nav.planning.planner import NoPathError, PlanningError, check_cost_map, plan
+from riskaware_nav.planning import (
+    NoPathError,
+    PlanFailure,
+    PlanningError,
+    StopFlag,
+    check_cost_map,
+    plan,
+)
 
 #: In ``auto``, a map of the current map's frame (same stamp) replaces it only if it is at
 #: least as precise: the full map's C, then the compact map's, then the OccupancyGrid's.
@@ -87,6 +105,7 @@ class PlannerNode(Node):
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, 10)
         self.create_subscription(PoseWithCovarianceStamped, 'initialpose', self._on_start, 10)
         self.create_service(GetPlan, 'plan_path', self._on_plan_request)
+        self._create_plan_interfaces()
 
     def _on_full_map(self, data: bytes) -> None:
         try:
@@ -145,14 +164,11 @@ class PlannerNode(Node):
         """Take a start pose; a non-finite or off-map one is refused, the last good one kept."""
         start = (msg.pose.pose.position.x, msg.pose.pose.position.y)
         try:
-            if self._map is not None:
-                point_to_pixel(self._map.geometry, *start)
-            elif not all(math.isfinite(v) for v in start):
-                raise OffMapError(f'point {start} m is not finite')
+            self._check_start(start)
         except OffMapError as exc:
             self.get_logger().error(f'refusing /initialpose: {exc}; keeping the last good start')
             return
-        self._start = start
+        self._start, self._start_frame = start, ''
         if self._goal is not None:
             self._publish_plan()
 
@@ -176,7 +192,7 @@ class PlannerNode(Node):
             self.get_logger().warning('no start pose yet: set /initialpose or the start parameter')
             return
         goal = (self._goal.pose.position.x, self._goal.pose.position.y)
-        planned = self._plan(start, goal, self._goal.header.frame_id, 0.0)
+        planned = self._plan(start, goal, (self._start_frame, self._goal.header.frame_id), 0.0)
         if planned is not None and planned.path is not None:
             costmap = planned.costmap
             self._path_pub.publish(path_cdr(costmap.header, costmap.geometry, planned.path))
@@ -191,58 +207,251 @@ class PlannerNode(Node):
             if current is None:
                 self.get_logger().error('plan_path: request has no start and none is set')
                 return response
-            start, start_frame = current, ''
+            start, start_frame = current, self._start_frame
         goal = (request.goal.pose.position.x, request.goal.pose.position.y)
-        frames = {start_frame, request.goal.header.frame_id} - {''}
-        frame = frames.pop() if len(frames) == 1 else ('?' if frames else '')
+        frames = (start_frame, request.goal.header.frame_id)
         tolerance = float(request.tolerance)
         if not (math.isfinite(tolerance) and tolerance >= 0):
             self.get_logger().error(f'plan_path: tolerance must be >= 0 m, got {tolerance}')
             return response
-        planned = self._plan(start, goal, frame, tolerance)
+        planned = self._plan(start, goal, frames, tolerance)
         if planned is not None:  # an empty path with the map's header when planning failed
             costmap = planned.costmap
             cells = np.zeros((0, 2), np.int64) if planned.path is None else planned.path
             response.plan = path_msg(costmap.header, costmap.geometry, cells)
         return response
 
+    def _create_plan_interfaces(self) -> None:
+        """The compute_path_to_pose action, the UGV's start topic and the /diagnostics."""
+        failures = [f'plans_failed_{failure.name}' for failure in PlanFailure]
+        self.counts = Counts(['plans_succeeded', 'plans_failed', *failures, 'refused_starts'])
+        self._last_plan_ms = math.nan
+        self._last_failure: PlanFailure | None = None
+        self._start_frame = ''  # the frame of the last start from start_source ('' unchecked)
+        self._stops: dict[bytes, StopFlag] = {}  # of the goals being planned
+        self._stops_lock = threading.Lock()
+        source = self.get_parameter('start_source').value
+        if source == 'pose':
+            SensorSubscription(
+                self,
+                PoseStamped,
+                'ugv/pose',
+                lambda msg: self._on_ugv_pose(msg.header, msg.pose.position, 'ugv/pose'),
+            )
+        elif source == 'odometry':
+            SensorSubscription(
+                self,
+                Odometry,
+                'ugv/odom',
+                lambda msg: self._on_ugv_pose(msg.header, msg.pose.pose.position, 'ugv/odom'),
+            )
+        self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self._action_server = ActionServer(
+            self,
+            ComputePathToPose,
+            'compute_path_to_pose',
+            self._execute_plan,
+            cancel_callback=self._cancel_plan,
+        )
+
     def _plan(
-        self, start: tuple[float, float], goal: tuple[float, float], frame: str, tolerance: float
+        self,
+        start: tuple[float, float],
+        goal: tuple[float, float],
+        frames: tuple[str, str],
+        tolerance: float,
     ) -> Planned | None:
-        """Plan between map-frame points on the current map; None without a map (logged)."""
+        """Plan between map-frame points on the current map; None without a map.
+
+        ``frames``: the start's and the goal's frame ids ('' for either: the map's).
+
+        A failure is logged with its code and counted (/diagnostics); its path is None.
+        """
         costmap = self._map
-        log = self.get_logger()
-        if costmap is None:
-            log.error('cannot plan: no map received yet')
-            return None
-        if frame and frame != costmap.header.frame_id:
-            map_frame = costmap.header.frame_id
-            log.error(f"cannot plan: pose frame '{frame}' is not the map's '{map_frame}'")
-            return Planned(costmap, None)
-        geometry = costmap.geometry
         try:
-            start_px = point_to_pixel(geometry, *start)
-            goal_px = point_to_pixel(geometry, *goal)
+            return Planned(*self._plan_on(costmap, start, goal, frames, tolerance, None))
+        except PlanningError as exc:
+            self._count_failure(exc)
+            return None if costmap is None else Planned(costmap, None)
+
+    def _plan_on(
+        self,
+        costmap: CostMap | None,
+        start: tuple[float, float],
+        goal: tuple[float, float],
+        frames: tuple[str, str],
+        tolerance: float,
+        stop: StopFlag | None,
+    ) -> tuple[CostMap, npt.NDArray[np.int64]]:
+        """Plan on ``costmap``: it and the path's pixels; PlanningError (``failure``) if none."""
+        if costmap is None:
+            raise PlanningError('no map received yet', PlanFailure.NO_MAP)
+        map_frame = costmap.header.frame_id
+        for name, frame in zip(('start', 'goal'), frames, strict=True):
+            if frame and frame != map_frame:
+                msg = f"{name} frame '{frame}' is not the map's '{map_frame}'"
+                raise PlanningError(msg, PlanFailure.TF_ERROR)
+        geometry = costmap.geometry
+        cells = []
+        for name, point, failure in (
+            ('start', start, PlanFailure.START_OUTSIDE_MAP),
+            ('goal', goal, PlanFailure.GOAL_OUTSIDE_MAP),
+        ):
+            try:
+                cells.append(point_to_pixel(geometry, *point))
+            except OffMapError as exc:
+                raise PlanningError(f'{name} {exc}', failure) from None
+        began = time.perf_counter()
+        try:
             result = plan(
                 costmap.cost,
-                start_px,
-                goal_px,
+                cells[0],
+                cells[1],
                 connectivity=self.get_parameter('connectivity').value,
                 diagonal=self.get_parameter('diagonal').value,
                 tolerance=tolerance / geometry.resolution,
+                time_limit=self.get_parameter('max_planning_time').value,
+                stop=stop,
             )
         except NoPathError:
             within = f' within {tolerance:g} m of' if tolerance > 0 else ''
-            log.error(f'cannot plan: no path from {start} m to{within} {goal} m')
-            return Planned(costmap, None)
-        except ValueError as exc:
-            log.error(f'cannot plan from {start} m to {goal} m: {exc}')
-            return Planned(costmap, None)
+            raise NoPathError(f'no path from {start} m to{within} {goal} m') from None
+        except PlanningError as exc:
+            raise PlanningError(f'from {start} m to {goal} m: {exc}', exc.failure) from None
+        finally:
+            self._last_plan_ms = 1000 * (time.perf_counter() - began)
+        self._last_failure = None
+        self.counts.add('plans_succeeded')
         # Debug, as Nav2's planner_server: an info line per plan costs 0.6 ms through /rosout.
-        log.debug(f'planned {len(result.path)} cells, cost {result.cost:.1f}')
-        return Planned(costmap, result.path)
+        self.get_logger().debug(f'planned {len(result.path)} cells, cost {result.cost:.1f}')
+        return costmap, result.path
+
+    def _count_failure(self, exc: PlanningError) -> None:
+        """Count a failed plan by its code; log it (one line a code every 2 s at most)."""
+        code = exc.failure.name
+        self._last_failure = exc.failure
+        text = f'cannot plan: {exc} ({code})'
+        if (line := self.counts.problem(code, code, text, counter='plans_failed')) is not None:
+            self.get_logger().error(line)
+
+    def _check_start(self, start: tuple[float, float]) -> None:
+        """Raise OffMapError unless ``start`` is on the current map (finite without one)."""
+        if self._map is not None:
+            point_to_pixel(self._map.geometry, *start)
+        elif not all(math.isfinite(v) for v in start):
+            raise OffMapError(f'point {start} m is not finite')
+
+    def _on_ugv_pose(self, header: Header, position: Point, topic: str) -> None:
+        """Take the UGV's pose as the start (no replanning: maps and goals replan).
+
+        A pose that is not finite, off the map or in another frame than the map's is refused
+        (counted, logged at a bounded rate) and the last good start kept.
+        """
+        start = (position.x, position.y)
+        costmap, frame = self._map, header.frame_id
+        try:
+            if costmap is not None and frame != costmap.header.frame_id:
+                raise OffMapError(f"frame '{frame}' is not the map's '{costmap.header.frame_id}'")
+            self._check_start(start)
+        except OffMapError as exc:
+            text = f'refusing {topic}: {exc}; keeping the last good start'
+            if (line := self.counts.problem(topic, str(exc), text, 'refused_starts')) is not None:
+                self.get_logger().error(line)
+            return
+        self._start, self._start_frame = start, frame
+
+    def _cancel_plan(self, goal_handle: ServerGoalHandle) -> CancelResponse:
+        """Accept a cancel request: the goal's search stops within 1024 expansions."""
+        with self._stops_lock:
+            stop = self._stops.get(bytes(goal_handle.goal_id.uuid))
+        if stop is not None:
+            stop.set()
+        return CancelResponse.ACCEPT
+
+    def _execute_plan(self, goal_handle: ServerGoalHandle) -> Any:
+        """Plan a compute_path_to_pose goal; abort with its error code when no path is made.
+
+        A newer goal preempts the one being planned (which ends CANCELLED, aborted).
+        """
+        stop, key = StopFlag(), bytes(goal_handle.goal_id.uuid)
+        with self._stops_lock:
+            for other in self._stops.values():
+                other.set()
+            self._stops[key] = stop
+        result = ComputePathToPose.Result()
+        began = time.perf_counter()
+        try:
+            if goal_handle.is_cancel_requested:  # before its stop flag was known
+                stop.set()
+            costmap, cells = self._plan_goal(goal_handle.request, stop)
+            result.path = path_msg(costmap.header, costmap.geometry, cells)
+        except PlanningError as exc:
+            self._count_failure(exc)
+            result.error_code = getattr(ComputePathToPose.Result, exc.failure.name)
+            result.error_msg = str(exc)
+        finally:
+            with self._stops_lock:
+                del self._stops[key]
+        result.planning_time = Duration(seconds=time.perf_counter() - began).to_msg()
+        if goal_handle.is_cancel_requested:
+            result.path = Path()
+            result.error_code = ComputePathToPose.Result.CANCELLED
+            result.error_msg = 'cancelled'
+            goal_handle.canceled()
+        elif result.error_code == ComputePathToPose.Result.NONE:
+            goal_handle.succeed()
+        else:
+            goal_handle.abort()
+        return result
+
+    def _plan_goal(self, request: Any, stop: StopFlag) -> tuple[CostMap, npt.NDArray[np.int64]]:
+        """Plan an action goal (its start, or the current one); PlanningError if no path."""
+        if request.planner_id not in ('', 'astar'):
+            msg = f"no planner '{request.planner_id}': this node has one, 'astar' (or '')"
+            raise PlanningError(msg, PlanFailure.INVALID_PLANNER)
+        if request.use_start:
+            start = (request.start.pose.position.x, request.start.pose.position.y)
+            start_frame = request.start.header.frame_id
+        else:
+            current = self._current_start()
+            if current is None:
+                msg = 'use_start is false and no start is known (start_source, /initialpose)'
+                raise PlanningError(msg, PlanFailure.NO_START)
+            start, start_frame = current, self._start_frame
+        goal = (request.goal.pose.position.x, request.goal.pose.position.y)
+        frames = (start_frame, request.goal.header.frame_id)
+        return self._plan_on(self._map, start, goal, frames, 0.0, stop)
+
+    def _publish_diagnostics(self) -> None:
+        """Plans made and failed (by code), the last plan's time, the map's source and age."""
+        counts = self.counts.snapshot()
+        status = DiagnosticStatus(name=f'riskaware_nav: {self.get_name()}', hardware_id='ugv')
+        status.message = f'{counts["plans_succeeded"]} plans, {counts["plans_failed"]} failed'
+        if self.counts.last_problem:
+            status.message += f'; last problem: {self.counts.last_problem}'
+        costmap = self._map
+        status.level = DiagnosticStatus.OK
+        if costmap is None or self._last_failure is not None:
+            status.level = DiagnosticStatus.WARN
+        values = {key: str(value) for key, value in counts.items()}
+        values['last_plan_ms'] = f'{self._last_plan_ms:.2f}'
+        values['last_failure'] = '' if self._last_failure is None else self._last_failure.name
+        values['map_source'] = '' if costmap is None else costmap.source
+        values['map_frame'] = '' if costmap is None else costmap.header.frame_id
+        age = math.nan
+        if costmap is not None:
+            age = (self.get_clock().now().nanoseconds - stamp_ns(costmap.header.stamp)) / 1e9
+        values['map_age_s'] = f'{age:.3f}'
+        values['start_source'] = self.get_parameter('start_source').value
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics.publish(array)
 
 
 def main(args: list[str] | None = None) -> int:
     """Run the planner node."""
-    return run_node(PlannerNode, args)
+    # Threads beside the one planning an action goal (the search is in C, without the GIL)
+    # serve cancel requests, maps and services meanwhile.
+    return run_node(PlannerNode, args, executor=lambda: MultiThreadedExecutor(num_threads=3))

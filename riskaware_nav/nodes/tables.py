@@ -216,6 +216,24 @@ PLANNER_PARAMETERS: tuple[Spec, ...] = (
     Spec('allow_unknown', 'bool', False, 'plan through unknown OccupancyGrid cells'),
     Spec('unknown_cost', 'float', 50.0, 'cost of an unknown cell', low=MIN_COST, high=MAX_COST),
     Spec('start', 'float_array', None, 'start (x, y) until /initialpose', 'm', length=2),
+    Spec(
+        'start_source',
+        'str',
+        'initialpose',
+        'where the start comes from besides /initialpose: PoseStamped on ugv/pose or '
+        'Odometry on ugv/odom (best effort or reliable)',
+        choices=('initialpose', 'pose', 'odometry'),
+        read_only=True,
+    ),
+    Spec(
+        'max_planning_time',
+        'float',
+        5.0,
+        'time limit of one plan; a longer search is stopped (TIMEOUT)',
+        's',
+        low=1e-3,
+        high=3600.0,
+    ),
 )
 """planner_node's parameters (config/riskaware_nav.yaml documents each one)."""
 

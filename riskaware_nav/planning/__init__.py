@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from riskaware_nav.planning.planner import (
     NoPathError,
-    PlanAborted,
+    PlanAbortedError,
     PlanFailure,
     PlanningError,
     PlanResult,
@@ -15,7 +15,7 @@ from riskaware_nav.planning.planner import (
 
 __all__ = [
     'NoPathError',
-    'PlanAborted',
+    'PlanAbortedError',
     'PlanFailure',
     'PlanResult',
     'PlanningError',

@@ -32,7 +32,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     'NoPathError',
-    'PlanAborted',
+    'PlanAbortedError',
     'PlanFailure',
     'PlanResult',
     'PlanningError',
@@ -86,7 +86,7 @@ class NoPathError(PlanningError):
         super().__init__(message, PlanFailure.NO_VALID_PATH)
 
 
-class PlanAborted(PlanningError):
+class PlanAbortedError(PlanningError):
     """The search was stopped before it ended: TIMEOUT or CANCELLED."""
 
 
@@ -224,7 +224,7 @@ def _search(
     time_limit = deadline - time.monotonic()
     if time_limit <= 0:
         msg = 'planning ran out of time before the search'
-        raise PlanAborted(msg, PlanFailure.TIMEOUT)
+        raise PlanAbortedError(msg, PlanFailure.TIMEOUT)
     path = np.empty(cost.size, dtype=np.int32)
     path_cost = ctypes.c_double()
     length = _CORE.ra_astar(
@@ -251,10 +251,10 @@ def _search(
         raise PlanningError(msg)
     if length == -3:
         msg = 'planning was cancelled'
-        raise PlanAborted(msg, PlanFailure.CANCELLED)
+        raise PlanAbortedError(msg, PlanFailure.CANCELLED)
     if length == -4:
         msg = f'planning took more than its time limit, stopped after {time_limit:.3g} s of search'
-        raise PlanAborted(msg, PlanFailure.TIMEOUT)
+        raise PlanAbortedError(msg, PlanFailure.TIMEOUT)
     if length == 0:
         return None
     rows, cols = np.divmod(path[length - 1 :: -1].astype(np.int64), cost.shape[1])
@@ -283,7 +283,7 @@ def plan(
     included. stop: a flag another thread may set to stop the search.
 
     Raises PlanningError (a ValueError) on bad input, its ``failure`` saying why; NoPathError
-    when no path exists, PlanAborted when out of time or stopped.
+    when no path exists, PlanAbortedError when out of time or stopped.
     """
     deadline = time.monotonic() + time_limit
     if connectivity not in (4, 8):
