@@ -228,8 +228,9 @@ class PlannerNode(Node):
         self._last_plan_ms = math.nan
         self._last_failure: PlanFailure | None = None
         self._start_frame = ''  # the frame of the last start from start_source ('' unchecked)
-        self._stops: dict[bytes, StopFlag] = {}  # of the goals being planned
-        self._stops_lock = threading.Lock()
+        # The goals being planned: their stop flags and handles.
+        self._stops: dict[bytes, tuple[StopFlag, ServerGoalHandle]] = {}
+        self._stops_changed = threading.Condition()
         source = self.get_parameter('start_source').value
         if source == 'pose':
             SensorSubscription(
@@ -363,8 +364,8 @@ class PlannerNode(Node):
 
     def _cancel_plan(self, goal_handle: ServerGoalHandle) -> CancelResponse:
         """Accept a cancel request: the goal's search stops within 1024 expansions."""
-        with self._stops_lock:
-            stop = self._stops.get(bytes(goal_handle.goal_id.uuid))
+        with self._stops_changed:
+            stop, _ = self._stops.get(bytes(goal_handle.goal_id.uuid), (None, None))
         if stop is not None:
             stop.set()
         return CancelResponse.ACCEPT
@@ -375,10 +376,19 @@ class PlannerNode(Node):
         A newer goal preempts the one being planned (which ends CANCELLED, aborted).
         """
         stop, key = StopFlag(), bytes(goal_handle.goal_id.uuid)
-        with self._stops_lock:
-            for other in self._stops.values():
+        with self._stops_changed:
+            for other, _ in self._stops.values():
                 other.set()
-            self._stops[key] = stop
+            self._stops[key] = (stop, goal_handle)
+        try:
+            return self._plan_and_finish(goal_handle, stop)
+        finally:
+            with self._stops_changed:
+                del self._stops[key]
+                self._stops_changed.notify_all()
+
+    def _plan_and_finish(self, goal_handle: ServerGoalHandle, stop: StopFlag) -> Any:
+        """Plan a goal, set its final state and return its result."""
         result = ComputePathToPose.Result()
         began = time.perf_counter()
         try:
@@ -390,9 +400,6 @@ class PlannerNode(Node):
             self._count_failure(exc)
             result.error_code = getattr(ComputePathToPose.Result, exc.failure.name)
             result.error_msg = str(exc)
-        finally:
-            with self._stops_lock:
-                del self._stops[key]
         result.planning_time = Duration(seconds=time.perf_counter() - began).to_msg()
         if goal_handle.is_cancel_requested:
             result.path = Path()
@@ -448,6 +455,20 @@ class PlannerNode(Node):
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self._diagnostics.publish(array)
+
+    def destroy_node(self) -> None:
+        """Stop the searches of the goals being planned, then the node.
+
+        Their handles are destroyed first: on SIGINT the context is shut down already, and no
+        goal state can be published.
+        """
+        with self._stops_changed:
+            for stop, goal_handle in self._stops.values():
+                goal_handle.destroy()
+                stop.set()
+            if not self._stops_changed.wait_for(lambda: not self._stops, timeout=5.0):
+                self.get_logger().error('a goal being planned did not end within 5 s')
+        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> int:

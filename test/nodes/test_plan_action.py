@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import signal
 import time
 from typing import Any
 
@@ -177,7 +178,7 @@ def corner_goal(geometry: MapGeometry, side: int) -> Any:
     return goal(to, start)
 
 
-def test_a_long_search_times_out_and_a_cancelled_one_stops(
+def test_a_long_search_times_out_a_cancelled_one_stops_and_sigint_stops_it(
     probe: Probe, processes: Processes
 ) -> None:
     # 2000 × 2000 cells searched whole before NO_VALID_PATH: about a second here.
@@ -227,6 +228,12 @@ def test_a_long_search_times_out_and_a_cancelled_one_stops(
     )
     # the search itself was stopped (by the goal's stop flag), not run to its end
     assert counted('plans_failed_NO_VALID_PATH') == '0'
+
+    # SIGINT while a goal plans: the search is stopped and the node exits cleanly
+    sent = client.send_goal_async(request)
+    probe.spin_until(sent.done, 20, 'the last goal accepted', node)
+    assert node.stop(signal.SIGINT, timeout=30) == 0
+    assert 'Traceback' not in node.output
 
 
 def test_the_start_comes_from_best_effort_odometry_and_bad_poses_are_refused(
