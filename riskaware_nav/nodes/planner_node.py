@@ -329,11 +329,11 @@ class PlannerNode(Node):
         return costmap, result.path
 
     def _count_failure(self, exc: PlanningError) -> None:
-        """Count a failed plan by its code; log it (one line a code every 2 s at most)."""
+        """Count a failed plan by its code; log it (the same line once every 2 s at most)."""
         code = exc.failure.name
         self._last_failure = exc.failure
         text = f'cannot plan: {exc} ({code})'
-        if (line := self.counts.problem(code, code, text, counter='plans_failed')) is not None:
+        if (line := self.counts.problem(code, text, text, counter='plans_failed')) is not None:
             self.get_logger().error(line)
 
     def _check_start(self, start: tuple[float, float]) -> None:
