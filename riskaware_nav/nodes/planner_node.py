@@ -5,7 +5,6 @@
 from __future__ import annotations
 
 import math
-import threading
 import time
 from typing import Any, NamedTuple
 
@@ -15,15 +14,10 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import OccupancyGrid, Odometry, Path
 from nav_msgs.srv import GetPlan
-from rclpy.action.server import ActionServer, CancelResponse, ServerGoalHandle
-from rclpy.duration import Duration
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from std_msgs.msg import Header
 
-from riskaware_nav.action import (  # type: ignore[attr-defined]  # generated, no __all__
-    ComputePathToPose,
-)
 from riskaware_nav.maps.grid import MapGeometry, OffMapError, occupancy_to_cost, point_to_pixel
 from riskaware_nav.msg import (  # type: ignore[attr-defined]  # generated, no __all__
     CompactRiskCostMap,
@@ -43,6 +37,7 @@ from riskaware_nav.nodes.messages import (
     stamp_ns,
 )
 from riskaware_nav.nodes.parameters import declare_table
+from riskaware_nav.nodes.plan_action import PlanAction
 from riskaware_nav.nodes.tables import PLANNER_PARAMETERS
 from riskaware_nav.planning import (
     NoPathError,
@@ -228,9 +223,6 @@ class PlannerNode(Node):
         self._last_plan_ms = math.nan
         self._last_failure: PlanFailure | None = None
         self._start_frame = ''  # the frame of the last start from start_source ('' unchecked)
-        # The goals being planned: their stop flags and handles.
-        self._stops: dict[bytes, tuple[StopFlag, ServerGoalHandle]] = {}
-        self._stops_changed = threading.Condition()
         source = self.get_parameter('start_source').value
         if source == 'pose':
             SensorSubscription(
@@ -248,13 +240,7 @@ class PlannerNode(Node):
             )
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_timer(1.0, self._publish_diagnostics)
-        self._action_server = ActionServer(
-            self,
-            ComputePathToPose,
-            'compute_path_to_pose',
-            self._execute_plan,
-            cancel_callback=self._cancel_plan,
-        )
+        self._plan_action = PlanAction(self, self._plan_goal, self._count_failure, self.counts)
 
     def _plan(
         self,
@@ -362,57 +348,7 @@ class PlannerNode(Node):
             return
         self._start, self._start_frame = start, frame
 
-    def _cancel_plan(self, goal_handle: ServerGoalHandle) -> CancelResponse:
-        """Accept a cancel request: the goal's search stops within 1024 expansions."""
-        with self._stops_changed:
-            stop, _ = self._stops.get(bytes(goal_handle.goal_id.uuid), (None, None))
-        if stop is not None:
-            stop.set()
-        return CancelResponse.ACCEPT
-
-    def _execute_plan(self, goal_handle: ServerGoalHandle) -> Any:
-        """Plan a compute_path_to_pose goal; abort with its error code when no path is made.
-
-        A newer goal preempts the one being planned (which ends CANCELLED, aborted).
-        """
-        stop, key = StopFlag(), bytes(goal_handle.goal_id.uuid)
-        with self._stops_changed:
-            for other, _ in self._stops.values():
-                other.set()
-            self._stops[key] = (stop, goal_handle)
-        try:
-            return self._plan_and_finish(goal_handle, stop)
-        finally:
-            with self._stops_changed:
-                del self._stops[key]
-                self._stops_changed.notify_all()
-
-    def _plan_and_finish(self, goal_handle: ServerGoalHandle, stop: StopFlag) -> Any:
-        """Plan a goal, set its final state and return its result."""
-        result = ComputePathToPose.Result()
-        began = time.perf_counter()
-        try:
-            if goal_handle.is_cancel_requested:  # before its stop flag was known
-                stop.set()
-            costmap, cells = self._plan_goal(goal_handle.request, stop)
-            result.path = path_msg(costmap.header, costmap.geometry, cells)
-        except PlanningError as exc:
-            self._count_failure(exc)
-            result.error_code = getattr(ComputePathToPose.Result, exc.failure.name)
-            result.error_msg = str(exc)
-        result.planning_time = Duration(seconds=time.perf_counter() - began).to_msg()
-        if goal_handle.is_cancel_requested:
-            result.path = Path()
-            result.error_code = ComputePathToPose.Result.CANCELLED
-            result.error_msg = 'cancelled'
-            goal_handle.canceled()
-        elif result.error_code == ComputePathToPose.Result.NONE:
-            goal_handle.succeed()
-        else:
-            goal_handle.abort()
-        return result
-
-    def _plan_goal(self, request: Any, stop: StopFlag) -> tuple[CostMap, npt.NDArray[np.int64]]:
+    def _plan_goal(self, request: Any, stop: StopFlag) -> Path:
         """Plan an action goal (its start, or the current one); PlanningError if no path."""
         if request.planner_id not in ('', 'astar'):
             msg = f"no planner '{request.planner_id}': this node has one, 'astar' (or '')"
@@ -428,7 +364,8 @@ class PlannerNode(Node):
             start, start_frame = current, self._start_frame
         goal = (request.goal.pose.position.x, request.goal.pose.position.y)
         frames = (start_frame, request.goal.header.frame_id)
-        return self._plan_on(self._map, start, goal, frames, 0.0, stop)
+        costmap, cells = self._plan_on(self._map, start, goal, frames, 0.0, stop)
+        return path_msg(costmap.header, costmap.geometry, cells)
 
     def _publish_diagnostics(self) -> None:
         """Plans made and failed (by code), the last plan's time, the map's source and age."""
@@ -457,17 +394,9 @@ class PlannerNode(Node):
         self._diagnostics.publish(array)
 
     def destroy_node(self) -> None:
-        """Stop the searches of the goals being planned, then the node.
-
-        Their handles are destroyed first: on SIGINT the context is shut down already, and no
-        goal state can be published.
-        """
-        with self._stops_changed:
-            for stop, goal_handle in self._stops.values():
-                goal_handle.destroy()
-                stop.set()
-            if not self._stops_changed.wait_for(lambda: not self._stops, timeout=5.0):
-                self.get_logger().error('a goal being planned did not end within 5 s')
+        """Stop the searches of the goals being planned, then the node."""
+        if not self._plan_action.stop(timeout=5.0):
+            self.get_logger().error('a goal being planned did not end within 5 s')
         super().destroy_node()
 
 

@@ -1,0 +1,119 @@
+# mypy: disable-error-code="no-untyped-call"
+# (rclpy leaves Node.get_logger, Node.destroy_node, QoSProfile and Timer.reset unannotated.)
+"""planner_node's compute_path_to_pose action server: goals, their stop flags, final states."""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import TYPE_CHECKING, Any
+
+from nav_msgs.msg import Path
+from rclpy.action.server import ActionServer, CancelResponse, ServerGoalHandle
+from rclpy.duration import Duration
+
+from riskaware_nav.action import (  # type: ignore[attr-defined]  # generated, no __all__
+    ComputePathToPose,
+)
+from riskaware_nav.planning import PlanningError, StopFlag
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from rclpy.node import Node
+
+    from riskaware_nav.nodes.counts import Counts
+
+
+class PlanAction:
+    """The compute_path_to_pose server of a node: it plans each goal with ``plan_goal``.
+
+    ``plan_goal(request, stop)`` returns the path or raises PlanningError; its ``failure``
+    is the result's error code (``on_failure`` counts and logs it). A cancel request, or a
+    newer goal (preemption, as Nav2's planner_server), sets the goal's stop flag: the search
+    ends within 1024 expansions, CANCELLED. Cancels are served while a goal plans only if the
+    node's executor has another thread.
+    """
+
+    def __init__(
+        self,
+        node: Node,
+        plan_goal: Callable[[Any, StopFlag], Path],
+        on_failure: Callable[[PlanningError], None],
+        counts: Counts,
+    ) -> None:
+        self._node, self._plan_goal, self._on_failure = node, plan_goal, on_failure
+        self._counts = counts
+        # The goals being planned: their stop flags and handles.
+        self._goals: dict[bytes, tuple[StopFlag, ServerGoalHandle]] = {}
+        self._goals_changed = threading.Condition()
+        self._server = ActionServer(
+            node,
+            ComputePathToPose,
+            'compute_path_to_pose',
+            self._execute,
+            cancel_callback=self._cancel,
+        )
+
+    def _cancel(self, goal_handle: ServerGoalHandle) -> CancelResponse:
+        """Accept a cancel request: the goal's search stops within 1024 expansions."""
+        with self._goals_changed:
+            stop, _ = self._goals.get(bytes(goal_handle.goal_id.uuid), (None, None))
+        if stop is not None:
+            stop.set()
+        return CancelResponse.ACCEPT
+
+    def _execute(self, goal_handle: ServerGoalHandle) -> Any:
+        """Plan a goal, stopping the one being planned (preempted: aborted, CANCELLED)."""
+        stop, key = StopFlag(), bytes(goal_handle.goal_id.uuid)
+        with self._goals_changed:
+            for other, _ in self._goals.values():
+                other.set()
+            self._goals[key] = (stop, goal_handle)
+        try:
+            return self._plan_and_finish(goal_handle, stop)
+        finally:
+            with self._goals_changed:
+                del self._goals[key]
+                self._goals_changed.notify_all()
+
+    def _plan_and_finish(self, goal_handle: ServerGoalHandle, stop: StopFlag) -> Any:
+        """Plan a goal, set its final state and return its result."""
+        result = ComputePathToPose.Result()
+        began = time.perf_counter()
+        try:
+            if goal_handle.is_cancel_requested:  # before its stop flag was known
+                stop.set()
+            result.path = self._plan_goal(goal_handle.request, stop)
+        except PlanningError as exc:
+            self._on_failure(exc)
+            result.error_code = getattr(ComputePathToPose.Result, exc.failure.name)
+            result.error_msg = str(exc)
+        except Exception as exc:  # a bug, or out of memory: UNKNOWN, logged with its traceback
+            result.error_code = ComputePathToPose.Result.UNKNOWN
+            result.error_msg = f'{type(exc).__name__}: {exc}'
+            if (line := self._counts.failure('plan', 'planning a goal failed', exc)) is not None:
+                self._node.get_logger().error(line)
+        result.planning_time = Duration(seconds=time.perf_counter() - began).to_msg()
+        if goal_handle.is_cancel_requested:
+            result.path = Path()
+            result.error_code = ComputePathToPose.Result.CANCELLED
+            result.error_msg = 'cancelled'
+            goal_handle.canceled()
+        elif result.error_code == ComputePathToPose.Result.NONE:
+            goal_handle.succeed()
+        else:
+            goal_handle.abort()
+        return result
+
+    def stop(self, timeout: float) -> bool:
+        """Stop the goals being planned and wait for them; False if one did not end in time.
+
+        Their handles are destroyed first: after SIGINT the context is shut down, and no goal
+        state can be published.
+        """
+        with self._goals_changed:
+            for stop, goal_handle in self._goals.values():
+                goal_handle.destroy()
+                stop.set()
+            return self._goals_changed.wait_for(lambda: not self._goals, timeout=timeout)
