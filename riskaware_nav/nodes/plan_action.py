@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import itertools
 import threading
 import time
 from typing import TYPE_CHECKING, Any
@@ -44,32 +45,46 @@ class PlanAction:
     ) -> None:
         self._node, self._plan_goal, self._on_failure = node, plan_goal, on_failure
         self._counts = counts
-        # The goals being planned: their stop flags and handles.
-        self._goals: dict[bytes, tuple[StopFlag, ServerGoalHandle]] = {}
+        # The goals being planned: their order of acceptance, stop flags and handles.
+        self._goals: dict[bytes, tuple[int, StopFlag, ServerGoalHandle]] = {}
         self._goals_changed = threading.Condition()
+        self._accepted: dict[bytes, int] = {}  # goals accepted, not yet planned: their order
+        self._order = itertools.count()
         self._server = ActionServer(
             node,
             ComputePathToPose,
             'compute_path_to_pose',
             self._execute,
             cancel_callback=self._cancel,
+            handle_accepted_callback=self._accept,
         )
+
+    def _accept(self, goal_handle: ServerGoalHandle) -> None:
+        """Number an accepted goal (the newest one wins) and start planning it."""
+        with self._goals_changed:
+            self._accepted[bytes(goal_handle.goal_id.uuid)] = next(self._order)
+        goal_handle.execute()
 
     def _cancel(self, goal_handle: ServerGoalHandle) -> CancelResponse:
         """Accept a cancel request: the goal's search stops within 1024 expansions."""
         with self._goals_changed:
-            stop, _ = self._goals.get(bytes(goal_handle.goal_id.uuid), (None, None))
+            _, stop, _ = self._goals.get(bytes(goal_handle.goal_id.uuid), (0, None, None))
         if stop is not None:
             stop.set()
         return CancelResponse.ACCEPT
 
     def _execute(self, goal_handle: ServerGoalHandle) -> Any:
-        """Plan a goal, stopping the one being planned (preempted: aborted, CANCELLED)."""
+        """Plan a goal; of two being planned the older is stopped (aborted, CANCELLED).
+
+        Accepted goals may start planning in any order (executor threads): the order of
+        acceptance decides which is preempted.
+        """
         stop, key = StopFlag(), bytes(goal_handle.goal_id.uuid)
         with self._goals_changed:
-            for other, _ in self._goals.values():
-                other.set()
-            self._goals[key] = (stop, goal_handle)
+            order = self._accepted.pop(key)
+            for other_order, other, _ in self._goals.values():
+                (other if other_order < order else stop).set()
+            self._goals[key] = (order, stop, goal_handle)
         try:
             return self._plan_and_finish(goal_handle, stop)
         finally:
@@ -113,7 +128,7 @@ class PlanAction:
         state can be published.
         """
         with self._goals_changed:
-            for stop, goal_handle in self._goals.values():
+            for _, stop, goal_handle in self._goals.values():
                 goal_handle.destroy()
                 stop.set()
             return self._goals_changed.wait_for(lambda: not self._goals, timeout=timeout)

@@ -8,6 +8,7 @@ import time
 from typing import Any
 
 import numpy as np
+import pytest
 from action_msgs.msg import GoalStatus
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
@@ -170,12 +171,13 @@ def walled_off_grid(side: int) -> tuple[MapGeometry, OccupancyGrid]:
     return geometry, occupancy_grid_msg(header(), geometry, values)
 
 
-def corner_goal(geometry: MapGeometry, side: int) -> Any:
-    start, to = PoseStamped(), PoseStamped()
-    for msg, (row, col) in ((start, (0, 0)), (to, (side - 1, side - 1))):
+def goal_between(geometry: MapGeometry, start: tuple[int, int], to: tuple[int, int]) -> Any:
+    """A goal from cell ``start`` to cell ``to`` (row, col) of ``geometry``."""
+    poses = PoseStamped(), PoseStamped()
+    for msg, (row, col) in zip(poses, (start, to), strict=True):
         msg.header.frame_id = 'map'
         msg.pose.position.x, msg.pose.position.y = cell_centre(geometry, row, col)
-    return goal(to, start)
+    return goal(poses[1], poses[0])
 
 
 def test_a_long_search_times_out_a_cancelled_one_stops_and_sigint_stops_it(
@@ -192,7 +194,7 @@ def test_a_long_search_times_out_a_cancelled_one_stops_and_sigint_stops_it(
     geometry, grid = walled_off_grid(side)
     probe.wait_for_subscriber(grid_pub, node)
     grid_pub.publish(grid)
-    request = corner_goal(geometry, side)
+    request = goal_between(geometry, (0, 0), (side - 1, side - 1))
     results: list[Any] = []
 
     def planned_on_the_grid() -> bool:
@@ -229,6 +231,16 @@ def test_a_long_search_times_out_a_cancelled_one_stops_and_sigint_stops_it(
     # the search itself was stopped (by the goal's stop flag), not run to its end
     assert counted('plans_failed_NO_VALID_PATH') == '0'
 
+    # a newer goal preempts the one being planned
+    sent = client.send_goal_async(request)
+    probe.spin_until(sent.done, 20, 'the goal to preempt accepted', node)
+    older = sent.result().get_result_async()
+    newer = send(probe, client, goal_between(geometry, (0, 0), (0, 5)), node)
+    assert newer.status == GoalStatus.STATUS_SUCCEEDED and len(newer.result.path.poses) == 6
+    probe.spin_until(older.done, 60, 'the result of the preempted goal', node)
+    assert older.result().status == GoalStatus.STATUS_ABORTED
+    assert older.result().result.error_code == Result.CANCELLED
+
     # SIGINT while a goal plans: the search is stopped and the node exits cleanly
     sent = client.send_goal_async(request)
     probe.spin_until(sent.done, 20, 'the last goal accepted', node)
@@ -236,13 +248,17 @@ def test_a_long_search_times_out_a_cancelled_one_stops_and_sigint_stops_it(
     assert 'Traceback' not in node.output
 
 
-def test_the_start_comes_from_best_effort_odometry_and_bad_poses_are_refused(
-    probe: Probe, processes: Processes
+@pytest.mark.parametrize(
+    ('source', 'topic', 'kind'),
+    [('odometry', 'ugv/odom', Odometry), ('pose', 'ugv/pose', PoseStamped)],
+)
+def test_the_start_comes_from_a_best_effort_ugv_pose_and_bad_poses_are_refused(
+    probe: Probe, processes: Processes, source: str, topic: str, kind: type
 ) -> None:
     node = processes.ros2_run(
-        'planner_node', '--ros-args', '-p', 'map_source:=full', '-p', 'start_source:=odometry'
+        'planner_node', '--ros-args', '-p', 'map_source:=full', '-p', f'start_source:={source}'
     )
-    odometry = probe.node.create_publisher(Odometry, '/ugv/odom', qos_profile_sensor_data)
+    odometry = probe.node.create_publisher(kind, f'/{topic}', qos_profile_sensor_data)
     full_pub = probe.node.create_publisher(RiskCostMap, '/risk_costmap/full', MAP_QOS)
     client = ActionClient(probe.node, ComputePathToPose, '/compute_path_to_pose')
     diagnostics = probe.collect(DiagnosticArray, '/diagnostics')
@@ -250,11 +266,17 @@ def test_the_start_comes_from_best_effort_odometry_and_bad_poses_are_refused(
     full_pub.publish(full_map(wall_map()))
     probe.wait_for_subscriber(odometry, node)
 
-    def odom(row: int, col: int, frame: str = 'map') -> Odometry:
-        msg = Odometry()
+    def odom(row: int, col: int, frame: str = 'map') -> Any:
+        msg = kind()
         msg.header.frame_id = frame
-        msg.pose.pose = pose(row, col).pose
+        if kind is Odometry:
+            msg.pose.pose = pose(row, col).pose
+        else:
+            msg.pose = pose(row, col).pose
         return msg
+
+    def position(msg: Any) -> Any:
+        return msg.pose.pose.position if kind is Odometry else msg.pose.position
 
     def plan_from_current_start() -> Any:
         return send(probe, client, goal(pose(2, 27)), node).result
@@ -272,17 +294,17 @@ def test_the_start_comes_from_best_effort_odometry_and_bad_poses_are_refused(
 
     probe.spin_until(published_and_taken, 30, 'a plan from the odometry start', node)
     nan = odom(5, 5)
-    nan.pose.pose.position.x = math.nan
+    position(nan).x = math.nan
     far = odom(5, 5)
-    far.pose.pose.position.x = 100.0
+    position(far).x = 100.0
     refusals = {
-        'refusing ugv/odom: point (nan,': nan,
-        "refusing ugv/odom: frame 'odom' is not the map's 'map'": odom(5, 5, frame='odom'),
-        'refusing ugv/odom: point (100.000': far,
+        f'refusing {topic}: point (nan,': nan,
+        f"refusing {topic}: frame 'odom' is not the map's 'map'": odom(5, 5, frame='odom'),
+        f'refusing {topic}: point (100.000': far,
     }
     for line, msg in refusals.items():
 
-        def published_and_refused(line: str = line, msg: Odometry = msg) -> bool:
+        def published_and_refused(line: str = line, msg: Any = msg) -> bool:
             odometry.publish(msg)
             return line in node.output
 
@@ -295,4 +317,4 @@ def test_the_start_comes_from_best_effort_odometry_and_bad_poses_are_refused(
         'the refused starts counted',
         node,
     )
-    assert diagnostics_of(diagnostics, 'planner_node')['start_source'] == 'odometry'
+    assert diagnostics_of(diagnostics, 'planner_node')['start_source'] == source
