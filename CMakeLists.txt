@@ -4,10 +4,10 @@ project(riskaware_nav C CXX)
 find_package(ament_cmake REQUIRED)
 find_package(ament_cmake_python REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
+find_package(builtin_interfaces REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(nav_msgs REQUIRED)
 find_package(geometry_msgs REQUIRED)
-find_package(builtin_interfaces REQUIRED)
 find_package(action_msgs REQUIRED)
 
 # PyPI-wheel workaround (harmless on an apt-installed Jazzy): the ROS wheels export CMake
@@ -33,9 +33,10 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/RiskCostMap.msg"
   "msg/CompactRiskCostMap.msg"
   "msg/MethodResult.msg"
+  "msg/SkippedFrame.msg"
   "msg/EvaluationSummary.msg"
   "action/ComputePathToPose.action"
-  DEPENDENCIES std_msgs nav_msgs geometry_msgs builtin_interfaces action_msgs
+  DEPENDENCIES builtin_interfaces std_msgs nav_msgs geometry_msgs action_msgs
 )
 
 # Second part of the workaround: with the venv inside this checkout, the numpy include path

@@ -219,7 +219,8 @@ class PlannerNode(Node):
     def _create_plan_interfaces(self) -> None:
         """The compute_path_to_pose action, the UGV's start topic and the /diagnostics."""
         failures = [f'plans_failed_{failure.name}' for failure in PlanFailure]
-        self.counts = Counts(['plans_succeeded', 'plans_failed', *failures, 'refused_starts'])
+        names = ['plans_succeeded', 'plans_failed', *failures, 'refused_starts']
+        self.counts = Counts(names, window=self.get_parameter('diagnostics_window').value)
         self._last_plan_ms = math.nan
         self._last_failure: PlanFailure | None = None
         self._start_frame = ''  # the frame of the last start from start_source ('' unchecked)
@@ -368,17 +369,25 @@ class PlannerNode(Node):
         return path_msg(costmap.header, costmap.geometry, cells)
 
     def _publish_diagnostics(self) -> None:
-        """Plans made and failed (by code), the last plan's time, the map's source and age."""
+        """Plans made and failed (by code), the last plan's time, the map's source and age.
+
+        The level is WARN without a map, and after a failed plan or a refused start in the last
+        ``diagnostics_window`` seconds.
+        """
         counts = self.counts.snapshot()
         status = DiagnosticStatus(name=f'riskaware_nav: {self.get_name()}', hardware_id='ugv')
         status.message = f'{counts["plans_succeeded"]} plans, {counts["plans_failed"]} failed'
         if self.counts.last_problem:
             status.message += f'; last problem: {self.counts.last_problem}'
         costmap = self._map
-        status.level = DiagnosticStatus.OK
-        if costmap is None or self._last_failure is not None:
-            status.level = DiagnosticStatus.WARN
+        window = self.counts.recent.window = float(self.get_parameter('diagnostics_window').value)
+        recent = self.counts.recent.count()
+        if recent:
+            status.message += f'; {recent} problems in the last {window:g} s'
+        problems = costmap is None or recent
+        status.level = DiagnosticStatus.WARN if problems else DiagnosticStatus.OK
         values = {key: str(value) for key, value in counts.items()}
+        values['recent_problems'] = str(recent)
         values['last_plan_ms'] = f'{self._last_plan_ms:.2f}'
         values['last_failure'] = '' if self._last_failure is None else self._last_failure.name
         values['map_source'] = '' if costmap is None else costmap.source
