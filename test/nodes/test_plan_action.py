@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import pytest
 from action_msgs.msg import GoalStatus
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.action import ActionClient
@@ -80,9 +80,16 @@ def seconds(duration: Any) -> float:
 def test_every_error_code_a_success_and_the_failures_in_diagnostics(
     probe: Probe, processes: Processes
 ) -> None:
-    node = processes.ros2_run('planner_node', '--ros-args', '-p', 'map_source:=full')
+    node = processes.ros2_run(
+        'planner_node', '--ros-args', '-p', 'map_source:=full', '-p', 'diagnostics_window:=2.0'
+    )
     client = ActionClient(probe.node, ComputePathToPose, '/compute_path_to_pose')
     diagnostics = probe.collect(DiagnosticArray, '/diagnostics')
+
+    def level() -> bytes | None:
+        """The level of the planner's last status, None before one."""
+        statuses = [s for a in diagnostics for s in a.status if s.name.endswith(' planner_node')]
+        return statuses[-1].level if statuses else None
 
     def code(request: Any) -> tuple[int, str]:
         response = send(probe, client, request, node)
@@ -160,6 +167,10 @@ def test_every_error_code_a_success_and_the_failures_in_diagnostics(
     )
     assert float(values['last_plan_ms']) > 0
     assert 'cannot plan: no map received yet (NO_MAP)' in node.output
+    # WARN while a failure lies in the last diagnostics_window (2 s), then OK again
+    assert code(failures[Result.NO_VALID_PATH])[0] == Result.NO_VALID_PATH
+    probe.spin_until(lambda: level() == DiagnosticStatus.WARN, 20, 'a WARN status', node)
+    probe.spin_until(lambda: level() == DiagnosticStatus.OK, 20, 'OK after the window', node)
 
 
 def walled_off_grid(side: int) -> tuple[MapGeometry, OccupancyGrid]:
