@@ -8,6 +8,7 @@ find_package(builtin_interfaces REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(nav_msgs REQUIRED)
 find_package(geometry_msgs REQUIRED)
+find_package(action_msgs REQUIRED)
 
 # PyPI-wheel workaround (harmless on an apt-installed Jazzy): the ROS wheels export CMake
 # targets whose include directories name paths of the machine that built them. Drop the
@@ -34,7 +35,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/MethodResult.msg"
   "msg/SkippedFrame.msg"
   "msg/EvaluationSummary.msg"
-  DEPENDENCIES builtin_interfaces std_msgs nav_msgs geometry_msgs
+  "action/ComputePathToPose.action"
+  DEPENDENCIES builtin_interfaces std_msgs nav_msgs geometry_msgs action_msgs
 )
 
 # Second part of the workaround: with the venv inside this checkout, the numpy include path

@@ -9,7 +9,7 @@ import sys
 from collections.abc import Callable
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.utilities import ok, try_shutdown
 
@@ -39,7 +39,11 @@ def set_publication_mode() -> None:
     os.environ.setdefault('RMW_FASTRTPS_PUBLICATION_MODE', 'AUTO')
 
 
-def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
+def run_node(
+    make_node: Callable[[], Node],
+    args: list[str] | None = None,
+    executor: Callable[[], Executor] = SingleThreadedExecutor,
+) -> int:
     """Init rclpy, spin the node until SIGINT/SIGTERM, then shut down cleanly.
 
     A ValueError or OSError while the node is made (bad parameters, a missing checkpoint) is
@@ -49,7 +53,7 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
     during start-up too, end the node with status 0 (or its ``exit_code``). Once it spins, an
     unexpected exception of a callback is logged with its traceback (ERROR) and the node goes
     on spinning; a node with ``counts`` counts it there (``errors``) and logs each exception
-    at a bounded rate.
+    at a bounded rate. ``executor`` makes the executor (one thread unless the node needs more).
     """
     args = sys.argv if args is None else args
     if '-h' in args or '--help' in args:
@@ -60,7 +64,7 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
     rclpy.init(args=args)
     # The executor exists before the node: a signal while rclpy.spin() still built one would
     # leave a half-made executor whose __del__ prints a traceback (rclpy 7.1).
-    executor = SingleThreadedExecutor()
+    spinner = executor()
     node: Node | None = None
     try:
         try:
@@ -75,8 +79,8 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
         if isinstance(node, ManagedNode) and (reason := node.autostart()) is not None:
             print(f'{make_node.__name__}: error: {reason}', file=sys.stderr)
             return 1
-        executor.add_node(node)
-        _spin(executor, node)
+        spinner.add_node(node)
+        _spin(spinner, node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -86,7 +90,7 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
     return int(getattr(node, 'exit_code', 0))
 
 
-def _spin(executor: SingleThreadedExecutor, node: Node) -> None:
+def _spin(executor: Executor, node: Node) -> None:
     """Spin until shutdown; a callback's unexpected exception is logged, counted, survived."""
     while True:
         try:

@@ -105,6 +105,11 @@ class ManagedNode(LifecycleNode):
         self.release()
         return super().on_error(state)
 
+    @property
+    def active(self) -> bool:
+        """Whether the node is in the ``active`` state."""
+        return bool(self._state_machine.current_state[1] == 'active')
+
     def destroy_node(self) -> None:
         """Release, then destroy the node (in any state)."""
         self.release()

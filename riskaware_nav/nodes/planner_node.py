@@ -1,17 +1,20 @@
 # mypy: disable-error-code="no-untyped-call"
 # (rclpy leaves Node.get_logger, Node.destroy_node, QoSProfile and Timer.reset unannotated.)
-"""planner_node: A* on the latest risk-aware cost map → nav_msgs/Path, and /plan_path."""
+"""planner_node: A* on the latest risk-aware cost map → /plan, /plan_path, compute_path_to_pose."""
 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+import time
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
-from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
-from nav_msgs.msg import OccupancyGrid, Path
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, PoseStamped, PoseWithCovarianceStamped
+from nav_msgs.msg import OccupancyGrid, Odometry, Path
 from nav_msgs.srv import GetPlan
+from rclpy.executors import MultiThreadedExecutor
 from std_msgs.msg import Header
 
 from riskaware_nav.maps.grid import MapGeometry, OffMapError, occupancy_to_cost, point_to_pixel
@@ -21,9 +24,11 @@ from riskaware_nav.msg import (  # type: ignore[attr-defined]  # generated, no _
 )
 from riskaware_nav.nodes._main import run_node
 from riskaware_nav.nodes.cdr import path_cdr, read_compact_risk_costmap, read_risk_costmap
+from riskaware_nav.nodes.counts import Counts
 from riskaware_nav.nodes.lifecycle import ManagedNode
 from riskaware_nav.nodes.messages import (
     MAP_QOS,
+    SensorSubscription,
     compact_costmap_cost,
     costmap_layer,
     geometry_of,
@@ -31,8 +36,16 @@ from riskaware_nav.nodes.messages import (
     path_msg,
     stamp_ns,
 )
+from riskaware_nav.nodes.plan_action import PlanAction
 from riskaware_nav.nodes.tables import PLANNER_PARAMETERS
-from riskaware_nav.planning.planner import NoPathError, PlanningError, check_cost_map, plan
+from riskaware_nav.planning import (
+    NoPathError,
+    PlanFailure,
+    PlanningError,
+    StopFlag,
+    check_cost_map,
+    plan,
+)
 
 #: In ``auto``, a map of the current map's frame (same stamp) replaces it only if it is at
 #: least as precise: the full map's C, then the compact map's, then the OccupancyGrid's.
@@ -65,14 +78,30 @@ class PlannerNode(ManagedNode):
         self._map: CostMap | None = None
         self._start: tuple[float, float] | None = None
         self._goal: PoseStamped | None = None
+        failures = [f'plans_failed_{failure.name}' for failure in PlanFailure]
+        names = ['plans_succeeded', 'plans_failed', *failures, 'refused_starts']
+        self.counts = Counts(names, window=self.get_parameter('diagnostics_window').value)
+        self._last_plan_ms = math.nan
+        self._last_failure: PlanFailure | None = None
+        self._start_frame = ''  # the frame of the last start from start_source ('' unchecked)
+        self._plan_action: PlanAction | None = None
 
     def configure(self) -> None:
-        """Make the path publisher."""
+        """Make the path publisher, the /diagnostics and the compute_path_to_pose server."""
         self._path_pub = self.create_lifecycle_publisher(Path, 'plan', 1)
+        self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self._plan_action = PlanAction(
+            self, self._plan_goal, self._count_failure, self.counts, lambda: self.active
+        )
 
     def release(self) -> None:
-        """Forget the map, the start and the goal."""
+        """Forget the map, the start and the goal; stop and destroy the action server."""
         self._map = self._start = self._goal = None
+        if self._plan_action is not None:
+            if not self._plan_action.destroy(timeout=5.0):
+                self.get_logger().error('a goal being planned did not end within 5 s')
+            self._plan_action = None
 
     def activate(self) -> None:
         """Subscribe to the maps, goals and starts; serve plan_path (only while active)."""
@@ -96,6 +125,7 @@ class PlannerNode(ManagedNode):
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, 10)
         self.create_subscription(PoseWithCovarianceStamped, 'initialpose', self._on_start, 10)
         self.create_service(GetPlan, 'plan_path', self._on_plan_request)
+        self._subscribe_start()
 
     def _on_full_map(self, data: bytes) -> None:
         try:
@@ -154,14 +184,11 @@ class PlannerNode(ManagedNode):
         """Take a start pose; a non-finite or off-map one is refused, the last good one kept."""
         start = (msg.pose.pose.position.x, msg.pose.pose.position.y)
         try:
-            if self._map is not None:
-                point_to_pixel(self._map.geometry, *start)
-            elif not all(math.isfinite(v) for v in start):
-                raise OffMapError(f'point {start} m is not finite')
+            self._check_start(start)
         except OffMapError as exc:
             self.get_logger().error(f'refusing /initialpose: {exc}; keeping the last good start')
             return
-        self._start = start
+        self._start, self._start_frame = start, ''
         if self._goal is not None:
             self._publish_plan()
 
@@ -185,7 +212,7 @@ class PlannerNode(ManagedNode):
             self.get_logger().warning('no start pose yet: set /initialpose or the start parameter')
             return
         goal = (self._goal.pose.position.x, self._goal.pose.position.y)
-        planned = self._plan(start, goal, self._goal.header.frame_id, 0.0)
+        planned = self._plan(start, goal, (self._start_frame, self._goal.header.frame_id), 0.0)
         if planned is not None and planned.path is not None:
             costmap = planned.costmap
             self._path_pub.publish(path_cdr(costmap.header, costmap.geometry, planned.path))
@@ -200,58 +227,200 @@ class PlannerNode(ManagedNode):
             if current is None:
                 self.get_logger().error('plan_path: request has no start and none is set')
                 return response
-            start, start_frame = current, ''
+            start, start_frame = current, self._start_frame
         goal = (request.goal.pose.position.x, request.goal.pose.position.y)
-        frames = {start_frame, request.goal.header.frame_id} - {''}
-        frame = frames.pop() if len(frames) == 1 else ('?' if frames else '')
+        frames = (start_frame, request.goal.header.frame_id)
         tolerance = float(request.tolerance)
         if not (math.isfinite(tolerance) and tolerance >= 0):
             self.get_logger().error(f'plan_path: tolerance must be >= 0 m, got {tolerance}')
             return response
-        planned = self._plan(start, goal, frame, tolerance)
+        planned = self._plan(start, goal, frames, tolerance)
         if planned is not None:  # an empty path with the map's header when planning failed
             costmap = planned.costmap
             cells = np.zeros((0, 2), np.int64) if planned.path is None else planned.path
             response.plan = path_msg(costmap.header, costmap.geometry, cells)
         return response
 
+    def _subscribe_start(self) -> None:
+        """The UGV's start topic of ``start_source`` (best effort or reliable publishers)."""
+        source = self.get_parameter('start_source').value
+        if source == 'pose':
+            SensorSubscription(
+                self,
+                PoseStamped,
+                'ugv/pose',
+                lambda msg: self._on_ugv_pose(msg.header, msg.pose.position, 'ugv/pose'),
+            )
+        elif source == 'odometry':
+            SensorSubscription(
+                self,
+                Odometry,
+                'ugv/odom',
+                lambda msg: self._on_ugv_pose(msg.header, msg.pose.pose.position, 'ugv/odom'),
+            )
+
     def _plan(
-        self, start: tuple[float, float], goal: tuple[float, float], frame: str, tolerance: float
+        self,
+        start: tuple[float, float],
+        goal: tuple[float, float],
+        frames: tuple[str, str],
+        tolerance: float,
     ) -> Planned | None:
-        """Plan between map-frame points on the current map; None without a map (logged)."""
+        """Plan between map-frame points on the current map; None without a map.
+
+        ``frames``: the start's and the goal's frame ids ('' for either: the map's).
+
+        A failure is logged with its code and counted (/diagnostics); its path is None.
+        """
         costmap = self._map
-        log = self.get_logger()
-        if costmap is None:
-            log.error('cannot plan: no map received yet')
-            return None
-        if frame and frame != costmap.header.frame_id:
-            map_frame = costmap.header.frame_id
-            log.error(f"cannot plan: pose frame '{frame}' is not the map's '{map_frame}'")
-            return Planned(costmap, None)
-        geometry = costmap.geometry
         try:
-            start_px = point_to_pixel(geometry, *start)
-            goal_px = point_to_pixel(geometry, *goal)
+            return Planned(*self._plan_on(costmap, start, goal, frames, tolerance, None))
+        except PlanningError as exc:
+            self._count_failure(exc)
+            return None if costmap is None else Planned(costmap, None)
+
+    def _plan_on(
+        self,
+        costmap: CostMap | None,
+        start: tuple[float, float],
+        goal: tuple[float, float],
+        frames: tuple[str, str],
+        tolerance: float,
+        stop: StopFlag | None,
+    ) -> tuple[CostMap, npt.NDArray[np.int64]]:
+        """Plan on ``costmap``: it and the path's pixels; PlanningError (``failure``) if none."""
+        if costmap is None:
+            raise PlanningError('no map received yet', PlanFailure.NO_MAP)
+        map_frame = costmap.header.frame_id
+        for name, frame in zip(('start', 'goal'), frames, strict=True):
+            if frame and frame != map_frame:
+                msg = f"{name} frame '{frame}' is not the map's '{map_frame}'"
+                raise PlanningError(msg, PlanFailure.TF_ERROR)
+        geometry = costmap.geometry
+        cells = []
+        for name, point, failure in (
+            ('start', start, PlanFailure.START_OUTSIDE_MAP),
+            ('goal', goal, PlanFailure.GOAL_OUTSIDE_MAP),
+        ):
+            try:
+                cells.append(point_to_pixel(geometry, *point))
+            except OffMapError as exc:
+                raise PlanningError(f'{name} {exc}', failure) from None
+        began = time.perf_counter()
+        try:
             result = plan(
                 costmap.cost,
-                start_px,
-                goal_px,
+                cells[0],
+                cells[1],
                 connectivity=self.get_parameter('connectivity').value,
                 diagonal=self.get_parameter('diagonal').value,
                 tolerance=tolerance / geometry.resolution,
+                time_limit=self.get_parameter('max_planning_time').value,
+                stop=stop,
             )
         except NoPathError:
             within = f' within {tolerance:g} m of' if tolerance > 0 else ''
-            log.error(f'cannot plan: no path from {start} m to{within} {goal} m')
-            return Planned(costmap, None)
-        except ValueError as exc:
-            log.error(f'cannot plan from {start} m to {goal} m: {exc}')
-            return Planned(costmap, None)
+            raise NoPathError(f'no path from {start} m to{within} {goal} m') from None
+        except PlanningError as exc:
+            raise PlanningError(f'from {start} m to {goal} m: {exc}', exc.failure) from None
+        finally:
+            self._last_plan_ms = 1000 * (time.perf_counter() - began)
+        self._last_failure = None
+        self.counts.add('plans_succeeded')
         # Debug, as Nav2's planner_server: an info line per plan costs 0.6 ms through /rosout.
-        log.debug(f'planned {len(result.path)} cells, cost {result.cost:.1f}')
-        return Planned(costmap, result.path)
+        self.get_logger().debug(f'planned {len(result.path)} cells, cost {result.cost:.1f}')
+        return costmap, result.path
+
+    def _count_failure(self, exc: PlanningError) -> None:
+        """Count a failed plan by its code; log it (the same line once every 2 s at most)."""
+        code = exc.failure.name
+        self._last_failure = exc.failure
+        text = f'cannot plan: {exc} ({code})'
+        if (line := self.counts.problem(code, text, text, counter='plans_failed')) is not None:
+            self.get_logger().error(line)
+
+    def _check_start(self, start: tuple[float, float]) -> None:
+        """Raise OffMapError unless ``start`` is on the current map (finite without one)."""
+        if self._map is not None:
+            point_to_pixel(self._map.geometry, *start)
+        elif not all(math.isfinite(v) for v in start):
+            raise OffMapError(f'point {start} m is not finite')
+
+    def _on_ugv_pose(self, header: Header, position: Point, topic: str) -> None:
+        """Take the UGV's pose as the start (no replanning: maps and goals replan).
+
+        A pose that is not finite, off the map or in another frame than the map's is refused
+        (counted, logged at a bounded rate) and the last good start kept.
+        """
+        start = (position.x, position.y)
+        costmap, frame = self._map, header.frame_id
+        try:
+            if costmap is not None and frame != costmap.header.frame_id:
+                raise OffMapError(f"frame '{frame}' is not the map's '{costmap.header.frame_id}'")
+            self._check_start(start)
+        except OffMapError as exc:
+            text = f'refusing {topic}: {exc}; keeping the last good start'
+            if (line := self.counts.problem(topic, str(exc), text, 'refused_starts')) is not None:
+                self.get_logger().error(line)
+            return
+        self._start, self._start_frame = start, frame
+
+    def _plan_goal(self, request: Any, stop: StopFlag) -> Path:
+        """Plan an action goal (its start, or the current one); PlanningError if no path."""
+        if request.planner_id not in ('', 'astar'):
+            msg = f"no planner '{request.planner_id}': this node has one, 'astar' (or '')"
+            raise PlanningError(msg, PlanFailure.INVALID_PLANNER)
+        if request.use_start:
+            start = (request.start.pose.position.x, request.start.pose.position.y)
+            start_frame = request.start.header.frame_id
+        else:
+            current = self._current_start()
+            if current is None:
+                msg = 'use_start is false and no start is known (start_source, /initialpose)'
+                raise PlanningError(msg, PlanFailure.NO_START)
+            start, start_frame = current, self._start_frame
+        goal = (request.goal.pose.position.x, request.goal.pose.position.y)
+        frames = (start_frame, request.goal.header.frame_id)
+        costmap, cells = self._plan_on(self._map, start, goal, frames, 0.0, stop)
+        return path_msg(costmap.header, costmap.geometry, cells)
+
+    def _publish_diagnostics(self) -> None:
+        """Plans made and failed (by code), the last plan's time, the map's source and age.
+
+        The level is WARN without a map, and after a failed plan or a refused start in the last
+        ``diagnostics_window`` seconds.
+        """
+        counts = self.counts.snapshot()
+        status = DiagnosticStatus(name=f'riskaware_nav: {self.get_name()}', hardware_id='ugv')
+        status.message = f'{counts["plans_succeeded"]} plans, {counts["plans_failed"]} failed'
+        if self.counts.last_problem:
+            status.message += f'; last problem: {self.counts.last_problem}'
+        costmap = self._map
+        window = self.counts.recent.window = float(self.get_parameter('diagnostics_window').value)
+        recent = self.counts.recent.count()
+        if recent:
+            status.message += f'; {recent} problems in the last {window:g} s'
+        problems = costmap is None or recent
+        status.level = DiagnosticStatus.WARN if problems else DiagnosticStatus.OK
+        values = {key: str(value) for key, value in counts.items()}
+        values['recent_problems'] = str(recent)
+        values['last_plan_ms'] = f'{self._last_plan_ms:.2f}'
+        values['last_failure'] = '' if self._last_failure is None else self._last_failure.name
+        values['map_source'] = '' if costmap is None else costmap.source
+        values['map_frame'] = '' if costmap is None else costmap.header.frame_id
+        age = math.nan
+        if costmap is not None:
+            age = (self.get_clock().now().nanoseconds - stamp_ns(costmap.header.stamp)) / 1e9
+        values['map_age_s'] = f'{age:.3f}'
+        values['start_source'] = self.get_parameter('start_source').value
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics.publish(array)
 
 
 def main(args: list[str] | None = None) -> int:
     """Run the planner node."""
-    return run_node(PlannerNode, args)
+    # Threads beside the one planning an action goal (the search is in C, without the GIL)
+    # serve cancel requests, maps and services meanwhile.
+    return run_node(PlannerNode, args, executor=lambda: MultiThreadedExecutor(num_threads=3))
