@@ -27,8 +27,8 @@ if TYPE_CHECKING:
     from riskaware_nav.nodes.parameter_spec import Value
 
 __all__ = [
-    'DIAGNOSTICS_WINDOW',
     'AUTOSTART',
+    'DIAGNOSTICS_WINDOW',
     'EVALUATOR_PARAMETERS',
     'MAPPING_PARAMETERS',
     'MAX_AREA_ORIGIN',
