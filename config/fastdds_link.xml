@@ -15,7 +15,12 @@
     would stall the whole segmentation node (rclpy holds the GIL while publishing).
   - The two maps that cross the link (/risk_costmap and /risk_costmap/compact) are written
     asynchronously through one flow controller that paces them below the radio's rate:
-    2000 bytes per 10 ms = 1.6 Mbit/s, for a 2 Mbit/s radio. Set it to about 80 % of your link.
+    2800 bytes per 14 ms = 1.6 Mbit/s, for a 2 Mbit/s radio. Set it to about 80 % of your link,
+    keeping max_bytes_per_period a multiple of the 1400-byte datagram: a period sends whole
+    datagrams only, and one that does not fit the rest of the period's bytes waits for the next
+    period (Fast DDS 2.14, RTPSMessageGroup::add_data_frag). 2000 bytes per 10 ms sent one
+    datagram per period: 1.12 Mbit/s measured, not 1.6 (bench/bench_link.py, BENCHMARKS.md).
+    For a 0.5 Mbit/s radio: 1400 bytes per 28 ms = 0.4 Mbit/s.
     Unpaced, a map's burst of datagrams overflowed the radio's queue (measured: tbf at 2 Mbit/s
     dropped 2,100-2,900 packets in 5 s), and the repairs that followed took the whole link.
     The compact map (the planner's) goes before the grid (HIGH_PRIORITY scheduler, priority
@@ -48,8 +53,8 @@
           <flow_controller_descriptor>
             <name>riskaware_link</name>
             <scheduler>HIGH_PRIORITY</scheduler>
-            <max_bytes_per_period>2000</max_bytes_per_period>
-            <period_ms>10</period_ms>
+            <max_bytes_per_period>2800</max_bytes_per_period>
+            <period_ms>14</period_ms>
           </flow_controller_descriptor>
         </flow_controller_descriptor_list>
       </rtps>

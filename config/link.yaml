@@ -2,15 +2,15 @@
 # riskaware_nav.yaml (a second --params-file; later files win):
 #   ros2 run riskaware_nav segmentation_node --ros-args \
 #     --params-file config/riskaware_nav.yaml --params-file config/link.yaml
-# with FASTRTPS_DEFAULT_PROFILES_FILE=config/fastdds_link.xml and
-# RMW_FASTRTPS_PUBLICATION_MODE=AUTO on both hosts (README, "Two robots over a radio link").
+# with FASTRTPS_DEFAULT_PROFILES_FILE=config/fastdds_link.xml on both hosts (the nodes set
+# RMW_FASTRTPS_PUBLICATION_MODE=AUTO themselves; README, "Two robots over a radio link").
 # Verified at 10 and 2 Mbit/s by test/nodes/test_link.py and bench/bench_link.py (BENCHMARKS.md).
 
 segmentation_node:
   ros__parameters:
     # 120x160 cells (0.3 m at the default 0.1 m/pixel of a 360x480 image): the OccupancyGrid
     # is 19 KB and the compact map about 18 KB, 0.6 Mbit/s at 2 Hz together. At 180x240
-    # (43 + 38 KB) the paced link of fastdds_link.xml (1.6 Mbit/s) took 0.4 s per frame.
+    # (43 + 38 KB) the paced link of fastdds_link.xml took 0.4 s per frame (then 1.12 Mbit/s).
     map_size: [120, 160]
     compact_compression: zlib    # labels and quantised uncertainty, compressed
 
