@@ -1,7 +1,7 @@
 """Cost maps and the area map, without torch.
 
-Grid geometry, the risk-aware cost (Eq. 1), the link-sized compact map, camera projection,
-poses and fusion (with a compiled C core).
+Grid geometry, the risk-aware cost (Eq. 1), the link-sized compact map and its pacing, camera
+projection, poses and fusion (with a compiled C core).
 """
 
 from __future__ import annotations
@@ -39,6 +39,7 @@ from riskaware_nav.maps.grid import (
     path_poses,
     point_to_pixel,
 )
+from riskaware_nav.maps.pacing import LinkPacer, PacingError
 from riskaware_nav.maps.poses import (
     NoPoseError,
     PoseBuffer,
@@ -72,10 +73,12 @@ __all__ = [
     'FusedMap',
     'FusionError',
     'GeometryError',
+    'LinkPacer',
     'MapGeometry',
     'NoPoseError',
     'OffMapError',
     'OutsideAreaError',
+    'PacingError',
     'PoseBuffer',
     'PoseError',
     'PoseJumpError',

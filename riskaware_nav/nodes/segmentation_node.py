@@ -15,6 +15,7 @@ import numpy as np
 import numpy.typing as npt
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import OccupancyGrid
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.publisher import Publisher
@@ -24,6 +25,7 @@ from std_msgs.msg import Header
 from riskaware_nav.io.images import ImageError, decode_compressed, decode_image
 from riskaware_nav.maps.costmap import risk_aware_cost
 from riskaware_nav.maps.grid import MapGeometry, check_geometry, cost_to_occupancy
+from riskaware_nav.maps.pacing import LinkPacer
 from riskaware_nav.msg import (  # type: ignore[attr-defined]  # generated, no __all__
     CompactRiskCostMap,
     RiskCostMap,
@@ -54,6 +56,8 @@ from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, colorize
 NAMES = tuple(spec.name for spec in SEGMENTATION_PARAMETERS)
 MIN_FOCAL_PX, MAX_FOCAL_PX = 1.0, 1e7
 """CameraInfo focal lengths outside these bounds (or NaN) are ignored: no camera has them."""
+LINK_POLL_S = 0.02
+"""How often held link maps look for the acknowledgement of the last ones (s)."""
 
 
 class LoadingCancelledError(Exception):
@@ -114,6 +118,8 @@ class SegmentationNode(Node):
             for name in ('compact', 'grid', 'full', 'debug')
         }
         self._map_bytes = dict.fromkeys(('compact', 'grid', 'full'), 0)  # of the last map sent
+        # The compact map and the grid (the maps of a radio link): one frame's in flight.
+        self._link_pacer: LinkPacer[tuple[Callable[[], None], ...]] = LinkPacer()
         self._debug = {
             name: self.create_publisher(Image, f'segmentation/{name}', 1)
             for name in ('labels', 'colour', 'uncertainty', 'uncertainty/heat_map', 'overlay')
@@ -131,6 +137,7 @@ class SegmentationNode(Node):
         )
         SensorSubscription(self, CameraInfo, 'uav/camera/camera_info', self._on_camera_info)
         self.create_timer(1.0, self._publish_diagnostics)
+        self.create_timer(LINK_POLL_S, self._release_link_maps)
         self.get_logger().info(
             f'ready: {self._value("method")}, {self._num_bootstraps_loaded} bootstrap members, '
             f'device {self._segmenter.device}'
@@ -279,24 +286,23 @@ class SegmentationNode(Node):
             'inference_ms': seg.inference_ms,
         }
         # Serialized on the publisher threads; the arrays are this frame's own, never reused.
-        self._map_threads['compact'].put(
+        self._link_pacer.offer((
             lambda: self._send(
                 'compact',
                 self._compact_pub,
                 compact_risk_costmap_cdr(
                     header, geometry, compression=p['compact_compression'], **about
                 ),
-            )
-        )
-        self._map_threads['grid'].put(
+            ),
             lambda: self._send(
                 'grid',
                 self._grid_pub,
                 occupancy_grid_cdr(
                     header, geometry, cost_to_occupancy(cost, p['occupancy_max_cost'])
                 ),
-            )
-        )
+            ),
+        ))  # fmt: skip
+        self._release_link_maps()
         self._map_threads['full'].put(
             lambda: self._send(
                 'full',
@@ -311,6 +317,19 @@ class SegmentationNode(Node):
         )
         self.counts.add('processed')
         self._last_inference_ms = seg.inference_ms
+
+    def _release_link_maps(self) -> None:
+        """Hand the held compact map and grid to their threads once the last ones were acked."""
+        if not self._link_pacer.holding:
+            return
+        acknowledged = all(
+            publisher.wait_for_all_acked(Duration())  # 0: no wait
+            for publisher in (self._compact_pub, self._grid_pub)
+        )
+        jobs = self._link_pacer.release(acknowledged, time.monotonic())
+        if jobs is not None:
+            for name, job in zip(('compact', 'grid'), jobs, strict=True):
+                self._map_threads[name].put(job)
 
     def _send(self, name: str, publisher: Publisher, data: bytes) -> None:
         publisher.publish(data)
@@ -395,6 +414,7 @@ class SegmentationNode(Node):
                 status.values.append(
                     KeyValue(key=f'bytes_{name}', value=str(self._map_bytes[name]))
                 )
+        status.values.append(KeyValue(key='paced', value=str(self._link_pacer.dropped)))
         status.values.append(KeyValue(key='inference_ms', value=f'{self._last_inference_ms:.1f}'))
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
