@@ -14,6 +14,13 @@ subscribers got them).
 planner on /risk_costmap/compact, 180×240 maps). ``--config defaults``: the shipped
 riskaware_nav.yaml and fastdds_large_data.xml (360×480 maps, the planner in ``auto``).
 
+``--camera-hz``: the camera's rate; ``--map-size H W``, ``--param NAME:=VALUE``: an overlay for
+the segmentation node (``num_samples:=2`` keeps up with 4 Hz on a loaded 2-core machine);
+``--controller BYTES MS``: the link profile's flow controller set to BYTES per MS ms (a copy of
+the profile); ``--no-outage``: the rate phases only. "A sent" is what host A's end of the veth
+pair sent per phase (after the settling), all DDS traffic to B: on an unlimited link with more
+map bytes than the flow controller lets through, the flow controller's real rate.
+
 Run as root: scripts/with_env.sh python bench/bench_link.py [--config link] [--seconds 20]
 """
 
@@ -33,6 +40,8 @@ from two_hosts import (
     TwoHosts,
     map_bytes,
     netns_unavailable,
+    paced_frames,
+    paced_profile,
     run_phases,
     start_graph,
     stop_by_pid,
@@ -59,6 +68,11 @@ def main() -> int:
     parser.add_argument('--config', choices=CONFIGS, default='link')
     parser.add_argument('--seconds', type=float, default=20.0, help='per phase (not the outage)')
     parser.add_argument('--rates', type=float, nargs='+', default=[10.0, 2.0], help='Mbit/s')
+    parser.add_argument('--camera-hz', type=float, default=2.0)
+    parser.add_argument('--map-size', type=int, nargs=2, metavar=('H', 'W'))
+    parser.add_argument('--param', action='append', default=[], metavar='NAME:=VALUE')
+    parser.add_argument('--controller', type=int, nargs=2, metavar=('BYTES', 'MS'))
+    parser.add_argument('--no-outage', action='store_true')
     args = parser.parse_args()
     if reason := netns_unavailable():
         print(f'bench_link: {reason}', file=sys.stderr)
@@ -68,20 +82,41 @@ def main() -> int:
     phases = [Phase('unlimited', None, args.seconds)]
     phases += [Phase(f'{rate:g} Mbit/s', rate, args.seconds) for rate in args.rates]
     last = args.rates[-1] if args.rates else None
-    phases += [Phase('link down 15 s', last, 17.0, link_up=False)]  # 2 s settle + 15 s
-    phases += [Phase('recovery', last, args.seconds)]
+    if not args.no_outage:
+        phases += [Phase('link down 15 s', last, 17.0, link_up=False)]  # 2 s settle + 15 s
+        phases += [Phase('recovery', last, args.seconds)]
     with tempfile.TemporaryDirectory(prefix='bench_link-') as folder, TwoHosts() as hosts:
         out = Path(folder)
-        processes = start_graph(hosts, out, [config / p for p in params], config / profile)
+        files = [config / p for p in params]
+        profile_path = config / profile
+        overlay = [item.replace(':=', ': ') for item in args.param]
+        overlay += [f'map_size: {args.map_size}'] if args.map_size else []
+        if overlay:
+            files.append(out / 'overlay.yaml')
+            files[-1].write_text(
+                'segmentation_node:\n  ros__parameters:\n'
+                + ''.join(f'    {line}\n' for line in overlay)
+            )
+        if args.controller:
+            profile_path = paced_profile(out, *args.controller)
+        processes = start_graph(hosts, out, files, profile_path, args.camera_hz)
         wait_until_planning(out, processes, timeout=120)
         results = run_phases(hosts, out, phases)
         sizes = map_bytes(out)
+        paced = paced_frames(out)
         codes = stop_by_pid(processes)
-    print(f'config {args.config}: {" + ".join(params)}, {profile}; load {os.getloadavg()}')
+    extra = ''.join(f', {line}' for line in overlay)
+    if args.controller:
+        extra += f', flow controller {args.controller[0]} B / {args.controller[1]} ms'
+    load = ', '.join(f'{x:.1f}' for x in os.getloadavg())
+    print(
+        f'config {args.config}: {" + ".join(params)}, {profile}{extra}; '
+        f'camera {args.camera_hz:g} Hz; load {load}'
+    )
     print(
         f'{"phase":<16}{"sent":>5}{"grid":>7}{"plan":>7}{"both":>7}'
         f'{"grid med/p90 ms":>18}{"plan med/p90 ms":>18}{"processed":>11}{"dropped":>9}'
-        f'{"1st grid s":>11}'
+        f'{"1st grid s":>11}{"A sent Mbit/s":>15}'
     )
     for r in results:
         share = [f'{n / r.sent:.0%}' if r.sent else '–' for n in (r.grid, r.plan, r.both)]
@@ -93,8 +128,10 @@ def main() -> int:
         print(
             f'{r.phase.name:<16}{r.sent:>5}{share[0]:>7}{share[1]:>7}{share[2]:>7}'
             f'{grid:>18}{plan:>18}{r.processed:>11}{r.dropped:>9}{first:>11}'
+            f'{r.sent_mbit:>15.2f}'
         )
     print('bytes per map (median): ' + ', '.join(f'{k} {v:,.0f}' for k, v in sizes.items()))
+    print(f'frames whose link maps the pacer dropped: {paced}')
     print(f'exit codes: {codes}')
     return 0
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import statistics
 import subprocess
@@ -67,6 +68,7 @@ class PhaseResult(NamedTuple):
     dropped: int
     arrivals: int  # grids and plans of any frame that reached B during the phase (after settle)
     first_grid_s: float | None  # from the phase's start to the first grid reaching B in it
+    sent_mbit: float  # what A's end of the link sent during the phase (after settle), Mbit/s
 
 
 class TwoHosts:
@@ -138,6 +140,13 @@ class TwoHosts:
                          f'{rate_mbit}mbit', 'burst', '16kb', 'latency', '300ms')  # fmt: skip
         self._in(self.names[0], 'ip', 'link', 'set', self.links[0], 'up' if up else 'down')
 
+    def tx_bytes(self, host: int) -> int:
+        """Bytes sent so far by the host's end of the veth pair (everything DDS sent to B)."""
+        counter = f'/sys/class/net/{self.links[host]}/statistics/tx_bytes'
+        done = subprocess.run(['ip', 'netns', 'exec', self.names[host], 'cat', counter],
+                              check=True, capture_output=True, text=True)  # fmt: skip
+        return int(done.stdout)
+
     def _ip(self, *args: str) -> None:
         subprocess.run(['ip', *args], check=True, capture_output=True)
 
@@ -146,9 +155,9 @@ class TwoHosts:
 
 
 def start_graph(
-    hosts: TwoHosts, out: Path, params: list[Path], profile: Path
+    hosts: TwoHosts, out: Path, params: list[Path], profile: Path, camera_hz: float = 2.0
 ) -> tuple[NodeProcess, ...]:
-    """The segmentation node and camera on A, the planner and the UGV probe on B."""
+    """The segmentation node and camera (``camera_hz``) on A, the planner and UGV probe on B."""
     files = [arg for path in params for arg in ('--params-file', str(path))]
     python = sys.executable
     return (
@@ -160,8 +169,18 @@ def start_graph(
         hosts.start(1, 'link_ugv', [python, str(TOOLS / 'link_ugv.py'), '--out',
                                     str(out / 'ugv.jsonl'), '--goal', *map(str, GOAL)], profile),
         hosts.start(0, 'link_uav', [python, str(TOOLS / 'link_uav.py'), '--out',
-                                    str(out / 'uav.jsonl')], profile),
+                                    str(out / 'uav.jsonl'), '--rate', str(camera_hz)], profile),
     )  # fmt: skip
+
+
+def paced_profile(folder: Path, max_bytes_per_period: int, period_ms: int) -> Path:
+    """A copy of config/fastdds_link.xml in ``folder`` with another flow-controller rate."""
+    text = (REPO / 'config' / 'fastdds_link.xml').read_text()
+    text = re.sub(r'(<max_bytes_per_period>)\d+', rf'\g<1>{max_bytes_per_period}', text)
+    text = re.sub(r'(<period_ms>)\d+', rf'\g<1>{period_ms}', text)
+    path = folder / 'fastdds_link.xml'
+    path.write_text(text)
+    return path
 
 
 def read_lines(path: Path) -> list[dict[str, Any]]:
@@ -199,8 +218,11 @@ def run_phases(
     for phase in phases:
         hosts.set_link(phase.rate_mbit, phase.link_up)
         began = time.time_ns()
-        time.sleep(phase.seconds)
-        windows.append((phase, began, time.time_ns()))
+        time.sleep(min(settle, phase.seconds))
+        tx_began, settled = hosts.tx_bytes(0), time.time_ns()
+        time.sleep(max(0.0, phase.seconds - settle))
+        tx_mbit = (hosts.tx_bytes(0) - tx_began) * 8e3 / max(1, time.time_ns() - settled)
+        windows.append((phase, began, time.time_ns(), tx_mbit))
     hosts.set_link(None)
     time.sleep(settle)
     uav, ugv = read_lines(out / 'uav.jsonl'), read_lines(out / 'ugv.jsonl')
@@ -208,7 +230,7 @@ def run_phases(
     for record in ugv:
         first[record['topic']].setdefault(record['stamp'], record['arrival'])
     results = []
-    for phase, began, ended in windows:
+    for phase, began, ended, tx_mbit in windows:
         start = began + int(settle * 1e9)
         sent = [r['sent'] for r in uav if 'sent' in r and start <= r['sent'] < ended]
         grid = [s for s in sent if s in first['grid']]
@@ -230,6 +252,7 @@ def run_phases(
                 dropped,
                 sum(start <= r['arrival'] < ended for r in ugv),
                 (min(grid_arrivals) - began) / 1e9 if grid_arrivals else None,
+                tx_mbit,
             )
         )
     return results
@@ -264,6 +287,14 @@ def map_bytes(out: Path) -> dict[str, float]:
             if key.startswith('bytes_') and int(value) > 0:
                 sizes.setdefault(key.removeprefix('bytes_'), []).append(int(value))
     return {kind: statistics.median(values) for kind, values in sizes.items()}
+
+
+def paced_frames(out: Path) -> int:
+    """Frames whose link maps the segmentation node's pacer dropped (its last diagnostics)."""
+    paced = 0
+    for record in read_lines(out / 'uav.jsonl'):
+        paced = int(record.get('diagnostics', {}).get('paced', paced))
+    return paced
 
 
 def stop_by_pid(processes: tuple[NodeProcess, ...]) -> list[int]:
