@@ -13,6 +13,10 @@ segmentation_node:
     # (43 + 38 KB) the paced link of fastdds_link.xml took 0.4 s per frame (then 1.12 Mbit/s).
     map_size: [120, 160]
     compact_compression: zlib    # labels and quantised uncertainty, compressed
+    # A frame's grid and compact map go out once the last ones were acknowledged (the newest
+    # frame next): frames faster than the link no longer replace maps in flight until a topic
+    # starves (4 Hz at 2 Mbit/s: 44 % of the grids -> 96 %, BENCHMARKS.md).
+    link_pacing: true
 
 planner_node:
   ros__parameters:

@@ -34,6 +34,8 @@ segmentation_node:
     max_image_pixels: 16777216   # bigger frames (w x h, from the PNG/JPEG header) are skipped
     max_inference_time: 5.0      # s; a longer inference: /diagnostics WARN (done), ERROR (running)
     compact_compression: zlib    # zlib | none: the layers of /risk_costmap/compact (run-time)
+    link_pacing: false           # true: /risk_costmap and /compact wait until the last ones were
+                                 # acknowledged, newest frame next (link.yaml; start-up)
 
 planner_node:
   ros__parameters:

@@ -56,7 +56,7 @@ from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, colorize
 NAMES = tuple(spec.name for spec in SEGMENTATION_PARAMETERS)
 MIN_FOCAL_PX, MAX_FOCAL_PX = 1.0, 1e7
 """CameraInfo focal lengths outside these bounds (or NaN) are ignored: no camera has them."""
-LINK_POLL_S = 0.02
+LINK_POLL_S = 0.05
 """How often held link maps look for the acknowledgement of the last ones (s)."""
 
 
@@ -118,8 +118,10 @@ class SegmentationNode(Node):
             for name in ('compact', 'grid', 'full', 'debug')
         }
         self._map_bytes = dict.fromkeys(('compact', 'grid', 'full'), 0)  # of the last map sent
-        # The compact map and the grid (the maps of a radio link): one frame's in flight.
+        # The compact map and the grid (the maps of a radio link): with link_pacing, one
+        # frame's in flight; without, every frame's at once.
         self._link_pacer: LinkPacer[tuple[Callable[[], None], ...]] = LinkPacer()
+        self._link_pacing = bool(self._value('link_pacing'))
         self._debug = {
             name: self.create_publisher(Image, f'segmentation/{name}', 1)
             for name in ('labels', 'colour', 'uncertainty', 'uncertainty/heat_map', 'overlay')
@@ -137,7 +139,8 @@ class SegmentationNode(Node):
         )
         SensorSubscription(self, CameraInfo, 'uav/camera/camera_info', self._on_camera_info)
         self.create_timer(1.0, self._publish_diagnostics)
-        self.create_timer(LINK_POLL_S, self._release_link_maps)
+        if self._link_pacing:
+            self.create_timer(LINK_POLL_S, self._release_link_maps)
         self.get_logger().info(
             f'ready: {self._value("method")}, {self._num_bootstraps_loaded} bootstrap members, '
             f'device {self._segmenter.device}'
@@ -320,9 +323,9 @@ class SegmentationNode(Node):
 
     def _release_link_maps(self) -> None:
         """Hand the held compact map and grid to their threads once the last ones were acked."""
-        if not self._link_pacer.holding:
+        if not self._link_pacer.holding or not self.context.ok():  # not ok: shutting down
             return
-        acknowledged = all(
+        acknowledged = not self._link_pacing or all(
             publisher.wait_for_all_acked(Duration())  # 0: no wait
             for publisher in (self._compact_pub, self._grid_pub)
         )

@@ -175,6 +175,13 @@ SEGMENTATION_PARAMETERS: tuple[Spec, ...] = (
         choices=COMPRESSIONS,
     ),
     Spec(
+        'link_pacing',
+        'bool',
+        False,
+        'hold the grid and compact map until the last ones are acknowledged',
+        read_only=True,
+    ),
+    Spec(
         'max_image_pixels',
         'int',
         MAX_IMAGE_PIXELS,
