@@ -10,6 +10,11 @@
   publishes, so a blocked write stalled the whole segmentation node (bench/bench_link.py,
   10 Mbit/s: 7-9 of 36 frames processed; with non-blocking sends 36 of 36). For a limited
   radio link use fastdds_link.xml.
+  A 1 MiB UDP send buffer: a frame's grid and compact map (285 KB at 360x480) fit it, so a
+  10 Mbit/s link to another host gets whole maps; with the OS's default 208 KiB the rest was
+  dropped and repaired seconds later: 38 % of the plans on the UGV, now 96 % (bench_link.py
+  --config defaults). Linux caps it at net.core.wmem_max (212992 on a stock Ubuntu; raise it
+  with sysctl -w net.core.wmem_max=1048576 on the UAV).
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
@@ -22,6 +27,7 @@
       <transport_descriptor>
         <transport_id>riskaware_udp</transport_id>
         <type>UDPv4</type>
+        <sendBufferSize>1048576</sendBufferSize>
         <non_blocking_send>true</non_blocking_send>
       </transport_descriptor>
     </transport_descriptors>
