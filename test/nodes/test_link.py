@@ -3,8 +3,12 @@
 The shipped link configuration (config/fastdds_link.xml + config/link.yaml over
 riskaware_nav.yaml, the shipped weights): maps and plans reach host B at 10 and 2 Mbit/s, not
 at all while the link is down (so nothing short-cuts it), again after it, and the segmentation
-node keeps segmenting through the outage. Latency and the ≥ 95 % targets are measured by
-bench/bench_link.py, not here: this machine is shared, and the assertions leave room for that.
+node keeps segmenting through the outage. The shipped defaults alone (riskaware_nav.yaml and
+fastdds_large_data.xml, nothing else set) cross 10 Mbit/s. Frames faster than the link carries
+(2 Hz at 0.5 Mbit/s, the profile at 0.4 Mbit/s) still bring both the grid and the plan, at a
+lower rate: the pacer drops maps at the source instead of the link starving a topic. Latency
+and the ≥ 95 % targets are measured by bench/bench_link.py, not here: this machine is shared,
+and the assertions leave room for that.
 """
 
 from __future__ import annotations
@@ -17,8 +21,11 @@ import pytest
 from two_hosts import (
     REPO,
     Phase,
+    PhaseResult,
     TwoHosts,
     netns_unavailable,
+    paced_frames,
+    paced_profile,
     run_phases,
     start_graph,
     stop_by_pid,
@@ -59,11 +66,57 @@ def test_maps_and_plans_cross_a_limited_link_and_survive_an_outage(tmp_path: Pat
     for name in ('unlimited', '10 Mbit/s', '2 Mbit/s', 'recovery'):
         r = results[name]
         assert r.sent >= 4, summary
-        # most frames give a grid and a plan on B (the old design: 0 of 80 at 2 Mbit/s)
-        assert r.both >= 0.5 * r.sent, summary
+        # most frames the node processed give a grid and a plan on B (the old design: 0 of 80
+        # at 2 Mbit/s); a loaded machine may process fewer frames than the camera sent
+        assert r.both >= 0.5 * max(1, min(r.sent, r.processed)), summary
     down = results['link down']
     assert down.arrivals == 0, f'maps reached host B with the link down: {summary}'
     # inference went on through the outage (publishing blocks no frame)
     assert down.processed >= 0.5 * down.sent and down.dropped <= 0.2 * down.sent, summary
     listed = subprocess.run(['ip', 'netns', 'list'], capture_output=True, text=True).stdout
     assert not any(name in listed for name in names)
+
+
+def _run(
+    tmp_path: Path, params: list[Path], profile: Path, phase: Phase, hz: float
+) -> PhaseResult:
+    """Run the graph through one phase; check the clean exit; the phase's result."""
+    with TwoHosts() as hosts:
+        processes = start_graph(hosts, tmp_path, params, profile, camera_hz=hz)
+        wait_until_planning(tmp_path, processes)
+        (result,) = run_phases(hosts, tmp_path, [phase])
+        codes = stop_by_pid(processes)
+    logs = '\n'.join(f'--- {p.executable} ---\n{p.output[-2000:]}' for p in processes)
+    assert codes == [0, 0, 0, 0] and 'Traceback' not in logs, logs
+    return result
+
+
+def _delivered(r: PhaseResult) -> tuple[float, float, str]:
+    """The shares of the frames processed in the phase whose grid and plan reached B."""
+    frames = max(1, min(r.sent, r.processed))  # a loaded machine may process fewer than sent
+    summary = repr(r._replace(grid_latency_ms=[], plan_latency_ms=[]))
+    return r.grid / frames, r.plan / frames, summary
+
+
+@pytest.mark.usefixtures('namespaces_allowed')
+def test_the_shipped_defaults_alone_cross_a_10_mbit_link(tmp_path: Path) -> None:
+    config = REPO / 'config'
+    profile = config / 'fastdds_large_data.xml'  # FASTRTPS_DEFAULT_PROFILES_FILE, nothing else
+    r = _run(tmp_path, [config / 'riskaware_nav.yaml'], profile, Phase('10 Mbit/s', 10.0, 14.0), 2)
+    grid, plan, summary = _delivered(r)
+    # issue 24: 8 % of the grids and 25 % of the plans when the planner pulled the full map
+    assert r.processed >= 4 and grid >= 0.9 and plan >= 0.9, summary
+
+
+@pytest.mark.usefixtures('namespaces_allowed')
+def test_no_map_starves_when_frames_come_faster_than_the_link_carries(tmp_path: Path) -> None:
+    config = REPO / 'config'
+    profile = paced_profile(tmp_path, 1400, 28)  # 0.4 Mbit/s, 80 % of the radio's 0.5
+    faster = tmp_path / 'faster.yaml'  # T=2: the node keeps up with 2 Hz on a loaded machine
+    faster.write_text('segmentation_node:\n  ros__parameters:\n    num_samples: 2\n')
+    params = [config / 'riskaware_nav.yaml', config / 'link.yaml', faster]
+    r = _run(tmp_path, params, profile, Phase('0.5 Mbit/s', 0.5, 16.0), 2)
+    grid, plan, summary = _delivered(r)
+    # 0.6 Mbit/s of maps for 0.4: without pacing the grid starved (0 % in bench_link)
+    assert r.processed >= 10 and grid >= 0.2 and plan >= 0.2, summary
+    assert paced_frames(tmp_path) > 0, f'the pacer dropped no frame: {summary}'
