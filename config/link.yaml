@@ -15,7 +15,8 @@ segmentation_node:
     compact_compression: zlib    # labels and quantised uncertainty, compressed
     # A frame's grid and compact map go out once the last ones were acknowledged (the newest
     # frame next): frames faster than the link no longer replace maps in flight until a topic
-    # starves (4 Hz at 2 Mbit/s: 44 % of the grids -> 96 %, BENCHMARKS.md).
+    # starves (2 Hz at 0.5 Mbit/s: grid 0 % -> 54 %; at 4 Hz and 2 Mbit/s 79-96 % of both,
+    # where the flow controller alone gives grid 74 %, plan 100 %: BENCHMARKS.md).
     link_pacing: true
 
 planner_node:
