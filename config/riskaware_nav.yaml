@@ -31,11 +31,11 @@ segmentation_node:
     altitude: 0.0                # > 0 with CameraInfo (nadir camera): resolution = altitude / fx
     occupancy_max_cost: 250.0    # cost C published as 99 in /risk_costmap (value = 99 * C / this)
     image_reliability: best_effort  # best_effort (sensor-data QoS) | reliable (replay) (start-up)
+    link_pacing: false           # true: /risk_costmap and /compact wait until the last ones were
+                                 # acknowledged, newest frame next (link.yaml; start-up)
     max_image_pixels: 16777216   # bigger frames (w x h, from the PNG/JPEG header) are skipped
     max_inference_time: 5.0      # s; a longer inference: /diagnostics WARN (done), ERROR (running)
     compact_compression: zlib    # zlib | none: the layers of /risk_costmap/compact (run-time)
-    link_pacing: false           # true: /risk_costmap and /compact wait until the last ones were
-                                 # acknowledged, newest frame next (link.yaml; start-up)
 
 planner_node:
   ros__parameters:
