@@ -2,10 +2,12 @@
 
 Used by test/test_planner.py and bench/bench_planner.py. Edge u → v weighs the cost of v
 (times √2 for a diagonal step under ``diagonal='sqrt2'``); a path's cost adds the start cell.
+:func:`canonical_path` is the planner's tie-break among the cheapest paths, computed another way.
 """
 
 from __future__ import annotations
 
+import heapq
 import math
 from collections.abc import Sequence
 
@@ -65,3 +67,66 @@ def optimal_costs(
         float(distances[row_of[start], goal[0] * cols + goal[1]] + cost[start])
         for start, goal in pairs
     ]
+
+
+STEPS = ((-1, 0), (0, -1), (0, 1), (1, 0), (-1, -1), (-1, 1), (1, -1), (1, 1))
+"""The planner's step order (``_astar.c``): the 4 orthogonal steps, then the 4 diagonal ones."""
+
+
+def canonical_path(
+    cost: NDArray[np.floating],
+    start: tuple[int, int],
+    goal: tuple[int, int],
+    connectivity: int = 8,
+    diagonal: str = 'uniform',
+) -> NDArray[np.int64] | None:
+    """The planner's canonical path by another search; None where no path exists.
+
+    Dijkstra over the whole map (heapq, the planner's float64 sums: g(start) = cost(start),
+    g(v) = g(u) + w(u, v)), then for each cell the fewest cells of a cheapest path (in order of
+    g), then the walk back from the goal to the first predecessor in :data:`STEPS` order whose
+    count is one less.
+    """
+    rows, cols = cost.shape
+    steps = STEPS[:connectivity]
+    weight = [math.sqrt(2) if diagonal == 'sqrt2' and dr and dc else 1.0 for dr, dc in steps]
+    g = np.full(cost.shape, math.inf)
+    g[start] = float(cost[start])
+    queue = [(g[start], start)]
+    done = np.zeros(cost.shape, dtype=bool)
+    while queue:
+        g_u, (r, c) = heapq.heappop(queue)
+        if done[r, c]:
+            continue
+        done[r, c] = True
+        for (dr, dc), w in zip(steps, weight, strict=True):
+            v = (r + dr, c + dc)
+            if 0 <= v[0] < rows and 0 <= v[1] < cols and math.isfinite(cost[v]):
+                candidate = g_u + w * float(cost[v])
+                if candidate < g[v]:
+                    g[v] = candidate
+                    heapq.heappush(queue, (candidate, v))
+    if not math.isfinite(g[goal]):
+        return None
+
+    def predecessors(v: tuple[int, int]) -> list[tuple[int, int]]:
+        out = []
+        for (dr, dc), w in zip(steps, weight, strict=True):
+            p = (v[0] - dr, v[1] - dc)
+            inside = 0 <= p[0] < rows and 0 <= p[1] < cols
+            if inside and g[p] < g[v] and g[p] + w * float(cost[v]) == g[v]:
+                out.append(p)
+        return out
+
+    count = np.zeros(cost.shape, dtype=np.int64)
+    for flat in np.argsort(g, axis=None, kind='stable'):
+        v = (int(flat) // cols, int(flat) % cols)
+        if not math.isfinite(g[v]):
+            break
+        before = predecessors(v)
+        count[v] = 1 if v == start else 1 + min(int(count[p]) for p in before)
+    path = [goal]
+    while path[-1] != start:
+        v = path[-1]
+        path.append(next(p for p in predecessors(v) if count[p] == count[v] - 1))
+    return np.array(path[::-1], dtype=np.int64)

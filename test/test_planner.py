@@ -1,4 +1,4 @@
-"""The planner: exact optimum of the cost model, every bad input, no path, goal tolerance."""
+"""The planner: exact optimum of the cost model, its canonical tie-break, bad input, tolerance."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from hypothesis.extra.numpy import arrays
 from numpy.typing import NDArray
 
 import riskaware_nav.planning.planner
-from grid_dijkstra import optimal_costs, path_cost
+from grid_dijkstra import canonical_path, optimal_costs, path_cost
 from riskaware_nav.planning.planner import (
     NoPathError,
     PlanningError,
@@ -105,6 +105,103 @@ def test_plan_is_optimal_on_risk_like_maps(connectivity: int, diagonal: str) -> 
         result = plan(cost, start, goal, connectivity=connectivity, diagonal=diagonal)
         assert result.cost == pytest.approx(optimum, rel=1e-9)
         assert_valid_path(result, cost, start, goal, connectivity, diagonal)
+
+
+@st.composite
+def tied_maps_and_pairs(
+    draw: st.DrawFn,
+) -> tuple[NDArray[np.floating], tuple[int, int], tuple[int, int]]:
+    """A small map of a few integer costs (many cheapest paths) and a passable start and goal."""
+    shape = draw(st.tuples(st.integers(1, 9), st.integers(1, 9)))
+    levels = st.sampled_from([1.0, 1.0, 2.0, 3.0, INF])
+    cost = draw(arrays(draw(st.sampled_from([np.float32, np.float64])), shape, elements=levels))
+    cost.flat[0] = 1.0
+    cells = [(int(r), int(c)) for r, c in np.argwhere(np.isfinite(cost))]
+    return cost, draw(st.sampled_from(cells)), draw(st.sampled_from(cells))
+
+
+UNIFORM_MODELS = [(8, 'uniform'), (4, 'uniform')]
+
+
+@settings(max_examples=300, deadline=None)
+@given(tied_maps_and_pairs(), st.sampled_from(UNIFORM_MODELS))
+def test_ties_break_like_one_epsilon_per_cell(
+    case: tuple[NDArray[np.floating], tuple[int, int], tuple[int, int]],
+    model: tuple[int, str],
+) -> None:
+    # On integer costs two path costs differ by >= 1 or not at all, and a path has at most
+    # cost.size cells: planning on cost + eps, eps < 1 / cost.size, keeps the optimal cost and
+    # takes the fewest cells. eps is a power of two: the sums stay exact in float64.
+    cost, start, goal = case
+    connectivity, diagonal = model
+    eps = 2.0 ** -math.ceil(math.log2(cost.size + 1))
+    (optimum,) = optimal_costs(cost, [(start, goal)], connectivity, diagonal)
+    if optimum == INF:
+        return
+    (perturbed,) = optimal_costs(cost.astype(np.float64) + eps, [(start, goal)], *model)
+    result = plan(cost, start, goal, connectivity=connectivity, diagonal=diagonal)
+    assert result.cost == optimum
+    assert result.cost + eps * len(result.path) == perturbed
+    assert_valid_path(result, cost, start, goal, connectivity, diagonal)
+
+
+@settings(max_examples=300, deadline=None)
+@given(tied_maps_and_pairs(), st.sampled_from(MODELS))
+def test_plan_is_the_canonical_path_of_an_independent_dijkstra(
+    case: tuple[NDArray[np.floating], tuple[int, int], tuple[int, int]],
+    model: tuple[int, str],
+) -> None:
+    # A* with a radix heap and a heapq Dijkstra over the whole map pop cells in different
+    # orders; the tie-break makes the path a function of the map alone.
+    cost, start, goal = case
+    expected = canonical_path(cost, start, goal, *model)
+    if expected is None:
+        with pytest.raises(NoPathError):
+            plan(cost, start, goal, connectivity=model[0], diagonal=model[1])
+        return
+    result = plan(cost, start, goal, connectivity=model[0], diagonal=model[1])
+    assert result.path.tolist() == expected.tolist()
+
+
+@pytest.mark.parametrize(('connectivity', 'diagonal'), UNIFORM_MODELS)
+def test_transposed_and_flipped_maps_give_paths_of_the_same_cost_and_cells(
+    connectivity: int, diagonal: str
+) -> None:
+    rng = np.random.default_rng(3)
+    cost = rng.choice([1.0, 1.0, 2.0, 5.0, INF], (30, 40))
+    cells = np.argwhere(np.isfinite(cost))
+    images = {
+        'transposed': (lambda a: a.T, lambda r, c: (c, r)),
+        'flipped': (lambda a: a[::-1], lambda r, c: (29 - r, c)),
+        'mirrored': (lambda a: a[:, ::-1], lambda r, c: (r, 39 - c)),
+    }
+    for i, j in rng.integers(0, len(cells), (20, 2)):
+        start, goal = (int(cells[i][0]), int(cells[i][1])), (int(cells[j][0]), int(cells[j][1]))
+        try:
+            result = plan(cost, start, goal, connectivity=connectivity, diagonal=diagonal)
+        except NoPathError:
+            continue
+        for image, cell in images.values():
+            other = plan(image(cost), cell(*start), cell(*goal), connectivity=connectivity)
+            assert (other.cost, len(other.path)) == (result.cost, len(result.path))
+
+
+def test_among_equal_cost_paths_the_fewest_cells_one_is_planned() -> None:
+    cost = [
+        [1.0, 3.0, 1.0],
+        [1.0, 1.0, 1.0],
+    ]  # straight across: 1 + 3 + 1 in 3 cells; around: 5 cells of 1
+    result = plan(cost, (0, 0), (0, 2), connectivity=4)
+    assert result.path.tolist() == [[0, 0], [0, 1], [0, 2]]
+    assert result.cost == 5.0
+
+
+def test_on_a_plateau_the_walk_back_takes_the_first_step_in_order() -> None:
+    # Every 5-cell path from (1, 0) to (1, 4) costs 5; walking back from the goal the first
+    # predecessor in step order (below, right, left, above, then the diagonals) on a fewest-cells
+    # path is the left neighbour, all the way.
+    result = plan(np.ones((3, 5)), (1, 0), (1, 4))
+    assert result.path.tolist() == [[1, 0], [1, 1], [1, 2], [1, 3], [1, 4]]
 
 
 def test_plan_accumulates_a_float32_map_in_float64() -> None:
@@ -229,7 +326,7 @@ def test_tolerance_plans_to_the_cheapest_cell_near_a_blocked_goal() -> None:
         ]
     )
     result = plan(cost, (0, 0), (2, 2), tolerance=1.0)
-    assert tuple(result.path[-1]) in {(1, 2), (2, 1)}
+    assert tuple(result.path[-1]) == (1, 2)  # ties (2, 1) in cost and cells, lower index
     assert result.cost == 7.0  # e.g. (0, 0) (1, 1) (1, 2): 1 + 1 + 5
     diagonal = plan(cost, (0, 0), (2, 2), tolerance=1.5)
     assert diagonal.path.tolist() == [[0, 0], [1, 1]]

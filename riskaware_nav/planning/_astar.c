@@ -155,51 +155,171 @@ static double distance(int32_t dr, int32_t dc, int32_t connectivity, int32_t sqr
   return sqrt2_diagonal ? hi + (SQRT2 - 1.0) * lo : (double)hi;
 }
 
+/* A growable array of cell indices. */
+typedef struct {
+  int32_t *data;
+  size_t size;
+  size_t capacity;
+} Cells;
+
+/* Appends cell; 0, or -1 when out of memory. */
+static int cells_push(Cells *cells, int32_t cell)
+{
+  if (cells->size == cells->capacity) {
+    size_t capacity = cells->capacity ? 2 * cells->capacity : 256;
+    int32_t *data = realloc(cells->data, capacity * sizeof(int32_t));
+    if (data == NULL) {
+      return -1;
+    }
+    cells->data = data;
+    cells->capacity = capacity;
+  }
+  cells->data[cells->size++] = cell;
+  return 0;
+}
+
 /*
- * Walk back from the end cell to start, each time to the expanded neighbour (g < 0) of
- * smaller cost through which the cell is cheapest to reach: by Bellman's equation, a
- * predecessor on an optimal path. Returns the number of cells written to path, or -2 when
- * no neighbour is cheaper (costs so far apart that float64 sums absorb the small ones).
+ * The canonical tie-break. Among the cheapest paths to a cell, the path of fewest cells; among
+ * those, the one whose walk back from the end cell takes, at every cell, the first such
+ * predecessor in STEP order (k = 0, 1, ...: the predecessor cell - STEP[k]). The predecessors
+ * of a cell v on a cheapest path are the expanded cells p with g(p) + w(p, v) == g(v) exactly
+ * (w: the step weight times v's cost); the search expands every cell of f <= the end's f, so
+ * they are all expanded and the result depends on the map only, not on the queue's order.
  */
-static int64_t trace_back(
-  const double *g, const float *cost32, const double *cost64, int32_t rows, int32_t cols,
-  int32_t start, int32_t end, int32_t connectivity, const double *step_weight, int32_t *path)
+typedef struct {
+  const double *g;
+  const float *cost32;
+  const double *cost64;
+  int32_t rows;
+  int32_t cols;
+  int32_t connectivity;
+  const double *step_weight;
+  int32_t *count; /* fewest cells of a cheapest path from start; 0 = not known yet */
+} Dag;
+
+/*
+ * The predecessor of cell on a cheapest path through step k, or -1. Requires g(p) < g(cell):
+ * otherwise float64 sums absorbed the step (see ra_astar's -2).
+ */
+static int32_t dag_predecessor(const Dag *dag, int32_t cell, int k)
+{
+  int32_t r = cell / dag->cols - STEP_ROW[k];
+  int32_t c = cell % dag->cols - STEP_COL[k];
+  if (r < 0 || r >= dag->rows || c < 0 || c >= dag->cols) {
+    return -1;
+  }
+  int32_t before = r * dag->cols + c;
+  double g_before = -dag->g[before];
+  double g_cell = -dag->g[cell];
+  double cell_cost = dag->cost32 ? dag->cost32[cell] : dag->cost64[cell];
+  if (!(g_before > 0 && g_before < g_cell && g_before + dag->step_weight[k] * cell_cost == g_cell)) {
+    return -1;
+  }
+  return before;
+}
+
+/*
+ * Fill dag->count for end and the cells of its cheapest paths (depth first, without
+ * recursion). Returns 0, -1 when out of memory, -2 when a cell has no predecessor.
+ */
+static int dag_count(Dag *dag, int32_t end, Cells *stack)
+{
+  stack->size = 0;
+  if (dag->count[end] != 0) {
+    return 0;
+  }
+  if (cells_push(stack, end) != 0) {
+    return -1;
+  }
+  while (stack->size > 0) {
+    int32_t cell = stack->data[stack->size - 1];
+    if (dag->count[cell] != 0) {
+      stack->size--;
+      continue;
+    }
+    int32_t fewest = 0;
+    int unknown = 0;
+    for (int k = 0; k < dag->connectivity; k++) {
+      int32_t before = dag_predecessor(dag, cell, k);
+      if (before < 0) {
+        continue;
+      }
+      if (dag->count[before] == 0) {
+        unknown = 1;
+        if (cells_push(stack, before) != 0) {
+          return -1;
+        }
+      } else if (fewest == 0 || dag->count[before] < fewest) {
+        fewest = dag->count[before];
+      }
+    }
+    if (unknown) {
+      continue;
+    }
+    if (fewest == 0) {
+      return -2;
+    }
+    dag->count[cell] = fewest + 1;
+    stack->size--;
+  }
+  return 0;
+}
+
+/* Write the canonical path from end back to start; returns its number of cells. */
+static int64_t dag_trace(const Dag *dag, int32_t end, int32_t *path)
 {
   int64_t length = 0;
   int32_t cell = end;
-  double g_cell = g[end] < 0 ? -g[end] : g[end];
   path[length++] = cell;
-  while (cell != start) {
-    double cell_cost = cost32 ? cost32[cell] : cost64[cell];
-    int32_t row = cell / cols;
-    int32_t col = cell % cols;
-    int32_t best = -1;
-    double best_g = 0;
-    double best_through = 0;
-    for (int k = 0; k < connectivity; k++) {
-      int32_t r = row - STEP_ROW[k];
-      int32_t c = col - STEP_COL[k];
-      if (r < 0 || r >= rows || c < 0 || c >= cols) {
-        continue;
-      }
-      double g_before = -g[r * cols + c];
-      if (!(g_before > 0 && g_before < g_cell)) {
-        continue;
-      }
-      double through = g_before + step_weight[k] * cell_cost;
-      if (best < 0 || through < best_through) {
-        best = r * cols + c;
-        best_g = g_before;
-        best_through = through;
+  while (dag->count[cell] > 1) {
+    for (int k = 0; k < dag->connectivity; k++) {
+      int32_t before = dag_predecessor(dag, cell, k);
+      if (before >= 0 && dag->count[before] == dag->count[cell] - 1) {
+        cell = before;
+        break;
       }
     }
-    if (best < 0) {
-      return -2;
-    }
-    cell = best;
-    g_cell = best_g;
     path[length++] = cell;
   }
+  return length;
+}
+
+/*
+ * The canonical path to the cheapest end cell (the goal, or the cheapest-to-reach targets,
+ * the fewest-cells one, then the lowest index). Returns the number of cells written to path,
+ * -1 when out of memory, or -2 when a cell has no predecessor (costs so far apart that
+ * float64 sums absorb the small ones).
+ */
+static int64_t canonical_path(Dag *dag, int32_t start, const Cells *ends, int32_t *path,
+  double *path_cost)
+{
+  Cells stack = {0};
+  int64_t length = -1;
+  int32_t best = -1;
+  double best_g = 0;
+  dag->count[start] = 1;
+  for (size_t i = 0; i < ends->size; i++) {
+    int32_t end = ends->data[i];
+    double g_end = -dag->g[end];
+    if (best >= 0 && g_end > best_g) {
+      continue;
+    }
+    int status = dag_count(dag, end, &stack);
+    if (status != 0) {
+      length = status;
+      goto done;
+    }
+    if (best < 0 || g_end < best_g || dag->count[end] < dag->count[best] ||
+      (dag->count[end] == dag->count[best] && end < best)) {
+      best = end;
+      best_g = g_end;
+    }
+  }
+  *path_cost = best_g;
+  length = dag_trace(dag, best, path);
+
+done:
+  free(stack.data);
   return length;
 }
 
@@ -220,9 +340,11 @@ static inline int64_t search(
   /* g: 0 = not reached yet, > 0 = best cost so far, < 0 = -(final cost) of an expanded cell.
    * calloc hands out zeroed pages lazily, so a short search on a big map stays cheap. */
   double *g = calloc(cells, sizeof(double));
+  int32_t *count = calloc(cells, sizeof(int32_t));
   Queue queue = {0};
+  Cells ends = {0};
   int64_t length = -1;
-  if (g == NULL) {
+  if (g == NULL || count == NULL) {
     goto done;
   }
 
@@ -230,12 +352,17 @@ static inline int64_t search(
   if (queue_push(&queue, g[start], start / cols, start % cols) != 0) {
     goto done;
   }
-  length = 0;
+  /* After the first end cell pops (f = its cost F), every cell of f <= F is expanded too, so
+   * that all the cells of all the cheapest paths are (canonical_path); the slack covers the
+   * rounding of f = g + h. */
+  uint64_t stop = UINT64_MAX;
   while (queue.size > 0) {
     Entry top;
     if (queue_pop(&queue, &top) != 0) {
-      length = -1;
       goto done;
+    }
+    if (top.key > stop) {
+      break;
     }
     int32_t row = top.row;
     int32_t col = top.col;
@@ -244,13 +371,17 @@ static inline int64_t search(
     if (g_idx < 0) {
       continue; /* a stale entry of an expanded cell */
     }
-    if (targets ? targets[idx] != 0 : idx == goal) {
-      *path_cost = g_idx;
-      length = trace_back(g, cost32, cost64, rows, cols, start, idx, connectivity, step_weight,
-        path);
-      break;
-    }
     g[idx] = -g_idx;
+    if (targets ? targets[idx] != 0 : idx == goal) {
+      if (cells_push(&ends, idx) != 0) {
+        goto done;
+      }
+      if (stop == UINT64_MAX) {
+        double slack = g_idx * (1.0 + 1e-12);
+        memcpy(&stop, &slack, sizeof stop);
+      }
+      continue;
+    }
     for (int k = 0; k < connectivity; k++) {
       int32_t r = row + STEP_ROW[k];
       int32_t c = col + STEP_COL[k];
@@ -274,21 +405,28 @@ static inline int64_t search(
       double h = h_scale * distance(abs(r - goal_row), abs(c - goal_col), connectivity,
         sqrt2_diagonal);
       if (queue_push(&queue, candidate + h, r, c) != 0) {
-        length = -1;
         goto done;
       }
     }
   }
+  length = 0;
+  if (ends.size > 0) {
+    Dag dag = {g, cost32, cost64, rows, cols, connectivity, step_weight, count};
+    length = canonical_path(&dag, start, &ends, path, path_cost);
+  }
 
 done:
   free(g);
+  free(count);
+  free(ends.data);
   queue_free(&queue);
   return length;
 }
 
 /*
  * Cheapest path from start to goal (or, when targets is not NULL, to the cheapest-to-reach
- * cell whose targets byte is non-zero; pass h_scale = 0 then).
+ * cell whose targets byte is non-zero; pass h_scale = 0 then), ties broken canonically (see
+ * canonical_path: the fewest cells, then the first predecessor in STEP order walking back).
  *
  * cost: rows x cols, row-major, float32 when is_float32 else float64; all costs > 0 or +inf.
  * h_scale: a lower bound of every passable cell's cost (the heuristic is h_scale x distance).
@@ -296,7 +434,7 @@ done:
  * to start.
  * path_cost: receives the path's cost.
  * Returns the number of cells on the path, 0 when no path exists, -1 when out of memory,
- * -2 when the path cannot be traced back (see trace_back).
+ * -2 when the path cannot be traced back (see canonical_path).
  */
 int64_t ra_astar(
   const void *cost, int32_t is_float32, int32_t rows, int32_t cols, int32_t start, int32_t goal,

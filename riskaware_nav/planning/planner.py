@@ -7,6 +7,18 @@ Cells of cost ``+inf`` are impassable. The search runs in a compiled C core (``_
 loaded with ctypes, which releases the GIL meanwhile): A* that accumulates in float64 with an
 admissible, consistent heuristic (the grid distance to the goal × the map's minimum cost),
 so the returned cost is the optimum of the cost model.
+
+Ties are broken canonically, so that the path is a function of the map alone and not of the
+queue's order (issue 25: on integer-valued maps most pairs have many cheapest paths): among the
+cheapest paths, one of the fewest cells; among those, the walk back from the goal takes at each
+cell the first predecessor on such a path in the core's step order (the cells below, right,
+left, above, then below-right, below-left, above-right, above-left). The first rule is planning
+on cost + ε per cell for any 0 < ε < δ / N, δ the smallest positive difference between two path
+costs (1 on an integer-valued map under ``diagonal='uniform'``) and N the map's cell count (a
+path's cell count, so ε·(its difference) < δ): ε never changes the optimal cost, only picks
+among its paths. "Cheapest" is exact where the float64 sums are (integer or dyadic costs under
+``'uniform'``); under ``'sqrt2'`` paths whose sums round differently are not tied. With a
+``tolerance``, ties between end cells go to the fewest cells, then the lowest (row, col).
 """
 
 from __future__ import annotations
@@ -184,7 +196,7 @@ def plan(
     step costs the entered cell's cost (``'uniform'``) or √2 times it (``'sqrt2'``).
     tolerance: when the goal is impassable or unreachable, plan instead to the
     cheapest-to-reach passable cell within this many cells of it (NavFn semantics); the path
-    then ends at that cell.
+    then ends at that cell. Ties between paths are broken canonically (the module docstring).
 
     Raises PlanningError (a ValueError) on bad input, NoPathError when no path exists.
     """
