@@ -9,6 +9,8 @@ segmentation_node:
     num_bootstraps: 5            # K, bootstrap members used (1..number loaded, <= 50; run-time)
     risk_weight: 8.0             # lambda (0..1e6; 0 = risk-neutral; the paper uses 8; run-time)
     uncertainty_measure: cost_std  # cost_std (the paper's) | entropy | mutual_information | cost_variance | max_prob
+                                   # | expected_cost (C = E_p[L], cost units) | cvar (C = E_p[L] + lambda (CVaR_alpha - E_p[L]))
+    cvar_alpha: 0.1              # alpha of cvar: the costliest share of each cell's class probability (0.001..1; run-time)
     # Traversal cost L per class, Aeroscapes order: Background, Person, Bike, Car, Drone, Boat,
     # Animal, Obstacle, Construction, Vegetation, Road, Sky (the paper's Table I; each 0.001..1e6,
     # > 0 because A* needs positive costs; run-time).
@@ -90,6 +92,7 @@ evaluator_node:
     samples: [5]                # T values swept (dropout, combined; each 1..100)
     bootstraps: [5]             # K values swept (bootstrap, combined; each 1..50)
     measure: cost_std           # uncertainty measure set on the segmentation node (see above)
+    cvar_alpha: 0.1             # alpha of the cvar measure, set on the segmentation node (see above)
     # class costs (each 0.001..1e6) and impassable classes of the evaluation, set on the
     # segmentation node too
     class_costs: [20.0, 140.0, 130.0, 90.0, 7.0, 80.0, 120.0, 100.0, 110.0, 5.0, 1.0, 150.0]

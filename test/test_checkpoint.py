@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -70,6 +71,19 @@ def test_metadata_json_round_trip_normalises_sequences():
     assert json.loads(meta.to_json())['input_size'] == [8, 9]
 
 
+def test_temperature_survives_a_checkpoint_round_trip(tmp_path, meta):
+    calibrated = dataclasses.replace(meta, temperature=1.75)
+    save_checkpoint(tmp_path / 'calibrated.pt', bayesian_segnet(width=TINY), calibrated)
+    assert load_checkpoint(tmp_path / 'calibrated.pt').meta.temperature == 1.75
+    assert ModelMeta.from_json(calibrated.to_json()) == calibrated
+
+
+def test_metadata_without_a_temperature_is_uncalibrated():
+    text = json.loads(ModelMeta(arch='segnet', width=0.25).to_json())
+    del text['temperature']  # a checkpoint written before temperature scaling
+    assert ModelMeta.from_json(json.dumps(text)).temperature == 1.0
+
+
 @pytest.mark.parametrize(
     ('kwargs', 'match'),
     [
@@ -77,6 +91,9 @@ def test_metadata_json_round_trip_normalises_sequences():
         ({'num_classes': 3}, 'num_classes=3'),
         ({'input_size': (0, 4)}, 'input_size'),
         ({'std': (1.0, 0.0, 1.0)}, 'std'),
+        ({'temperature': 0.0}, 'temperature must be finite and > 0'),
+        ({'temperature': float('nan')}, 'temperature must be finite and > 0'),
+        ({'temperature': float('inf')}, 'temperature must be finite and > 0'),
     ],
 )
 def test_inconsistent_metadata_is_rejected(kwargs, match):

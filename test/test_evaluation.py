@@ -236,6 +236,38 @@ def test_settings_expand_the_sweep_once_per_combination() -> None:
         settings(['dropout'], [8], [0], [5])
 
 
+def test_risk_measures_keep_the_argmax_baseline_and_add_the_one_pass_risk_map() -> None:
+    expected = settings(
+        ['deterministic', 'dropout'],
+        [1, 8],
+        [5],
+        [3],
+        measure='expected_cost',
+        controls=['placebo'],
+    )
+    assert expected == [
+        Setting('deterministic', 0.0, 0, 0),  # the baseline: argmax labels, C = L
+        Setting('deterministic', 0.0, 0, 0, 'expected_cost'),
+        Setting('dropout', 0.0, 5, 0, 'expected_cost'),  # V̂ = 0: one λ, no controls
+    ]
+    assert [s.label() for s in expected] == [
+        'deterministic',
+        'deterministic λ=0 expected_cost',
+        'dropout λ=0 T=5 expected_cost',
+    ]
+    tail = settings(
+        ['deterministic', 'dropout'], [1], [5], [3], measure='cvar', controls=['placebo']
+    )
+    assert tail == [
+        Setting('deterministic', 0.0, 0, 0),
+        Setting('deterministic', 1.0, 0, 0, 'cvar'),
+        Setting('dropout', 1.0, 5, 0, 'cvar'),
+        Setting('placebo', 1.0, 5, 0, 'cvar', base='dropout'),
+    ]
+    with pytest.raises(EvaluationError, match=r'cvar_alpha must be in \(0, 1\]'):
+        EvaluationConfig(settings=tuple(tail), cvar_alpha=0.0)
+
+
 # A whole bag
 
 
@@ -396,6 +428,23 @@ def test_every_method_is_evaluated_on_the_same_pairs_with_one_segmentation_per_l
     ]
     written = {p.name for p in write_report(evaluation, tmp_path / 'report')}
     assert {'surprise_vs_risk_weight.png', 'qualitative.png', 'report.md'} <= written
+
+
+def test_the_risk_measures_are_evaluated_and_the_temperatures_reported(
+    tmp_path: Path, checkpoints: list[Path]
+) -> None:
+    torch.set_num_threads(1)
+    bag = tmp_path / 'bag'
+    write_bag(bag, [scene(k) for k in range(2)])
+    segmenter = load_segmenter(checkpoints, 'cpu')
+    for measure, weight in (('expected_cost', 0.0), ('cvar', 1.0)):
+        sweep = settings(['deterministic', 'dropout'], [weight], [2], [2], measure=measure)
+        config = EvaluationConfig(settings=tuple(sweep), pairs=2, seed=5, cvar_alpha=0.2)
+        evaluation = evaluate_bag(bag, segmenter, config, progress=False)
+        assert [s.setting for s in evaluation.summaries] == sweep
+        assert all(s.paths == 4 for s in evaluation.summaries)
+        assert evaluation.summaries[2].vs_deterministic is not None
+        assert evaluation.models['temperature'] == '1, 1, 1'  # uncalibrated checkpoints
 
 
 def test_evaluate_cli_with_checkpoints_prints_table_one(

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from riskaware_nav.maps.costmap import cvar_cost, expected_cost
 from riskaware_nav.perception.checkpoint import (
     DROPOUT_CHECKPOINT,
     CheckpointError,
@@ -158,6 +159,38 @@ def test_other_measures_are_selectable(segmenter, image, measure):
     other = segmenter.segment(image, method='dropout', num_samples=3, measure=measure)
     assert np.all(other.uncertainty >= 0)
     assert not np.allclose(other.uncertainty, paper.uncertainty)
+
+
+@pytest.mark.parametrize('method', METHODS)
+def test_risk_measures_plan_on_the_expected_cost_and_its_cvar(
+    segmenter, dropout_model, bootstrap_models, image, method
+):
+    # At the model's input size (no resizing): L = E_p[cost] of the mean softmax, V̂ = 0 or
+    # CVaR_α - E_p[cost]; the labels stay the argmax.
+    kwargs = {'method': method, 'num_samples': 2, 'num_bootstraps': 2}
+    paper = segmenter.segment(image, **kwargs)
+    expected = segmenter.segment(image, **kwargs, measure='expected_cost')
+    tail = segmenter.segment(image, **kwargs, measure='cvar', cvar_alpha=0.25)
+    np.testing.assert_array_equal(expected.labels, paper.labels)
+    np.testing.assert_array_equal(tail.class_cost, expected.class_cost)
+    assert not expected.uncertainty.any()
+    assert (tail.uncertainty >= 0).all() and tail.uncertainty.any()
+    if method in ('deterministic', 'bootstrap'):
+        loaded = [dropout_model] if method == 'deterministic' else bootstrap_models[:2]
+        models = [m.model.eval() for m in loaded]
+        with torch.no_grad():
+            x = preprocess(image, segmenter.meta)
+            probs = torch.stack([m(x)[0].softmax(0) for m in models]).mean(0).numpy()
+        np.testing.assert_allclose(
+            expected.class_cost, expected_cost(probs, DEFAULT_CLASS_COSTS), rtol=1e-4
+        )
+        np.testing.assert_allclose(
+            tail.class_cost + tail.uncertainty,
+            cvar_cost(probs, DEFAULT_CLASS_COSTS, 0.25),
+            rtol=1e-4,
+        )
+    with pytest.raises(SamplerError, match=r'cvar_alpha must be in \(0, 1\]'):
+        segmenter.segment(image, **kwargs, measure='cvar', cvar_alpha=0.0)
 
 
 def test_output_size_resizes_labels_nearest_and_recomputes_the_cost(segmenter, image):

@@ -57,6 +57,8 @@ def _reference(probs: np.ndarray, costs: np.ndarray) -> dict[str, np.ndarray]:
         'entropy': entropy,
         'mutual_information': mutual,
         'max_prob': max_prob,
+        'expected_cost': np.zeros((height, width)),  # maps of the Segmenter (test_sampler.py)
+        'cvar': np.zeros((height, width)),
     }
 
 

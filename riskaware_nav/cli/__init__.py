@@ -24,6 +24,9 @@ COMMANDS: dict[str, Command] = {
         'riskaware_nav.cli.synth', 'synthetic aerial scenes in the Aeroscapes layout'
     ),
     'train': Command('riskaware_nav.cli.train', 'train a Bayesian SegNet or bootstrap SegNets'),
+    'calibrate': Command(
+        'riskaware_nav.cli.calibrate', "fit the checkpoints' temperatures on validation frames"
+    ),
     'make-bag': Command('riskaware_nav.cli.make_bag', 'write a rosbag2 bag of images and labels'),
     'shift-bag': Command(
         'riskaware_nav.cli.shift_bag', "a bag's scenes through another sensor and light"

@@ -25,7 +25,7 @@ SEGMENTATION = {spec.name: spec for spec in SEGMENTATION_PARAMETERS}
 
 
 def add_model_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add ``--checkpoints`` and ``--device`` (read by :func:`load_segmenter`)."""
+    """Add ``--checkpoints``, ``--device``, ``--uncalibrated`` (read by :func:`load_segmenter`)."""
     parser.add_argument(
         '--checkpoints',
         nargs='+',
@@ -34,6 +34,11 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
         help='Bayesian SegNet, then bootstrap members (default: the shipped weights)',
     )
     add_option(parser, SEGMENTATION['device'])
+    parser.add_argument(
+        '--uncalibrated',
+        action='store_true',
+        help="ignore the models' fitted temperatures (softmax of the raw logits, T = 1)",
+    )
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
@@ -67,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
     check_bag(args.bag, image_topic=config.image_topic, label_topic=config.label_topic)
     segmenter = None
     if any(s.method != 'ground_truth' for s in config.settings):
-        segmenter = load_segmenter(args.checkpoints, args.device)
+        segmenter = load_segmenter(args.checkpoints, args.device, calibrated=not args.uncalibrated)
     evaluation = evaluate_bag(args.bag, segmenter, config)
     written = write_report(evaluation, args.out)
     print(summary_table(evaluation))

@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     setting = Setting(args.method, weight, args.samples * uses[0], args.bootstraps * uses[1])
     segmenter = None
     if args.method != 'ground_truth':
-        segmenter = load_segmenter(args.checkpoints, args.device)
+        segmenter = load_segmenter(args.checkpoints, args.device, calibrated=not args.uncalibrated)
     evaluation = evaluate_flight(
         args.bag,
         segmenter,

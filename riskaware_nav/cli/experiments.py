@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
     bags = args.bags or _default_bags()
     for bag in bags:
         check_bag(bag)
-    segmenter = load_segmenter(args.checkpoints, args.device)
+    segmenter = load_segmenter(args.checkpoints, args.device, calibrated=not args.uncalibrated)
     config = EvaluationConfig(
         settings=experiment_settings(segmenter.num_bootstrap_models),
         pairs=args.pairs,

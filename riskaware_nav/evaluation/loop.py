@@ -105,6 +105,7 @@ class SegmenterSource:
     def __init__(self, segmenter: Segmenter, config: EvaluationConfig) -> None:
         self._segmenter = segmenter
         self._costs = np.asarray(config.class_costs, dtype=np.float32)
+        self._cvar_alpha = config.cvar_alpha
         self._cache: dict[tuple[int, tuple[str, int, int, str]], FrameSegmentation] = {}
 
     def segment(self, frame: PreparedFrame, request: Setting) -> MapAnswer | str:
@@ -122,6 +123,7 @@ class SegmenterSource:
                 measure=request.measure,
                 class_costs=self._costs,
                 output_size=(height, width),
+                cvar_alpha=self._cvar_alpha,
             )
             self._cache[key] = FrameSegmentation(
                 seg.labels, seg.class_cost, seg.uncertainty, seg.confidence, seg.inference_ms
@@ -350,6 +352,7 @@ def describe_models(segmenter: Segmenter) -> dict[str, str]:
         'dropout model': 'yes' if segmenter.has_dropout_model else 'no',
         'bootstrap members': str(segmenter.num_bootstrap_models),
         'device': str(segmenter.device),
+        'temperature': ', '.join(f'{t:.4g}' for t in segmenter.temperatures),
         'training': ', '.join(
             f'{key} {meta.training[key]}'
             for key in ('data', 'epochs', 'best_epoch', 'seed')

@@ -7,6 +7,11 @@ Controls (:data:`CONTROLS`) reuse a stochastic method's segmentation with anothe
 ``placebo`` the V̂ of the next frame, ``constant`` the frame's mean V̂ everywhere, ``oracle``
 |L − L_gt|; ``kappa0`` adds the method's λ = 0 rows (its averaged labels, no risk term).
 ``max_prob`` is the one-pass baseline: the deterministic pass with V̂ = L·(1 − max softmax).
+
+The measures ``expected_cost`` and ``cvar`` (:data:`~riskaware_nav.semantics.names.RISK_MEASURES`)
+plan on E_Ô[cost] and E + λ·(CVaR_α − E) (λ = 1: CVaR_α; α is ``cvar_alpha``), in cost units,
+for the deterministic pass (one-pass, beside the argmax baseline) and the sampled methods alike.
+``expected_cost`` has no λ (V̂ = 0): its settings have λ = 0 and no controls.
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ import numpy as np
 from riskaware_nav.evaluation.metrics import SURPRISE_DEFINITIONS
 from riskaware_nav.io.bags import IMAGE_TOPIC, LABEL_TOPIC
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
-from riskaware_nav.semantics.names import MEASURES
+from riskaware_nav.semantics.names import MEASURES, RISK_MEASURES
 
 if TYPE_CHECKING:
     from collections.abc import Iterable, Mapping
@@ -59,6 +64,7 @@ CONFIG_PARAMETERS = (
     'samples',
     'bootstraps',
     'measure',
+    'cvar_alpha',
     'class_costs',
     'non_traversable',
     'surprise',
@@ -118,7 +124,9 @@ class Setting(NamedTuple):
 
     def label(self) -> str:
         """Short human-readable name, e.g. ``dropout λ=8 T=5`` or ``placebo/dropout λ=8 T=5``."""
-        if self.method in ('ground_truth', 'deterministic'):
+        if self.method == 'ground_truth' or (
+            self.method == 'deterministic' and self.measure not in RISK_MEASURES
+        ):
             return self.method
         name = f'{self.method}/{self.base}' if self.base else self.method
         parts = [name, f'λ={self.risk_weight:g}']
@@ -156,6 +164,8 @@ def settings(
     if measure not in MEASURES:
         msg = f'unknown uncertainty measure {measure!r} (choose from {", ".join(MEASURES)})'
         raise EvaluationError(msg)
+    if measure == 'expected_cost':
+        weights = [0.0]  # V̂ = 0: λ changes nothing
     wanted = list(controls)
     if unknown := sorted(set(wanted) - set(CONTROLS)):
         msg = f'unknown controls {unknown} (choose from {", ".join(CONTROLS)})'
@@ -169,7 +179,11 @@ def settings(
             out.append(Setting(method, 0.0, 0, 0))
             continue
         if method == 'deterministic':
-            out.append(Setting(method, 0.0, 0, 0, measure))
+            out.append(
+                Setting(method, 0.0, 0, 0, 'cost_std' if measure in RISK_MEASURES else measure)
+            )
+            if measure in RISK_MEASURES:  # the one-pass risk map, beside the argmax baseline
+                out.extend(Setting(method, float(w), 0, 0, measure) for w in weights)
             continue
         if method == 'max_prob':
             out.extend(Setting(method, float(w), 0, 0, 'max_prob') for w in weights)
@@ -209,6 +223,8 @@ class EvaluationConfig:
     label_topic: str = LABEL_TOPIC
     surprise: str = 'actual'
     ci_unit: str = 'frame'
+    cvar_alpha: float = 0.1
+    """α of the ``cvar`` measure: the costliest share of each cell's probability mass."""
 
     def __post_init__(self) -> None:
         """Reject what no frame could be evaluated with."""
@@ -225,6 +241,9 @@ class EvaluationConfig:
             raise EvaluationError(msg)
         if self.surprise not in SURPRISE_DEFINITIONS:
             msg = f'unknown surprise {self.surprise!r} (choose from {SURPRISE_DEFINITIONS})'
+            raise EvaluationError(msg)
+        if not 0 < self.cvar_alpha <= 1:
+            msg = f'cvar_alpha must be in (0, 1], got {self.cvar_alpha}'
             raise EvaluationError(msg)
         if self.ci_unit not in CI_UNITS:
             msg = f'unknown bootstrap unit {self.ci_unit!r} (choose from {CI_UNITS})'
@@ -257,6 +276,7 @@ class EvaluationConfig:
             label_topic=str(values['label_topic']),
             surprise=str(values['surprise']),
             ci_unit=str(values['ci_unit']),
+            cvar_alpha=float(values['cvar_alpha']),
         )
 
     @property

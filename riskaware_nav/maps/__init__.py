@@ -17,6 +17,8 @@ from riskaware_nav.maps.compact import (
 )
 from riskaware_nav.maps.costmap import (
     CostMapError,
+    cvar_cost,
+    expected_cost,
     risk_aware_cost,
 )
 from riskaware_nav.maps.fusion import (
@@ -90,8 +92,10 @@ __all__ = [
     'compact_cost',
     'cost_error_bound',
     'cost_to_occupancy',
+    'cvar_cost',
     'decode_layers',
     'encode_layers',
+    'expected_cost',
     'grid_to_image',
     'ground_homography',
     'image_to_grid',

@@ -1,4 +1,9 @@
-"""The risk-aware cost map of the paper's Eq. (1)."""
+"""Cost maps: the paper's Eq. (1), and risk functionals of the class cost under the softmax.
+
+:func:`risk_aware_cost` is C = L + λ·V̂. :func:`expected_cost` and :func:`cvar_cost` read the
+class cost as a random variable: class c with the mean softmax probability Ô(p, c) (issue 25).
+Both are in cost units (those of the class costs, Table I).
+"""
 
 from __future__ import annotations
 
@@ -11,7 +16,7 @@ if TYPE_CHECKING:
 
     import numpy.typing as npt
 
-__all__ = ['CostMapError', 'risk_aware_cost']
+__all__ = ['CostMapError', 'cvar_cost', 'expected_cost', 'risk_aware_cost']
 
 
 class CostMapError(ValueError):
@@ -63,3 +68,66 @@ def risk_aware_cost(
             raise CostMapError(f'labels {label_map.shape} must have the shape {cost.shape}')
         risk[np.isin(label_map, blocked)] = np.inf
     return risk
+
+
+def _checked_probs(
+    probs: npt.ArrayLike, class_costs: npt.ArrayLike
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """C×H×W probabilities and C finite non-negative costs, as float64."""
+    p = np.asarray(probs, dtype=np.float64)
+    costs = np.asarray(class_costs, dtype=np.float64)
+    if p.ndim != 3 or costs.shape != p.shape[:1]:
+        raise CostMapError(
+            f'need C×H×W probabilities and C class costs, got {p.shape} and {costs.shape}'
+        )
+    if not np.isfinite(costs).all() or (costs < 0).any():
+        raise CostMapError(f'class costs must be finite and >= 0, got {costs.tolist()}')
+    if not np.isfinite(p).all():
+        raise CostMapError('probabilities contain NaN or infinite values')
+    if (p < 0).any() or (np.abs(p.sum(axis=0) - 1) > 1e-3).any():
+        raise CostMapError("probabilities must be >= 0 and sum to 1 over each cell's classes")
+    return p, costs
+
+
+def expected_cost(probs: npt.ArrayLike, class_costs: npt.ArrayLike) -> npt.NDArray[np.float32]:
+    r"""Return E_p[L](p) = Σ_c Ô(p, c)·cost(c), the expected class cost per cell (H×W float32).
+
+    probs: the C×H×W mean softmax Ô (each cell's probabilities sum to 1); class_costs: the C
+    finite costs. In cost units; 1-pass or sampled alike (Ô of T passes or K members).
+
+    Raises:
+        CostMapError: shapes that do not fit, NaN/inf or negative values, or probabilities
+            that do not sum to 1 (within 1e-3).
+
+    """
+    p, costs = _checked_probs(probs, class_costs)
+    return np.asarray(np.einsum('c,chw->hw', costs, p), dtype=np.float32)
+
+
+def cvar_cost(
+    probs: npt.ArrayLike, class_costs: npt.ArrayLike, alpha: float
+) -> npt.NDArray[np.float32]:
+    r"""Return CVaR_α of the class cost per cell: the mean of its worst α of probability mass.
+
+    With the classes sorted by cost, highest first, c_(1), c_(2), …, and P_k = Σ_{i ≤ k} Ô(p,
+    c_(i)):
+
+    .. math::
+
+        \mathrm{CVaR}_\alpha(p) = \frac1\alpha \sum_k \mathrm{cost}(c_{(k)})\,
+            \bigl(\min(P_k, \alpha) - \min(P_{k-1}, \alpha)\bigr).
+
+    α ∈ (0, 1]: α = 1 is :func:`expected_cost`; α → 0 the costliest class of non-zero
+    probability. Always ≥ E_p[L]. In cost units (H×W float32).
+
+    Raises:
+        CostMapError: α outside (0, 1], or probabilities :func:`expected_cost` refuses.
+
+    """
+    if not (isinstance(alpha, (int, float)) and 0 < alpha <= 1):
+        raise CostMapError(f'alpha must be in (0, 1], got {alpha!r}')
+    p, costs = _checked_probs(probs, class_costs)
+    order = np.argsort(-costs, kind='stable')
+    mass = np.minimum(np.cumsum(p[order], axis=0), alpha)
+    tail = np.diff(mass, axis=0, prepend=0.0)
+    return np.asarray(np.einsum('c,chw->hw', costs[order], tail) / alpha, dtype=np.float32)

@@ -195,7 +195,7 @@ class EvaluatorNode(Node):
             raise EvaluationAbortedError(f'no {what} within {deadline:.0f} s')
 
     def _configure(self, request: Setting) -> None:
-        """Set the segmentation node's method, T, K, λ, measure and class costs."""
+        """Set the segmentation node's method, T, K, λ, measure, cvar_alpha and class costs."""
         names = [AEROSCAPES_CLASSES[c] for c in self._config.non_traversable]
         values = {
             'method': request.segmenter_method,
@@ -203,6 +203,7 @@ class EvaluatorNode(Node):
             'num_bootstraps': max(request.num_bootstraps, 1),
             'risk_weight': request.risk_weight,
             'uncertainty_measure': request.measure,
+            'cvar_alpha': self._config.cvar_alpha,
             'class_costs': list(self._config.class_costs),
             'non_traversable': names or [''],  # [''] is a string array; [] has no type
         }

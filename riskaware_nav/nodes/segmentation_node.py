@@ -251,6 +251,7 @@ class SegmentationNode(Node):
             measure=p['uncertainty_measure'],
             class_costs=class_costs,
             output_size=(map_h, map_w),
+            cvar_alpha=p['cvar_alpha'],
         )
         non_traversable = [AEROSCAPES_CLASSES.index(n) for n in p['non_traversable'] if n]
         cost = risk_aware_cost(

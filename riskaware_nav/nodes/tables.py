@@ -88,6 +88,7 @@ SEGMENTATION_PARAMETERS: tuple[Spec, ...] = (
     Spec('num_bootstraps', 'int', 5, 'K, bootstrap members used', low=1, high=MAX_NUM_BOOTSTRAPS),
     Spec('risk_weight', 'float', 8.0, 'lambda of C = L + lambda V', low=0.0, high=MAX_COST),
     Spec('uncertainty_measure', 'str', 'cost_std', 'the uncertainty V', choices=MEASURES),
+    Spec('cvar_alpha', 'float', 0.1, 'alpha of the cvar measure', low=0.001, high=1.0),
     Spec(
         'class_costs',
         'float_array',
@@ -265,6 +266,7 @@ EVALUATOR_PARAMETERS: tuple[Spec, ...] = tuple(
             rule=not_empty,
         ),
         _SEGMENTATION['uncertainty_measure']._replace(name='measure'),
+        _SEGMENTATION['cvar_alpha'],
         _SEGMENTATION['class_costs'],
         _SEGMENTATION['non_traversable'],
         Spec('surprise', 'str', 'actual', 'surprise definition', choices=SURPRISE_DEFINITIONS),

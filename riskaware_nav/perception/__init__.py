@@ -6,6 +6,7 @@ of Algorithm 1.
 
 from __future__ import annotations
 
+from riskaware_nav.perception.calibration import CalibrationError, fit_temperature
 from riskaware_nav.perception.checkpoint import (
     DROPOUT_CHECKPOINT,
     CheckpointError,
@@ -42,6 +43,7 @@ __all__ = [
     'ARCHITECTURES',
     'DROPOUT_CHECKPOINT',
     'PRECISIONS',
+    'CalibrationError',
     'CheckpointError',
     'ConfidenceEstimate',
     'LoadedModel',
@@ -57,6 +59,7 @@ __all__ = [
     'build_model',
     'confidence_estimate',
     'default_weights_dir',
+    'fit_temperature',
     'load_checkpoint',
     'load_segmenter',
     'resolve_device',

@@ -79,6 +79,8 @@ class ModelMeta:
         dropout: dropout probability of a ``bayesian_segnet`` (None: the builder's default).
         training: JSON-able summary of how the model was trained (data, epochs, seed, …).
         metrics: JSON-able evaluation results (e.g. ``{'test_accuracy': 0.80}``).
+        temperature: the logits' temperature T > 0 (temperature scaling: softmax(z / T)),
+            fitted on validation frames (``riskaware-nav calibrate``); 1 = uncalibrated.
 
     """
 
@@ -93,6 +95,7 @@ class ModelMeta:
     dropout: float | None = None
     training: dict[str, Any] = field(default_factory=dict)
     metrics: dict[str, Any] = field(default_factory=dict)
+    temperature: float = 1.0
 
     def __post_init__(self) -> None:
         """Normalise sequences to tuples and check the fields agree with each other."""
@@ -113,6 +116,9 @@ class ModelMeta:
             raise ValueError(f'input_size must be (H, W) > 0, got {self.input_size}')
         if len(self.mean) != 3 or len(self.std) != 3 or min(self.std) <= 0:
             raise ValueError(f'mean and std need 3 values, std > 0: {self.mean}, {self.std}')
+        object.__setattr__(self, 'temperature', float(self.temperature))
+        if not 0 < self.temperature < float('inf'):
+            raise ValueError(f'temperature must be finite and > 0, got {self.temperature}')
 
     @property
     def cost_array(self) -> npt.NDArray[np.float32]:

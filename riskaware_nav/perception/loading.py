@@ -15,14 +15,19 @@ if TYPE_CHECKING:
 __all__ = ['load_segmenter']
 
 
-def load_segmenter(checkpoints: Sequence[Path] | None, device: str) -> Segmenter:
+def load_segmenter(
+    checkpoints: Sequence[Path] | None, device: str, *, calibrated: bool = True
+) -> Segmenter:
     """Return the segmenter of ``checkpoints``: the Bayesian SegNet, then bootstrap members.
 
     Without checkpoints: the shipped weights, with every bootstrap member shipped.
+    ``calibrated``: apply the models' temperatures (:class:`Segmenter`).
     """
     if checkpoints:
-        return Segmenter.from_checkpoints(checkpoints[0], checkpoints[1:], device=device)
+        return Segmenter.from_checkpoints(
+            checkpoints[0], checkpoints[1:], device=device, calibrated=calibrated
+        )
     folder = default_weights_dir()
     members = itertools.count()
     shipped = next(k for k in members if not (folder / bootstrap_checkpoint(k)).is_file())
-    return Segmenter.default(num_bootstraps=shipped, device=device)
+    return Segmenter.default(num_bootstraps=shipped, device=device, calibrated=calibrated)

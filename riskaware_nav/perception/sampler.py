@@ -28,6 +28,7 @@ import cv2
 import numpy as np
 import torch
 
+from riskaware_nav.maps.costmap import cvar_cost, expected_cost
 from riskaware_nav.perception.checkpoint import (
     DROPOUT_CHECKPOINT,
     LoadedModel,
@@ -44,7 +45,7 @@ from riskaware_nav.perception.uncertainty import (
     RunningConfidence,
     combine_conservative,
 )
-from riskaware_nav.semantics.names import METHODS, PRECISION_NAMES
+from riskaware_nav.semantics.names import METHODS, PRECISION_NAMES, RISK_MEASURES
 
 if TYPE_CHECKING:
     import os
@@ -98,6 +99,8 @@ class Segmenter:
             (on the same device with the same ``max_batch``).
         precision: a key of :data:`PRECISIONS`; 16-bit autocast is meant for CUDA.
         channels_last: run in channels_last memory layout (faster on CPUs and GPUs).
+        calibrated: divide each model's logits by its metadata's ``temperature`` (temperature
+            scaling, :mod:`riskaware_nav.perception.calibration`); False: T = 1.
 
     All models must share the class names and the preprocessing (input size, mean, std).
 
@@ -113,6 +116,7 @@ class Segmenter:
         seed: int = 0,
         precision: str = 'float32',
         channels_last: bool = True,
+        calibrated: bool = True,
     ) -> None:
         loaded = ([dropout_model] if dropout_model is not None else []) + list(bootstrap_models)
         if not loaded:
@@ -134,8 +138,11 @@ class Segmenter:
         self.seed = seed
         self.precision = precision
         self.channels_last = channels_last
-        self._dropout_model = None if dropout_model is None else self._prepare(dropout_model.model)
-        self._bootstrap_models = [self._prepare(m.model) for m in bootstrap_models]
+        self.calibrated = calibrated
+        self.temperatures = [m.meta.temperature if calibrated else 1.0 for m in loaded]
+        """The temperature of each model: the dropout model's (if any), then the members'."""
+        self._dropout_model = None if dropout_model is None else self._prepare(*loaded[0])
+        self._bootstrap_models = [self._prepare(*m) for m in bootstrap_models]
 
     @classmethod
     def from_checkpoints(
@@ -188,6 +195,7 @@ class Segmenter:
         class_costs: npt.ArrayLike | None = None,
         output_size: tuple[int, int] | None = None,
         seed: int | None = None,
+        cvar_alpha: float = 0.1,
     ) -> Segmentation:
         """Segment ``image`` (H×W×3 uint8 RGB) and estimate the uncertainty of its cost.
 
@@ -201,6 +209,9 @@ class Segmenter:
             output_size: (H, W) of the result; default the image's size. Labels are resized
                 nearest-neighbour, V̂ bilinearly, and L recomputed from the resized labels.
             seed: overrides the segmenter's seed for this call.
+            cvar_alpha: α of the ``cvar`` measure (see
+                :data:`~riskaware_nav.semantics.names.RISK_MEASURES`: with it and
+                ``expected_cost``, L is E_Ô[cost], resized bilinearly).
 
         Raises:
             SamplerError: an unknown method, T or K out of range, or a method whose models
@@ -217,6 +228,8 @@ class Segmenter:
                 f'need {self.meta.num_classes} class costs, got shape {costs.shape}'
             )
         self._check_request(method, num_samples, num_bootstraps)
+        if measure == 'cvar' and not 0 < cvar_alpha <= 1:
+            raise SamplerError(f'cvar_alpha must be in (0, 1], got {cvar_alpha}')
         layout = torch.channels_last if self.channels_last else torch.contiguous_format
         x = preprocess(image, self.meta).to(self.device).contiguous(memory_format=layout)
         height, width = output_size or image.shape[:2]
@@ -227,11 +240,15 @@ class Segmenter:
             lambda: self._estimate(x, method, num_samples, num_bootstraps, measure, costs, seed)
         )
         labels = _resize(estimate.labels, (height, width), cv2.INTER_NEAREST)
-        uncertainty = _resize(estimate.uncertainty, (height, width), cv2.INTER_LINEAR)
+        class_cost, spread = costs[labels], estimate.uncertainty
+        if measure in RISK_MEASURES:
+            class_cost, spread = _risk_maps(estimate.mean_probs, costs, measure, cvar_alpha)
+            class_cost = _resize(class_cost, (height, width), cv2.INTER_LINEAR)
+        uncertainty = _resize(spread, (height, width), cv2.INTER_LINEAR)
         confidence = _resize(estimate.mean_probs.max(axis=0), (height, width), cv2.INTER_LINEAR)
         return Segmentation(
             labels,
-            costs[labels],
+            class_cost,
             uncertainty,
             method,
             count,
@@ -333,13 +350,32 @@ class Segmenter:
             return contextlib.nullcontext()
         return torch.autocast(self.device.type, dtype=PRECISIONS[self.precision])
 
-    def _prepare(self, model: SegNet) -> SegNet:
-        """Return the inference copy of a model: BatchNorm folded, on the device and layout."""
+    def _prepare(self, model: SegNet, meta: ModelMeta) -> SegNet:
+        """Return the inference copy of a model: BatchNorm and 1/T folded, device and layout."""
         folded = fold_batchnorm(model).to(self.device)
+        if self.calibrated and meta.temperature != 1.0:
+            classifier = folded.classifier
+            with torch.no_grad():
+                classifier.weight.div_(meta.temperature)
+                if classifier.bias is not None:
+                    classifier.bias.div_(meta.temperature)
         if self.channels_last:
             # Module.to(memory_format=...) is documented but missing from torch's type stubs.
             folded = folded.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
         return folded
+
+
+def _risk_maps(
+    mean_probs: npt.NDArray[np.float32],
+    costs: npt.NDArray[np.float32],
+    measure: str,
+    alpha: float,
+) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+    """L = E_Ô[cost] and V̂ (0, or CVaR_α − E_Ô[cost] ≥ 0) of a risk measure."""
+    expected = expected_cost(mean_probs, costs)
+    if measure == 'expected_cost':
+        return expected, np.zeros_like(expected)
+    return expected, np.maximum(cvar_cost(mean_probs, costs, alpha) - expected, 0)
 
 
 def _resize(array: np.ndarray, size: tuple[int, int], interpolation: int) -> np.ndarray:

@@ -16,7 +16,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F  # noqa: N812
 
-from riskaware_nav.semantics.names import MEASURES
+from riskaware_nav.semantics.names import MEASURES, RISK_MEASURES
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -93,7 +93,10 @@ class RunningConfidence:
 
     Args:
         class_costs: the C non-negative class costs.
-        measure: the uncertainty measure to report, one of :data:`MEASURES`.
+        measure: the uncertainty measure to report, one of :data:`MEASURES`; for the
+            :data:`~riskaware_nav.semantics.names.RISK_MEASURES` V̂ is 0 here (the
+            :class:`~riskaware_nav.perception.sampler.Segmenter` makes their maps from
+            ``mean_probs``).
 
     """
 
@@ -196,6 +199,8 @@ class RunningConfidence:
             uncertainty = _entropy(mean_probs, dim=0)
         elif self.measure == 'max_prob':
             uncertainty = class_cost * (1 - mean_probs.amax(dim=0))
+        elif self.measure in RISK_MEASURES:
+            uncertainty = torch.zeros_like(class_cost)
         elif self.measure == 'mutual_information':
             assert self._mean_entropy is not None
             uncertainty = (_entropy(mean_probs, dim=0) - self._mean_entropy).clamp_(min=0)

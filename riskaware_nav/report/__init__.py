@@ -12,7 +12,7 @@ from riskaware_nav.report.markdown import (
     summary_table,
 )
 from riskaware_nav.report.paths_csv import CSV_FIELDS, FLIGHT_CSV_FIELDS
-from riskaware_nav.report.plots import COLOURS
+from riskaware_nav.report.plots import COLOURS, reliability_figure
 from riskaware_nav.report.titles import TITLES, headline, title
 from riskaware_nav.report.writer import write_flight_report, write_report
 
@@ -27,6 +27,7 @@ __all__ = [
     'flight_report_markdown',
     'headline',
     'perception_table',
+    'reliability_figure',
     'report_json',
     'report_markdown',
     'summary_table',

@@ -14,11 +14,13 @@ from riskaware_nav.report.titles import TITLES, headline
 from riskaware_nav.semantics.classes import colorize
 
 if TYPE_CHECKING:
+    from collections.abc import Mapping
+
     from numpy.typing import NDArray
 
-    from riskaware_nav.evaluation import Evaluation, FlightEvaluation, MethodSummary
+    from riskaware_nav.evaluation import Calibration, Evaluation, FlightEvaluation, MethodSummary
 
-__all__ = ['COLOURS', 'fused_maps', 'qualitative', 'sweep_plots']
+__all__ = ['COLOURS', 'fused_maps', 'qualitative', 'reliability_figure', 'sweep_plots']
 
 COLOURS = {
     'ground_truth': '#2ca02c',
@@ -134,19 +136,24 @@ def _reliability(evaluation: Evaluation) -> Figure | None:
     shown = [p for p in evaluation.perception if p.pixels and p.name != 'max_prob']
     if not shown:
         return None
+    return reliability_figure({p.name: p.calibration for p in shown})
+
+
+def reliability_figure(curves: Mapping[str, Calibration], title: str = 'Reliability') -> Figure:
+    """A reliability diagram: accuracy vs mean confidence per bin, one line per named curve."""
     figure = Figure(figsize=(5, 5), layout='constrained')
     axes = figure.add_subplot()
     axes.plot([0, 1], [0, 1], 'k--', lw=1, label='perfect calibration')
-    for p in shown:
-        c = p.calibration
+    for name, c in curves.items():
         filled = c.counts > 0
         axes.plot(
             c.confidence[filled],
             c.accuracy[filled],
             marker='o',
-            label=f'{p.name} (ECE {p.ece:.3f})',
+            label=f'{name} (ECE {c.ece:.3f})',
         )
-    axes.set_title(f'Reliability ({shown[0].calibration.bins} bins)')
+    bins = next(iter(curves.values())).bins if curves else 0
+    axes.set_title(f'{title} ({bins} bins)')
     axes.set_xlabel('confidence (top mean softmax probability)')
     axes.set_ylabel('pixel accuracy')
     axes.set_xlim(0, 1)

@@ -5,6 +5,11 @@ The Aeroscapes-layout dataset, the training loop, distributed data parallel and 
 
 from __future__ import annotations
 
+from riskaware_nav.training.calibration import (
+    CalibrationResult,
+    calibrate_checkpoint,
+    method_calibration,
+)
 from riskaware_nav.training.dataset import (
     SPLITS,
     AeroscapesDataset,
@@ -39,6 +44,7 @@ __all__ = [
     'PRECISIONS',
     'SPLITS',
     'AeroscapesDataset',
+    'CalibrationResult',
     'DatasetError',
     'EncoderWeightsError',
     'Evaluation',
@@ -46,9 +52,11 @@ __all__ = [
     'Trained',
     'TrainingError',
     'bootstrap_ids',
+    'calibrate_checkpoint',
     'dataset_split',
     'evaluate',
     'load_encoder_weights',
+    'method_calibration',
     'process_group',
     'ranks_from_env',
     'resolve_device',
