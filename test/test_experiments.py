@@ -43,6 +43,9 @@ def test_the_settings_cover_every_table_and_figure_of_the_paper() -> None:
         controls = {base._replace(method=c, base=base.method) for c in ('placebo', 'oracle')}
         assert controls | {base._replace(risk_weight=0.0)} <= chosen  # κ = 0 too
     assert RISK_WEIGHTS[0] == 0 and RISK_WEIGHTS[-1] == 20
+    for method, t, k in (('deterministic', 0, 0), ('dropout', 5, 0), ('bootstrap', 0, 5)):
+        risk = {Setting(method, 0.0, t, k, 'expected_cost'), Setting(method, 1.0, t, k, 'cvar')}
+        assert risk <= chosen
     assert len(chosen) == len(experiment_settings())
 
 

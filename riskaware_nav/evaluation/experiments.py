@@ -6,7 +6,9 @@ actual cost vs λ (0 … 20), Table II (K = 2 … 10), Table III (T = 2, 3, 4, 5
 and K, perception quality; :mod:`riskaware_nav.report.experiments` runs them and writes each
 bag's report and the summary beside the paper's figures. λ is also chosen per method on a
 validation split of the first bag (its even frames) by mean actual cost, and that choice is
-scored on the held-out odd frames and on the other bags.
+scored on the held-out odd frames and on the other bags. The risk measures (issue 25) plan on
+E_Ô[L] (``expected_cost``) and CVaR_α (``cvar`` at λ = 1, α the config's ``cvar_alpha``) of the
+deterministic pass, T = 5 dropout passes and K = 5 members.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 from riskaware_nav.evaluation.settings import Setting
 from riskaware_nav.evaluation.summaries import summarize_all
+from riskaware_nav.semantics.names import RISK_MEASURES
 
 if TYPE_CHECKING:
     from riskaware_nav.evaluation.frames import Evaluation
@@ -94,6 +97,10 @@ def experiment_settings(max_bootstraps: int = max(BOOTSTRAPS)) -> tuple[Setting,
         out += [references[-1], references[-1]._replace(risk_weight=0.0)]
     for s in references:  # the controls of Table I's risk-aware settings
         out += [s._replace(method=c, base=s.method) for c in ('placebo', 'constant', 'oracle')]
+    passes = [('deterministic', 0, 0), ('dropout', 5, 0)]
+    passes += [('bootstrap', 0, k5)] if max_bootstraps > 0 else []
+    for method, t, k in passes:  # the risk measures, one-pass and sampled
+        out += [Setting(method, 0.0, t, k, 'expected_cost'), Setting(method, 1.0, t, k, 'cvar')]
     return tuple(dict.fromkeys(out))
 
 
@@ -121,7 +128,11 @@ def choose_risk_weights(evaluation: Evaluation) -> list[Choice]:
     summaries = split_summaries(evaluation, validation=True)
     choices = []
     for method in SELECTED:
-        own = [s for s in summaries if s.method == method and not s.setting.base]
+        own = [
+            s
+            for s in summaries
+            if s.method == method and not s.setting.base and s.setting.measure not in RISK_MEASURES
+        ]
         if not own:
             continue
         counts: dict[tuple[int, int], int] = {}
