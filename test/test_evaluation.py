@@ -168,6 +168,7 @@ def test_summary_is_a_mean_of_ratios_paired_with_the_baseline_and_the_optimum() 
     summary = summarize(ours, records, [12.0, 14.0, 40.0], baseline, optimal)
     assert summary.mean_surprise == pytest.approx((0.0 + 0.5) / 2)  # not |52 − 102| / 102
     assert summary.median_surprise == pytest.approx(0.25)
+    assert summary.trimmed_surprise == pytest.approx(0.25)  # two paths: 10 % cuts none
     assert summary.mean_expected_cost == 26.0 and summary.mean_actual_cost == 51.0
     assert summary.actual_to_optimal == pytest.approx(51.0 / 25.5)
     assert summary.signed_error == pytest.approx(-25.0)

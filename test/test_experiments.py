@@ -17,6 +17,7 @@ from riskaware_nav.evaluation import (
     Setting,
     choose_risk_weights,
     experiment_settings,
+    pooled_summaries,
     split_summaries,
 )
 from riskaware_nav.io.bags import check_bag, read_frames, write_bag
@@ -69,8 +70,17 @@ def test_experiments_write_each_bags_report_and_the_summary(
         settings=experiment_settings(segmenter.num_bootstrap_models), pairs=2
     )
     out = tmp_path / 'out'
-    evaluations = run_experiments(bags, segmenter, out, config, progress=False)
+    evaluations = run_experiments(bags, segmenter, out, config, progress=False, in_domain=2)
     assert [e.frames.evaluated for e in evaluations] == [4, 4]
+    twice = pooled_summaries([evaluations[0], evaluations[0]])  # two bags' worth of frames
+    for pooled, single in zip(twice, evaluations[0].summaries, strict=True):
+        assert (pooled.setting, pooled.paths, pooled.frames) == (
+            single.setting,
+            2 * single.paths,
+            2 * single.frames,
+        )
+        assert pooled.mean_actual_cost == pytest.approx(single.mean_actual_cost)
+        assert pooled.median_surprise == pytest.approx(single.median_surprise)
     choices = choose_risk_weights(evaluations[0])
     assert [c.setting.method for c in choices] == ['max_prob', 'dropout', 'bootstrap']
     validation = split_summaries(evaluations[0], validation=True)
@@ -92,6 +102,9 @@ def test_experiments_write_each_bags_report_and_the_summary(
         '## λ chosen on a validation split (`in_domain`, even frames) by actual cost',
         '| `shifted` (all) | dropout λ=',
         '## Table I: `in_domain`',
+        '## In-domain bags, each and pooled (`in_domain`, `shifted`)',
+        '| dropout λ=8 T=5 | **pooled** | ',
+        '| deterministic λ=1 cvar | `shifted` | ',
         '## Table I: `shifted`',
         '## Table II: surprise vs the number of bootstraps K (λ = 8)',
         '## Table III: surprise vs the number of dropout passes T (λ = 8)',

@@ -20,6 +20,7 @@ from riskaware_nav.evaluation.metrics import (
     paired_difference,
     surprise_factor,
     surprise_value,
+    trimmed_mean,
 )
 from riskaware_nav.planning.planner import plan
 
@@ -237,3 +238,19 @@ def test_ece_equals_a_loop_over_bins_and_accumulates_frame_by_frame() -> None:
     assert perfect.ece == pytest.approx(0.0, abs=1e-12)
     with pytest.raises(MetricError, match=r'in \[0, 1\]'):
         perfect.add([1.5], [True])
+
+
+def test_the_trimmed_mean_cuts_the_same_share_of_each_tail_as_scipy() -> None:
+    from scipy.stats import trim_mean
+
+    values = [*range(10), 1000.0]  # 11 values, 10 %: one cut from each end
+    assert trimmed_mean(values) == pytest.approx(sum(range(1, 10)) / 9)
+    rng = np.random.default_rng(4)
+    heavy = rng.pareto(1.2, 997)
+    for proportion in (0.0, 0.02, 0.1, 0.25):
+        expected = trim_mean(heavy, proportion)
+        assert trimmed_mean(heavy, proportion) == pytest.approx(expected, rel=1e-12)
+    with pytest.raises(MetricError, match=r'proportion must be in \[0, 0\.5\)'):
+        trimmed_mean(values, 0.5)
+    with pytest.raises(MetricError, match='non-finite'):
+        trimmed_mean([1.0, math.nan])

@@ -36,12 +36,22 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--bags', nargs='+', type=Path, help='bags (default: the bundled ones)')
     add_option(parser, EVALUATOR['pairs']._replace(default=DEFAULT_PAIRS))
     add_option(parser, EVALUATOR['seed'])
+    parser.add_argument(
+        '--in-domain',
+        type=int,
+        default=1,
+        metavar='N',
+        help='the first N bags are of one domain: per-bag and pooled rows (default 1)',
+    )
     add_model_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the experiments and print the Table I of each bag."""
     bags = args.bags or _default_bags()
+    if not 1 <= args.in_domain <= len(bags):
+        msg = f'--in-domain must be in 1..{len(bags)} (the bags), got {args.in_domain}'
+        raise EvaluationError(msg)
     for bag in bags:
         check_bag(bag)
     segmenter = load_segmenter(args.checkpoints, args.device, calibrated=not args.uncalibrated)
@@ -50,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
         pairs=args.pairs,
         seed=args.seed,
     )
-    evaluations = run_experiments(bags, segmenter, args.out, config)
+    evaluations = run_experiments(bags, segmenter, args.out, config, in_domain=args.in_domain)
     for evaluation in evaluations:
         print(f'{evaluation.bag.name}:')
         print(summary_table(evaluation))

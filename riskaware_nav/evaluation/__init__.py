@@ -19,6 +19,7 @@ from riskaware_nav.evaluation.experiments import (
     Choice,
     choose_risk_weights,
     experiment_settings,
+    pooled_summaries,
     split_summaries,
 )
 from riskaware_nav.evaluation.flight import FlightEvaluation, FusedResult, evaluate_flight
@@ -55,6 +56,7 @@ from riskaware_nav.evaluation.metrics import (
     paired_difference,
     surprise_factor,
     surprise_value,
+    trimmed_mean,
 )
 from riskaware_nav.evaluation.pairs import PathResult, draw_pairs, evaluate_paths, gt_cost_map
 from riskaware_nav.evaluation.segmentation_quality import Perception, perception_name
@@ -137,6 +139,7 @@ __all__ = [
     'map_mismatch',
     'paired_difference',
     'perception_name',
+    'pooled_summaries',
     'prepare_frame',
     'prepare_frames',
     'run_evaluation',
@@ -146,4 +149,5 @@ __all__ = [
     'summarize_all',
     'surprise_factor',
     'surprise_value',
+    'trimmed_mean',
 ]

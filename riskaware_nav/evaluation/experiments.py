@@ -20,6 +20,8 @@ from riskaware_nav.evaluation.summaries import summarize_all
 from riskaware_nav.semantics.names import RISK_MEASURES
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
+
     from riskaware_nav.evaluation.frames import Evaluation
     from riskaware_nav.evaluation.summaries import MethodSummary
 
@@ -36,6 +38,7 @@ __all__ = [
     'Choice',
     'choose_risk_weights',
     'experiment_settings',
+    'pooled_summaries',
     'split_summaries',
 ]
 
@@ -117,6 +120,21 @@ def split_summaries(evaluation: Evaluation, *, validation: bool) -> list[MethodS
     parity = 0 if validation else 1
     records = [r for r in evaluation.records if r.frame_index % 2 == parity]
     return summarize_all(evaluation.config, records, {})
+
+
+def pooled_summaries(evaluations: Sequence[Evaluation]) -> list[MethodSummary]:
+    """The summaries of the records of several bags (of one config) taken together.
+
+    A frame of bag b counts as cluster (b, frame): the CIs resample whole frames of every bag,
+    and pairs are matched to the baseline's within their bag.
+    """
+    stride = 1 + max((r.frame_index for e in evaluations for r in e.records), default=0)
+    records = [
+        r._replace(frame_index=b * stride + r.frame_index)
+        for b, evaluation in enumerate(evaluations)
+        for r in evaluation.records
+    ]
+    return summarize_all(evaluations[0].config, records, {})
 
 
 def choose_risk_weights(evaluation: Evaluation) -> list[Choice]:

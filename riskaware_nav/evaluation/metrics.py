@@ -29,12 +29,15 @@ __all__ = [
     'paired_difference',
     'surprise_factor',
     'surprise_value',
+    'trimmed_mean',
 ]
 
 SURPRISE_DEFINITIONS = ('actual', 'expected', 'log')
 """Surprise of a path with expected cost E and actual cost A: ``actual`` |E − A| / A (the
 paper's, the default), ``expected`` |E − A| / E, ``log`` |log(E / A)| (symmetric in E and A)."""
 
+TRIM = 0.1
+"""The share of paths :func:`trimmed_mean` cuts from each tail of the surprise."""
 _BATCH_VALUES = 1 << 20  # resampled values drawn at once
 
 
@@ -138,6 +141,19 @@ def _as_sample(values: ArrayLike, name: str) -> NDArray[np.float64]:
         msg = f'{name} contains non-finite values'
         raise MetricError(msg)
     return sample
+
+
+def trimmed_mean(values: ArrayLike, proportion: float = TRIM) -> float:
+    """The mean of ``values`` without the ``proportion`` lowest and highest of them.
+
+    floor(proportion·n) values are cut from each end (scipy's ``trim_mean``); 0 is the mean.
+    """
+    if not 0 <= proportion < 0.5:
+        msg = f'proportion must be in [0, 0.5), got {proportion}'
+        raise MetricError(msg)
+    sample = np.sort(_as_sample(values, 'values'))
+    cut = int(proportion * sample.size)
+    return float(sample[cut : sample.size - cut].mean())
 
 
 def _check_bootstrap_options(confidence: float, resamples: int) -> None:

@@ -7,7 +7,12 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from riskaware_nav.evaluation.metrics import bootstrap_ci, cluster_bootstrap_ci, paired_difference
+from riskaware_nav.evaluation.metrics import (
+    bootstrap_ci,
+    cluster_bootstrap_ci,
+    paired_difference,
+    trimmed_mean,
+)
 
 if TYPE_CHECKING:
     from collections.abc import Iterable, Mapping, Sequence
@@ -82,6 +87,8 @@ class MethodSummary(NamedTuple):
     mean_surprise: float
     ci95: tuple[float, float]
     median_surprise: float
+    trimmed_surprise: float
+    """The surprise's mean without the 10 % lowest and highest paths (heavy tails)."""
     inference_ms: float
     vs_deterministic: Comparison | None
 
@@ -158,6 +165,7 @@ def summarize(
         mean_surprise=float(surprises.mean()) if ok else nan,
         ci95=ci95,
         median_surprise=float(np.median(surprises)) if ok else nan,
+        trimmed_surprise=trimmed_mean(surprises) if ok else nan,
         inference_ms=float(np.median(inference_ms)) if len(inference_ms) else nan,
         vs_deterministic=None
         if baseline is None

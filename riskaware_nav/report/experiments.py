@@ -21,6 +21,7 @@ from riskaware_nav.evaluation import (
     Setting,
     choose_risk_weights,
     evaluate_bag,
+    pooled_summaries,
     split_summaries,
 )
 from riskaware_nav.report import (
@@ -50,8 +51,13 @@ def run_experiments(
     config: EvaluationConfig,
     *,
     progress: bool | None = None,
+    in_domain: int = 1,
 ) -> list[Evaluation]:
-    """Evaluate ``config`` on every bag, write each report and the summary; return them."""
+    """Evaluate ``config`` on every bag, write each report and the summary; return them.
+
+    ``in_domain``: the first bags are of one domain (e.g. scenes of different seeds); with more
+    than one the summary has their per-bag and pooled rows.
+    """
     started = time.perf_counter()
     evaluations = []
     written = {}
@@ -60,7 +66,8 @@ def run_experiments(
         written[bag.name] = write_report(evaluation, out_dir / bag.name)
         evaluations.append(evaluation)
     elapsed = time.perf_counter() - started
-    (out_dir / 'report.md').write_text(summary_markdown(evaluations, written, elapsed))
+    text = summary_markdown(evaluations, written, elapsed, in_domain=in_domain)
+    (out_dir / 'report.md').write_text(text)
     return evaluations
 
 
@@ -72,9 +79,12 @@ def summary_markdown(
     evaluations: Sequence[Evaluation],
     plots: Mapping[str, Sequence[Path]],
     elapsed_s: float | None = None,
+    *,
+    in_domain: int = 1,
 ) -> str:
     """Return the summary report: each table beside the paper's, the controls, the λ choice.
 
+    ``in_domain``: how many of the first bags are pooled (:func:`_pooled_section`).
     ``plots``: the files of each bag's report, by bag name (the plots are linked).
     ``elapsed_s``: the wall time of the whole run, stated with the machine.
     """
@@ -114,6 +124,8 @@ def summary_markdown(
                 if summary.method not in ('ground_truth', 'deterministic')
             ]
     lines.append('')
+    if in_domain > 1:
+        lines += _pooled_section(evaluations[:in_domain])
     if evaluations:
         lines += _selection_section(evaluations)
     for evaluation in evaluations:
@@ -165,6 +177,56 @@ def summary_markdown(
         lines += [f'- {key}: {value}' for key, value in evaluations[0].machine.items()]
         lines += [f'- {key}: {value}' for key, value in evaluations[0].models.items()]
     return '\n'.join(lines) + '\n'
+
+
+POOLED = (
+    Setting('max_prob', PAPER_RISK_WEIGHT, 0, 0, 'max_prob'),
+    Setting('dropout', PAPER_RISK_WEIGHT, 5, 0),
+    Setting('bootstrap', PAPER_RISK_WEIGHT, 0, 5),
+    Setting('placebo', PAPER_RISK_WEIGHT, 5, 0, base='dropout'),
+    Setting('constant', PAPER_RISK_WEIGHT, 5, 0, base='dropout'),
+    Setting('deterministic', 0.0, 0, 0, 'expected_cost'),
+    Setting('deterministic', 1.0, 0, 0, 'cvar'),
+    Setting('dropout', 0.0, 5, 0, 'expected_cost'),
+    Setting('dropout', 1.0, 5, 0, 'cvar'),
+    Setting('bootstrap', 0.0, 0, 5, 'expected_cost'),
+    Setting('bootstrap', 1.0, 0, 5, 'cvar'),
+)
+"""The settings of the per-bag and pooled table (those the bags have)."""
+
+
+def _pooled_section(evaluations: Sequence[Evaluation]) -> list[str]:
+    """Per-bag and pooled rows of the in-domain bags: actual cost and surprise vs deterministic."""
+    names = ', '.join(f'`{e.bag.name}`' for e in evaluations)
+    lines = [
+        f'## In-domain bags, each and pooled ({names})',
+        '',
+        'Pooled: all their paths, the CIs resampling whole frames of every bag (clusters: bag '
+        'and frame). Surprise as mean, median and 10 % trimmed mean (its tail is heavy).',
+        '',
+        '| Setting | Bag | Actual cost | Δ actual vs deterministic [95% CI] | Surprise | Median '
+        '| Trimmed mean | Δ surprise [95% CI] |',
+        '|---|---|---|---|---|---|---|---|',
+    ]
+    scored = [(f'`{e.bag.name}`', e.summaries) for e in evaluations]
+    scored.append(('**pooled**', pooled_summaries(evaluations)))
+    for setting in (Setting('deterministic', 0.0, 0, 0), *POOLED):
+        for name, summaries in scored:
+            s = _at(summaries, setting)
+            if s is None:
+                continue
+            c = s.vs_deterministic
+            actual = surprise = '—'
+            if c is not None:
+                a, d = c.actual_cost, c.surprise
+                actual = f'{a.mean:+.0f} [{a.low:+.0f}, {a.high:+.0f}]'
+                surprise = f'{d.mean:+.3f} [{d.low:+.3f}, {d.high:+.3f}]'
+            lines.append(
+                f'| {setting.label()} | {name} | {s.mean_actual_cost:.0f} | {actual} | '
+                f'{s.mean_surprise:.3f} | {s.median_surprise:.3f} | {s.trimmed_surprise:.3f} | '
+                f'{surprise} |'
+            )
+    return [*lines, '']
 
 
 def _selection_section(evaluations: Sequence[Evaluation]) -> list[str]:

@@ -74,6 +74,7 @@ def _result_json(summary: MethodSummary, baseline: str = 'deterministic') -> dic
         'mean_surprise': _number(summary.mean_surprise),
         'ci95': [_number(v) for v in summary.ci95],
         'median_surprise': _number(summary.median_surprise),
+        'trimmed_mean_surprise': _number(summary.trimmed_surprise),
         f'vs_{baseline}': None
         if comparison is None
         else {

@@ -73,6 +73,7 @@ def _table(
         row('Surprise factor (mean)', lambda s: _fmt(s.mean_surprise)),
         row('95% CI', lambda s: _ci(*s.ci95)),
         row('Surprise (median)', lambda s: _fmt(s.median_surprise)),
+        row('Surprise (10 % trimmed mean)', lambda s: _fmt(s.trimmed_surprise)),
         row(f'Δ surprise vs {baseline} [95% CI]', lambda s: _difference(s, 'surprise')),
         row('Failed paths', lambda s: f'{s.failed_paths}/{s.paths}'),
     ]
@@ -227,9 +228,9 @@ def report_markdown(evaluation: Evaluation, plots: Sequence[Path] = ()) -> str:
         '## Every setting',
         '',
         '| Setting | Paths | Failed | Actual | / optimal | Δ actual vs det. [95% CI] | Win rate '
-        '| Expected | E − A | Surprise | 95% CI | Median | Δ surprise vs det. [95% CI] '
-        '| Inference ms (median) |',
-        '|' + '---|' * 14,
+        '| Expected | E − A | Surprise | 95% CI | Median | Trimmed mean (10 %) '
+        '| Δ surprise vs det. [95% CI] | Inference ms (median) |',
+        '|' + '---|' * 15,
     ]
     for s in evaluation.summaries:
         lines.append(
@@ -238,7 +239,8 @@ def report_markdown(evaluation: Evaluation, plots: Sequence[Path] = ()) -> str:
             f'{_difference(s, "actual_cost")} | {_win_rate(s)} | '
             f'{_fmt(s.mean_expected_cost, 1)} | {_fmt(s.signed_error, 1)} | '
             f'{_fmt(s.mean_surprise)} | {_ci(*s.ci95)} | {_fmt(s.median_surprise)} | '
-            f'{_difference(s, "surprise")} | {_fmt(s.inference_ms, 1)} |'
+            f'{_fmt(s.trimmed_surprise)} | {_difference(s, "surprise")} | '
+            f'{_fmt(s.inference_ms, 1)} |'
         )
     lines += ['']
     lines += _closing(
