@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 
+from riskaware_nav.cli.experiments import in_domain_bag
 from riskaware_nav.evaluation import (
     BOOTSTRAPS,
     RISK_WEIGHTS,
@@ -146,3 +147,13 @@ def test_the_mild_shift_keeps_the_scenes_and_labels_and_changes_the_pixels() -> 
         difference = np.abs(a.image.astype(int) - b.image.astype(int)).mean()
         assert 5 < difference < 60
         assert np.corrcoef(a.image.ravel(), b.image.ravel())[0, 1] > 0.6  # the same scene
+
+
+def test_an_in_domain_bag_of_another_seed_is_made_as_the_bundled_one(tmp_path: Path) -> None:
+    bag = in_domain_bag(9001, tmp_path, frames=2)
+    assert bag.name == 'aeroscapes_synth_seed9001'
+    check_bag(bag)
+    frames = list(read_frames(bag))
+    assert len(frames) == 2
+    assert frames[0].image.shape == (180, 240, 3) and frames[0].labels.shape == (180, 240)
+    assert in_domain_bag(9001, tmp_path, frames=2) == bag  # reused, not rewritten

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import tempfile
 from pathlib import Path
 
 from riskaware_nav.cli import add_option
 from riskaware_nav.cli.evaluate import add_model_arguments
 from riskaware_nav.cli.evaluate_flight import EVALUATOR
+from riskaware_nav.cli.make_bag import aeroscapes_frames
 from riskaware_nav.evaluation import (
     BUNDLED_BAGS,
     DEFAULT_PAIRS,
@@ -16,10 +18,11 @@ from riskaware_nav.evaluation import (
     choose_risk_weights,
     experiment_settings,
 )
-from riskaware_nav.io.bags import check_bag
+from riskaware_nav.io.bags import check_bag, write_bag
 from riskaware_nav.perception.loading import load_segmenter
 from riskaware_nav.report import summary_table
 from riskaware_nav.report.experiments import run_experiments
+from riskaware_nav.synthesis import write_dataset
 
 
 def _default_bags() -> list[Path]:
@@ -28,6 +31,22 @@ def _default_bags() -> list[Path]:
             return [root / name for name in BUNDLED_BAGS]
     msg = f'the bundled bags ({", ".join(BUNDLED_BAGS)}) are not in ./bags/; give --bags'
     raise EvaluationError(msg)
+
+
+def in_domain_bag(seed: int, out: Path, frames: int = 20) -> Path:
+    """Write the in-domain bag of ``seed`` as the bundled one was made (bags/README.md).
+
+    ``synth --count 2·frames --seed S --val-fraction 0.5``, then its val split as a 180×240
+    mcap bag; an existing bag folder is reused.
+    """
+    bag = out / f'aeroscapes_synth_seed{seed}'
+    if not (bag / 'metadata.yaml').is_file():
+        with tempfile.TemporaryDirectory() as scenes:
+            write_dataset(Path(scenes), 2 * frames, seed=seed, val_fraction=0.5)
+            write_bag(
+                bag, aeroscapes_frames(Path(scenes), 'val', None, (180, 240)), storage='mcap'
+            )
+    return bag
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
@@ -43,12 +62,25 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
         metavar='N',
         help='the first N bags are of one domain: per-bag and pooled rows (default 1)',
     )
+    parser.add_argument(
+        '--in-domain-seeds',
+        nargs='+',
+        type=int,
+        default=[],
+        metavar='SEED',
+        help='also generate an in-domain bag of each seed (20 frames, in OUT/bags/), '
+        'evaluated after the first bag and pooled with it (sets --in-domain)',
+    )
     add_model_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the experiments and print the Table I of each bag."""
     bags = args.bags or _default_bags()
+    if args.in_domain_seeds:
+        made = [in_domain_bag(seed, args.out / 'bags') for seed in args.in_domain_seeds]
+        bags = [bags[0], *made, *bags[1:]]
+        args.in_domain = 1 + len(made)
     if not 1 <= args.in_domain <= len(bags):
         msg = f'--in-domain must be in 1..{len(bags)} (the bags), got {args.in_domain}'
         raise EvaluationError(msg)

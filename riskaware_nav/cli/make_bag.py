@@ -42,7 +42,7 @@ OPTIONS = {
 """The options with allowed values."""
 
 
-def _aeroscapes(
+def aeroscapes_frames(
     data: Path, split: str, limit: int | None, size: tuple[int, int] | None
 ) -> Iterator[LabelledImage]:
     """Yield the labelled images of an Aeroscapes-layout folder, resized to ``size`` if given."""
@@ -77,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     """Write the bag and say what it holds."""
     count = write_bag(
         args.out,
-        _aeroscapes(args.data, args.split, args.limit, args.size),
+        aeroscapes_frames(args.data, args.split, args.limit, args.size),
         storage=args.storage,
         version=args.version,
         image_topic=args.image_topic,
