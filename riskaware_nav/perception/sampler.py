@@ -74,7 +74,7 @@ class Segmentation(NamedTuple):
     labels: npt.NDArray[np.uint8]
     """Predicted class per pixel, H×W."""
     class_cost: npt.NDArray[np.float32]
-    """L(p), the cost of the predicted class."""
+    """L(p), the cost of the predicted class (E_Ô[cost] for ``expected_cost`` and ``cvar``)."""
     uncertainty: npt.NDArray[np.float32]
     """V̂(p) in the requested measure."""
     method: str
