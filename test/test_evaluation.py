@@ -36,7 +36,7 @@ from riskaware_nav.io.bags import IMAGE_TOPIC, LABEL_TOPIC, LabelledImage, write
 from riskaware_nav.perception.checkpoint import ModelMeta, save_checkpoint
 from riskaware_nav.perception.loading import load_segmenter
 from riskaware_nav.planning.planner import NoPathError, plan
-from riskaware_nav.report import write_report
+from riskaware_nav.report import headline, title, write_report
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
 from test_bags import FIXTURES, raw_image, write_raw
 
@@ -446,6 +446,9 @@ def test_the_risk_measures_are_evaluated_and_the_temperatures_reported(
         assert all(s.paths == 4 for s in evaluation.summaries)
         assert evaluation.summaries[2].vs_deterministic is not None
         assert evaluation.models['temperature'] == '1, 1, 1'  # uncalibrated checkpoints
+        shown = headline(evaluation)  # Table I's columns: the argmax baseline, then dropout
+        assert [s.setting for s in shown] == [sweep[0], sweep[2]]
+        assert title(evaluation.summaries[1]) == f'Deterministic (λ={weight:g} {measure})'
 
 
 def test_evaluate_cli_with_checkpoints_prints_table_one(

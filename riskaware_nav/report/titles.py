@@ -6,6 +6,7 @@ from collections import defaultdict
 from typing import TYPE_CHECKING
 
 from riskaware_nav.evaluation import METHODS, REFERENCE, STOCHASTIC
+from riskaware_nav.semantics.names import RISK_MEASURES
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -37,18 +38,30 @@ def _nearest_reference(summaries: Sequence[MethodSummary]) -> MethodSummary:
 
 
 def headline(evaluation: Evaluation) -> list[MethodSummary]:
-    """Return one summary per method: the setting nearest the paper's λ = 8, T = K = 5."""
+    """Return one summary per method: the setting nearest the paper's λ = 8, T = K = 5.
+
+    Settings of the paper's cost map C = L + λ·V̂ come first: a risk measure's
+    (``expected_cost``, ``cvar``) only for a method that has no other.
+    """
     by_method: dict[str, list[MethodSummary]] = defaultdict(list)
     for summary in evaluation.summaries:
         by_method[summary.method].append(summary)
-    return [_nearest_reference(by_method[m]) for m in METHODS if m in by_method]
+    return [
+        _nearest_reference(
+            [s for s in by_method[m] if s.setting.measure not in RISK_MEASURES] or by_method[m]
+        )
+        for m in METHODS
+        if m in by_method
+    ]
 
 
 def title(summary: MethodSummary) -> str:
     """Return the column title of a summary, e.g. ``Dropout (λ=8 T=5)``, ``Dropout κ=0 (T=5)``."""
     s = summary.setting
     name = TITLES[s.method]
-    if s.method in ('ground_truth', 'deterministic'):
+    if s.method == 'ground_truth' or (
+        s.method == 'deterministic' and s.measure not in RISK_MEASURES
+    ):
         return name
     if s.base:
         name = f'{name} of {TITLES[s.base]}'
