@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 
+from riskaware_nav.cli.experiments import in_domain_bag
 from riskaware_nav.evaluation import (
     BOOTSTRAPS,
     RISK_WEIGHTS,
@@ -17,6 +18,7 @@ from riskaware_nav.evaluation import (
     Setting,
     choose_risk_weights,
     experiment_settings,
+    pooled_summaries,
     split_summaries,
 )
 from riskaware_nav.io.bags import check_bag, read_frames, write_bag
@@ -43,6 +45,9 @@ def test_the_settings_cover_every_table_and_figure_of_the_paper() -> None:
         controls = {base._replace(method=c, base=base.method) for c in ('placebo', 'oracle')}
         assert controls | {base._replace(risk_weight=0.0)} <= chosen  # κ = 0 too
     assert RISK_WEIGHTS[0] == 0 and RISK_WEIGHTS[-1] == 20
+    for method, t, k in (('deterministic', 0, 0), ('dropout', 5, 0), ('bootstrap', 0, 5)):
+        risk = {Setting(method, 0.0, t, k, 'expected_cost'), Setting(method, 1.0, t, k, 'cvar')}
+        assert risk <= chosen
     assert len(chosen) == len(experiment_settings())
 
 
@@ -66,8 +71,17 @@ def test_experiments_write_each_bags_report_and_the_summary(
         settings=experiment_settings(segmenter.num_bootstrap_models), pairs=2
     )
     out = tmp_path / 'out'
-    evaluations = run_experiments(bags, segmenter, out, config, progress=False)
+    evaluations = run_experiments(bags, segmenter, out, config, progress=False, in_domain=2)
     assert [e.frames.evaluated for e in evaluations] == [4, 4]
+    twice = pooled_summaries([evaluations[0], evaluations[0]])  # two bags' worth of frames
+    for pooled, single in zip(twice, evaluations[0].summaries, strict=True):
+        assert (pooled.setting, pooled.paths, pooled.frames) == (
+            single.setting,
+            2 * single.paths,
+            2 * single.frames,
+        )
+        assert pooled.mean_actual_cost == pytest.approx(single.mean_actual_cost)
+        assert pooled.median_surprise == pytest.approx(single.median_surprise)
     choices = choose_risk_weights(evaluations[0])
     assert [c.setting.method for c in choices] == ['max_prob', 'dropout', 'bootstrap']
     validation = split_summaries(evaluations[0], validation=True)
@@ -89,6 +103,9 @@ def test_experiments_write_each_bags_report_and_the_summary(
         '## λ chosen on a validation split (`in_domain`, even frames) by actual cost',
         '| `shifted` (all) | dropout λ=',
         '## Table I: `in_domain`',
+        '## In-domain bags, each and pooled (`in_domain`, `shifted`)',
+        '| dropout λ=8 T=5 | **pooled** | ',
+        '| deterministic λ=1 cvar | `shifted` | ',
         '## Table I: `shifted`',
         '## Table II: surprise vs the number of bootstraps K (λ = 8)',
         '## Table III: surprise vs the number of dropout passes T (λ = 8)',
@@ -130,3 +147,13 @@ def test_the_mild_shift_keeps_the_scenes_and_labels_and_changes_the_pixels() -> 
         difference = np.abs(a.image.astype(int) - b.image.astype(int)).mean()
         assert 5 < difference < 60
         assert np.corrcoef(a.image.ravel(), b.image.ravel())[0, 1] > 0.6  # the same scene
+
+
+def test_an_in_domain_bag_of_another_seed_is_made_as_the_bundled_one(tmp_path: Path) -> None:
+    bag = in_domain_bag(9001, tmp_path, frames=2)
+    assert bag.name == 'aeroscapes_synth_seed9001'
+    check_bag(bag)
+    frames = list(read_frames(bag))
+    assert len(frames) == 2
+    assert frames[0].image.shape == (180, 240, 3) and frames[0].labels.shape == (180, 240)
+    assert in_domain_bag(9001, tmp_path, frames=2) == bag  # reused, not rewritten

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import tempfile
 from pathlib import Path
 
 from riskaware_nav.cli import add_option
 from riskaware_nav.cli.evaluate import add_model_arguments
 from riskaware_nav.cli.evaluate_flight import EVALUATOR
+from riskaware_nav.cli.make_bag import aeroscapes_frames
 from riskaware_nav.evaluation import (
     BUNDLED_BAGS,
     DEFAULT_PAIRS,
@@ -16,10 +18,11 @@ from riskaware_nav.evaluation import (
     choose_risk_weights,
     experiment_settings,
 )
-from riskaware_nav.io.bags import check_bag
+from riskaware_nav.io.bags import check_bag, write_bag
 from riskaware_nav.perception.loading import load_segmenter
 from riskaware_nav.report import summary_table
 from riskaware_nav.report.experiments import run_experiments
+from riskaware_nav.synthesis import write_dataset
 
 
 def _default_bags() -> list[Path]:
@@ -30,27 +33,66 @@ def _default_bags() -> list[Path]:
     raise EvaluationError(msg)
 
 
+def in_domain_bag(seed: int, out: Path, frames: int = 20) -> Path:
+    """Write the in-domain bag of ``seed`` as the bundled one was made (bags/README.md).
+
+    ``synth --count 2·frames --seed S --val-fraction 0.5``, then its val split as a 180×240
+    mcap bag; an existing bag folder is reused.
+    """
+    bag = out / f'aeroscapes_synth_seed{seed}'
+    if not (bag / 'metadata.yaml').is_file():
+        with tempfile.TemporaryDirectory() as scenes:
+            write_dataset(Path(scenes), 2 * frames, seed=seed, val_fraction=0.5)
+            write_bag(
+                bag, aeroscapes_frames(Path(scenes), 'val', None, (180, 240)), storage='mcap'
+            )
+    return bag
+
+
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Add the ``experiments`` options."""
     parser.add_argument('--out', type=Path, required=True, help='output folder')
     parser.add_argument('--bags', nargs='+', type=Path, help='bags (default: the bundled ones)')
     add_option(parser, EVALUATOR['pairs']._replace(default=DEFAULT_PAIRS))
     add_option(parser, EVALUATOR['seed'])
+    parser.add_argument(
+        '--in-domain',
+        type=int,
+        default=1,
+        metavar='N',
+        help='the first N bags are of one domain: per-bag and pooled rows (default 1)',
+    )
+    parser.add_argument(
+        '--in-domain-seeds',
+        nargs='+',
+        type=int,
+        default=[],
+        metavar='SEED',
+        help='also generate an in-domain bag of each seed (20 frames, in OUT/bags/), '
+        'evaluated after the first bag and pooled with it (sets --in-domain)',
+    )
     add_model_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the experiments and print the Table I of each bag."""
     bags = args.bags or _default_bags()
+    if args.in_domain_seeds:
+        made = [in_domain_bag(seed, args.out / 'bags') for seed in args.in_domain_seeds]
+        bags = [bags[0], *made, *bags[1:]]
+        args.in_domain = 1 + len(made)
+    if not 1 <= args.in_domain <= len(bags):
+        msg = f'--in-domain must be in 1..{len(bags)} (the bags), got {args.in_domain}'
+        raise EvaluationError(msg)
     for bag in bags:
         check_bag(bag)
-    segmenter = load_segmenter(args.checkpoints, args.device)
+    segmenter = load_segmenter(args.checkpoints, args.device, calibrated=not args.uncalibrated)
     config = EvaluationConfig(
         settings=experiment_settings(segmenter.num_bootstrap_models),
         pairs=args.pairs,
         seed=args.seed,
     )
-    evaluations = run_experiments(bags, segmenter, args.out, config)
+    evaluations = run_experiments(bags, segmenter, args.out, config, in_domain=args.in_domain)
     for evaluation in evaluations:
         print(f'{evaluation.bag.name}:')
         print(summary_table(evaluation))

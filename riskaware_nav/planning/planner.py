@@ -11,6 +11,17 @@ so the returned cost is the optimum of the cost model.
 Every failure says why in :class:`PlanFailure` (the names of the error codes of
 ``riskaware_nav/action/ComputePathToPose``). A search stops within 1024 expansions of its time
 limit or of a :class:`StopFlag` being set from another thread (a cancelled goal).
+Ties are broken canonically, so that the path is a function of the map alone and not of the
+queue's order (issue 25: on integer-valued maps most pairs have many cheapest paths): among the
+cheapest paths, one of the fewest cells; among those, the walk back from the goal takes at each
+cell the first predecessor on such a path in the core's step order (the cells below, right,
+left, above, then below-right, below-left, above-right, above-left). The first rule is planning
+on cost + ε per cell for any 0 < ε < δ / N, δ the smallest positive difference between two path
+costs (1 on an integer-valued map under ``diagonal='uniform'``) and N the map's cell count (a
+path's cell count, so ε·(its difference) < δ): ε never changes the optimal cost, only picks
+among its paths. "Cheapest" is exact where the float64 sums are (integer or dyadic costs under
+``'uniform'``); under ``'sqrt2'`` paths whose sums round differently are not tied. With a
+``tolerance``, ties between end cells go to the fewest cells, then the lowest (row, col).
 """
 
 from __future__ import annotations
@@ -281,6 +292,7 @@ def plan(
     cheapest-to-reach passable cell within this many cells of it (NavFn semantics); the path
     then ends at that cell. time_limit: seconds :func:`plan` may take, checking the inputs
     included. stop: a flag another thread may set to stop the search.
+    then ends at that cell. Ties between paths are broken canonically (the module docstring).
 
     Raises PlanningError (a ValueError) on bad input, its ``failure`` saying why; NoPathError
     when no path exists, PlanAbortedError when out of time or stopped.
