@@ -6,8 +6,8 @@
 # uncertainty_step / 2 of the segmentation node's, so each cost is within
 # risk_weight * uncertainty_step / 2 of /risk_costmap/full's; labels and class costs are exact.
 # method, uncertainty_measure and the unit of V per measure are RiskCostMap's (see there):
-# cost units (cost_std, max_prob), cost units squared (cost_variance), nats (entropy,
-# mutual_information).
+# cost units (cost_std, max_prob, expected_cost, cvar), cost units squared (cost_variance),
+# nats (entropy, mutual_information).
 
 string METHOD_DETERMINISTIC="deterministic"  # one pass, dropout off
 string METHOD_DROPOUT="dropout"              # MC dropout, T passes
@@ -19,6 +19,8 @@ string MEASURE_COST_VARIANCE="cost_variance"            # cost units squared
 string MEASURE_ENTROPY="entropy"                        # nats
 string MEASURE_MUTUAL_INFORMATION="mutual_information"  # nats
 string MEASURE_MAX_PROB="max_prob"                      # cost units
+string MEASURE_EXPECTED_COST="expected_cost"            # cost units (V = 0)
+string MEASURE_CVAR="cvar"                              # cost units
 
 string COMPRESSION_ZLIB="zlib"  # each layer zlib-compressed (level 1)
 string COMPRESSION_NONE="none"  # the layers' bytes as they are

@@ -16,13 +16,16 @@ string CONTROL_PLACEBO="placebo"     # the V of the next evaluated frame
 string CONTROL_CONSTANT="constant"   # the frame's mean V in every cell
 string CONTROL_ORACLE="oracle"       # V = |L - L_gt| (cost units, whatever the measure)
 
-# The unit of V per measure is RiskCostMap's: cost units (cost_std, max_prob), cost units
-# squared (cost_variance), nats (entropy, mutual_information); none: no V (ground_truth).
+# The unit of V per measure is RiskCostMap's: cost units (cost_std, max_prob, expected_cost,
+# cvar), cost units squared (cost_variance), nats (entropy, mutual_information); none: no V
+# (ground_truth).
 string MEASURE_COST_STD="cost_std"
 string MEASURE_COST_VARIANCE="cost_variance"
 string MEASURE_ENTROPY="entropy"
 string MEASURE_MUTUAL_INFORMATION="mutual_information"
 string MEASURE_MAX_PROB="max_prob"
+string MEASURE_EXPECTED_COST="expected_cost"
+string MEASURE_CVAR="cvar"
 string MEASURE_NONE="none"
 
 string method                   # a METHOD_* value: whose segmentation the paths are planned on

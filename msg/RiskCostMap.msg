@@ -12,6 +12,10 @@
 #   entropy             nats: entropy of the mean softmax output, 0 .. ln(number of classes)
 #   mutual_information  nats: that entropy minus the mean entropy of the outputs (BALD), >= 0
 #   max_prob            cost units: L(p) * (1 - the largest mean softmax probability)
+#   expected_cost       cost units: V = 0, and class_cost is E_p[L] = sum_c p(c) class_costs[c]
+#                       under the mean softmax p (C = E_p[L] whatever risk_weight)
+#   cvar                cost units: V = CVaR_alpha(L) - E_p[L] >= 0, class_cost E_p[L], so that
+#                       risk_weight 1 plans on CVaR_alpha, the mean of the costliest alpha of p
 #   none                V = 0 (the evaluator's ground-truth maps)
 # method combined: V is the larger of the dropout and the bootstrap V, in the same unit.
 # mapping_node's bayesian fusion mixes V with L as a cost spread (V^2 + L^2 terms): its fused V
@@ -28,6 +32,8 @@ string MEASURE_COST_VARIANCE="cost_variance"
 string MEASURE_ENTROPY="entropy"
 string MEASURE_MUTUAL_INFORMATION="mutual_information"
 string MEASURE_MAX_PROB="max_prob"
+string MEASURE_EXPECTED_COST="expected_cost"
+string MEASURE_CVAR="cvar"
 string MEASURE_NONE="none"
 
 std_msgs/Header header          # stamp of the source image; frame_id of the map

@@ -68,6 +68,8 @@ UNITS = {
     'entropy': 'nats',
     'mutual_information': 'nats',
     'max_prob': 'cost units',
+    'expected_cost': 'cost units',
+    'cvar': 'cost units',
 }
 """The unit of V of each measure (riskaware_nav/perception/uncertainty.py computes them)."""
 
