@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 
@@ -14,6 +15,8 @@ from riskaware_nav.maps.fusion import (
     FusionError,
     bytes_per_cell,
     check_frame,
+    quantise_probabilities,
+    source_pixels,
 )
 from riskaware_nav.maps.grid import MapGeometry
 from riskaware_nav.maps.projection import (
@@ -198,3 +201,128 @@ def test_a_good_frame_passes_with_unknown_labels_and_untraversable_classes() -> 
     layers[0][0, 0] = IGNORE_LABEL
     costs = check_frame(COSTS, 8.0, layers, max_cost=1e6)
     assert costs.dtype == np.float32 and np.isposinf(costs[2])
+
+
+def test_bayesian_uncertainty_stays_exact_over_many_agreeing_frames() -> None:
+    # Issue 22: as E[x²] − E[x]² in float32 sums this was 0 after 100 frames, 0.47 after 1000.
+    costs = np.array([150.0, 5.0], np.float32)
+    fused = FusedMap(AREA, 'bayesian', costs)
+    one = Projection(CORNER, np.tile(np.float32([0, 150.0, 0.05, 1.0]), (2, 2, 1)))
+    for n in range(1, 1001):
+        fused.fuse(one)
+        if n in (10, 100, 1000):
+            assert fused.uncertainty[0, 0] == pytest.approx(0.05, rel=1e-3), n
+
+
+def posterior_frame(quanta: object, window: Window = CORNER) -> tuple[Projection, np.ndarray]:
+    """A window-filling frame whose every pixel has the class probabilities ``quanta``."""
+    shape = (window.rows, window.cols)
+    probabilities = np.tile(np.asarray(quanta, np.uint8), (*shape, 1))
+    label = int(np.argmax(probabilities[0, 0]))
+    layers = [np.full(shape, label), np.full(shape, COSTS[label]), np.zeros(shape)]
+    stack = np.stack([*layers, source_pixels(*shape), np.ones(shape)], -1).astype(np.float32)
+    return Projection(window, stack), probabilities
+
+
+def cost_std(posterior: np.ndarray, costs: np.ndarray) -> np.ndarray:
+    """(Σ pₖ (Lₖ − E[L])²)^½ of posteriors … × classes, in float64."""
+    mean = posterior @ costs / posterior.sum(-1)
+    return np.sqrt(((costs - mean[..., None]) ** 2 * posterior).sum(-1) / posterior.sum(-1))
+
+
+def test_log_probability_uncertainty_falls_with_every_agreeing_view() -> None:
+    fused = FusedMap(AREA, 'log_probability', COSTS[:2])
+    projection, probabilities = posterior_frame([178, 77])  # p = 0.7, 0.3
+    spreads = []
+    for _ in range(30):
+        assert fused.fuse(projection, probabilities) == 4
+        spreads.append(float(fused.uncertainty[0, 0]))
+    assert fused.labels[0, 0] == 0 and fused.class_cost[0, 0] == 20.0
+    assert spreads[0] == pytest.approx(15 * math.sqrt(178 * 77) / 255, rel=1e-5)
+    assert all(b < a for a, b in itertools.pairwise(spreads))
+    assert spreads[-1] < 0.01 * spreads[0]
+
+
+def test_log_probability_uncertainty_grows_where_views_disagree() -> None:
+    fused = FusedMap(AREA, 'log_probability', COSTS[:2])
+    fused.fuse(*posterior_frame([230, 25]))
+    agreed = float(fused.uncertainty[0, 0])
+    fused.fuse(*posterior_frame([25, 230]))  # as sure of the other class
+    assert fused.uncertainty[0, 0] > agreed
+    assert fused.uncertainty[0, 0] == pytest.approx(7.5, rel=1e-5)  # an even posterior: 15 / 2
+    fused.fuse(*posterior_frame([25, 230]))
+    assert fused.labels[0, 0] == 1 and fused.class_cost[0, 0] == 5.0
+
+
+def test_log_probability_tempers_each_view_by_the_view_weight() -> None:
+    halved = FusedMap(AREA, 'log_probability', COSTS[:2], view_weight=0.5)
+    whole = FusedMap(AREA, 'log_probability', COSTS[:2])
+    frame_ = posterior_frame([200, 55])
+    for _ in range(2):
+        halved.fuse(*frame_)
+    whole.fuse(*frame_)
+    assert halved.uncertainty[0, 0] == pytest.approx(whole.uncertainty[0, 0], rel=1e-5)
+
+
+def test_log_probability_marks_a_class_not_to_be_traversed_and_keeps_its_uncertainty_finite() -> (
+    None
+):
+    fused = FusedMap(AREA, 'log_probability', COSTS)
+    fused.fuse(*posterior_frame([25, 25, 205]))
+    assert fused.labels[0, 0] == 2 and np.isposinf(fused.cost(8.0)[0, 0])
+    posterior = np.array([25.0, 25.0, 205.0]) / 255
+    assert fused.uncertainty[0, 0] == pytest.approx(cost_std(posterior, np.array([20, 5, 20])))
+
+
+def test_log_probability_matches_a_float64_reference_over_ten_thousand_updates() -> None:
+    area = MapGeometry(3, 20, 1.0, 0.0, 0.0)  # rows longer than the core reads ahead
+    costs = np.array([20.0, 140.0, 5.0, 1.0, 90.0], np.float32)
+    weight, floor = 0.05, 1e-12
+    fused = FusedMap(area, 'log_probability', costs, view_weight=weight)
+    rng = np.random.default_rng(5)
+    window = Window(0, 0, 3, 20)
+    stack = np.zeros((3, 20, 5), np.float32)
+    stack[..., 3], stack[..., 4] = source_pixels(3, 20), 1.0
+    log_posterior = np.zeros((3, 20, 5))
+    met = [math.inf, 0.0]  # the least and largest V̂ checked
+    for n in range(10_000):
+        # Views that disagree at random (the log-posterior wanders: cells are often unsure),
+        # in spells where one class is favoured (cells also reach the floor).
+        favoured = 40.0 * (np.arange(5) == n // 1000) if n % 2000 >= 1000 else 0.0
+        quanta = quantise_probabilities(rng.dirichlet(np.ones(5) + favoured, (3, 20)))
+        assert fused.fuse(Projection(window, stack), quanta) == 60
+        log_posterior += weight * np.log(np.maximum(quanta, 0.25) / 255.0)
+        log_posterior -= np.logaddexp.reduce(log_posterior, axis=-1, keepdims=True)
+        log_posterior = np.log(np.maximum(np.exp(log_posterior), floor))
+        if n % 97 == 0:
+            reference = cost_std(np.exp(log_posterior), costs.astype(np.float64))
+            np.testing.assert_allclose(fused.uncertainty, reference, rtol=1e-3, atol=1e-3)
+            met = [min(met[0], reference.min()), max(met[1], reference.max())]
+            top = np.sort(log_posterior, axis=-1)
+            clear = top[..., -1] - top[..., -2] > 1e-4
+            np.testing.assert_array_equal(fused.labels[clear], log_posterior.argmax(-1)[clear])
+    assert met[0] < 1e-3 and met[1] > 20.0  # sure cells and unsure ones were checked
+
+
+def test_log_probability_refuses_missing_or_bad_probabilities() -> None:
+    fused = FusedMap(AREA, 'log_probability', COSTS)
+    projection, probabilities = posterior_frame([25, 25, 205])
+    with pytest.raises(FusionError, match='needs H×W×3 uint8 class probabilities per frame'):
+        fused.fuse(projection)
+    with pytest.raises(FusionError, match=r'got \(2, 2, 2\) uint8'):
+        fused.fuse(projection, probabilities[..., :2])
+    with pytest.raises(FusionError, match=r'2×2×5 float32 stack \(labels, L, V̂, source pixel'):
+        fused.fuse(frame(0, 1.0), probabilities)
+    for bad in (math.nan, math.inf, -0.5, 1.5):
+        with pytest.raises(FusionError, match='1 class probabilities are NaN or outside'):
+            quantise_probabilities(np.array([0.2, 0.8, bad]))
+    with pytest.raises(FusionError, match=r'view_weight must be in \(0, 1\], got 0.0'):
+        FusedMap(AREA, 'log_probability', COSTS, view_weight=0.0)
+    projection.stack[0, 0, 3] = 4.0  # a source pixel outside the frame: the cell is skipped
+    projection.stack[0, 1, 3] = math.nan
+    assert fused.fuse(projection, probabilities) == 2 and fused.nbytes == 16 * (9 + 4 * 16)
+
+
+def test_quantised_probabilities_are_within_half_a_level() -> None:
+    p = np.random.default_rng(1).dirichlet(np.ones(12), 1000)
+    assert np.abs(quantise_probabilities(p) / 255.0 - p).max() <= 1 / 510 + 1e-7

@@ -2,18 +2,34 @@
 
 The area is an axis-aligned map (:class:`riskaware_nav.maps.grid.MapGeometry`); its memory is fixed
 when it is made (:attr:`FusedMap.nbytes`). Every frame, resampled into the area by
-:func:`riskaware_nav.maps.projection.project_layers` (layers: labels, L, V̂), updates the cells it
-sees under one of the :data:`FUSION_RULES` (the per-cell update is compiled: ``_fusion.c``):
+:func:`riskaware_nav.maps.projection.project_layers` (layers: labels, L, V̂, and for
+``log_probability`` each cell's source pixel), updates the cells it sees under one of the
+:data:`FUSION_RULES` (the per-cell update is compiled: ``_fusion.c``):
 
-- ``latest``: the newest frame that saw a cell wins.
-- ``min_uncertainty``: a cell keeps the frame whose V̂ there is lowest (ties: the newer).
-- ``bayesian``: a confidence-weighted mean of the frames' class distributions. A per-frame map
-  (RiskCostMap) carries the predicted class, not all class probabilities, so each frame votes
-  a one-hot distribution with weight w = 1 / (1 + V̂²) (inverse variance, floored at one cost
-  unit so that a frame with V̂ = 0 does not outvote all others). The fused class is the
-  weighted-vote argmax and L its class cost (``class_costs``); V̂ is the standard deviation of
-  the cost under the weighted mixture of the frames' estimates,
-  V̂² = Σw(V̂ᵢ² + Lᵢ²) / Σw − (ΣwLᵢ / Σw)², which grows where frames disagree.
+- ``latest``: the newest frame that saw a cell wins (the baseline).
+- ``min_uncertainty``: a cell keeps the frame whose V̂ there is lowest (ties: the newer). Biased:
+  V̂ is itself a noisy estimate, and its minimum over frames picks the frames whose V̂ came out
+  low by chance, which are also those that under-predict the cost (a winner's curse: on the
+  bundled flight the mean C of its cells was 11.9 against 14.8); do not plan on it unhedged.
+- ``bayesian``: a confidence-weighted vote of the frames' hard labels, weight
+  w = 1 / (1 + V̂²) (inverse variance, floored at one cost unit). The fused class is the
+  weighted-vote argmax and L its class cost; V̂ is the standard deviation of the cost under the
+  weighted mixture of the frames' estimates, V̂² = Σw(Lᵢ − M)² / Σw + ΣwV̂ᵢ² / Σw with M the
+  weighted mean cost (not the reported L), kept as centred running sums (West's weighted
+  update), so it does not cancel in float32. It stays at the frames' V̂ as agreeing frames
+  accumulate: it is a spread of the frames, not of the fused estimate.
+- ``log_probability``: Bayes' rule on each cell's class posterior, from the per-class
+  probabilities of every frame's pixels (:func:`quantise_probabilities`): the cell's
+  log-posterior gains τ·log pₖ per class for every view, normalised like log-sum-exp (kept as
+  the normalised posterior itself, float32; statistics in float64). τ = ``view_weight`` in
+  (0, 1] tempers the views: frames of one network over one cell are correlated, and τ = 1
+  would count each as independent evidence. A class never falls below a posterior of 1e-12
+  (−27.6 nats), so the map can still change its mind. The fused class is the posterior's
+  argmax and L its class cost (not the expected cost: L stays the cost of a class, exact,
+  like the other rules); V̂ is the standard deviation of the class cost under the posterior,
+  (Σₖ pₖ (Lₖ − E[L])²)^½, in cost units whatever the frames' uncertainty measure: it shrinks
+  as agreeing views accumulate and grows where they disagree. A class that is not traversable
+  (+inf) enters V̂ at the largest finite class cost. The frames' own V̂ is not used.
 
 C = L + λ·V̂ is recomputed from the fused layers (:meth:`FusedMap.cost`), +inf for the classes
 whose cost in ``class_costs`` is +inf (not traversable). Cells never seen are
@@ -46,20 +62,57 @@ __all__ = [
     'FusionError',
     'bytes_per_cell',
     'check_frame',
+    'quantise_probabilities',
+    'source_pixels',
 ]
 
-FUSION_RULES = ('latest', 'min_uncertainty', 'bayesian')
+FUSION_RULES = ('latest', 'min_uncertainty', 'bayesian', 'log_probability')
 """The rules, in the order of the compiled core's rule codes."""
+STATEFUL = {'bayesian': 4, 'log_probability': 0}
+"""The rules that keep a per-cell state: floats it holds beyond one per class."""
+PROBABILITY_LEVELS = 255
+"""A class probability p travels as round(255 p), uint8: within 1/510 of p."""
+SMALLEST_QUANTUM = 0.25
+"""Quanta a probability quantised to 0 counts as (p < 1/510: taken as 1/1020)."""
 
 
-def _state_floats(num_classes: int) -> int:
-    """Floats per cell of the bayesian state: the votes, Σw, ΣwL, Σw(V̂² + L²), padded to 16."""
-    return -(-(num_classes + 3) // 16) * 16
+def _state_floats(rule: str, num_classes: int) -> int:
+    """Floats per cell of a rule's state, padded to 16 (one cache line).
+
+    bayesian: the votes, Σw, M, Σw(L − M)², ΣwV̂²; log_probability: the class posterior.
+    """
+    return -(-(num_classes + STATEFUL[rule]) // 16) * 16 if rule in STATEFUL else 0
 
 
 def bytes_per_cell(rule: str, num_classes: int) -> int:
     """Bytes a :class:`FusedMap` holds per cell under ``rule`` (label, L and V̂, the state)."""
-    return 9 + (4 * _state_floats(num_classes) if rule == 'bayesian' else 0)
+    return 9 + 4 * _state_floats(rule, num_classes)
+
+
+def quantise_probabilities(probabilities: NDArray[np.floating]) -> NDArray[np.uint8]:
+    """Per-class probabilities (… × classes, each in [0, 1]) as uint8 quanta round(255 p).
+
+    Each quantum is within 1/510 of its probability. FusionError for NaN or values outside
+    [0, 1] (by more than float rounding).
+    """
+    p = np.asarray(probabilities, np.float32)
+    if not (np.isfinite(p).all() and (p >= -1e-6).all() and (p <= 1 + 1e-6).all()):
+        bad = p[~(np.isfinite(p) & (p >= -1e-6) & (p <= 1 + 1e-6))]
+        msg = f'{bad.size} class probabilities are NaN or outside [0, 1] (e.g. {bad[0]})'
+        raise FusionError(msg)
+    return np.rint(np.clip(p, 0, 1) * PROBABILITY_LEVELS).astype(np.uint8)
+
+
+def source_pixels(height: int, width: int) -> NDArray[np.float32]:
+    """An H×W layer holding each pixel's index r·W + c (exact in float32 below 2²⁴ pixels).
+
+    Projected with a frame's other layers, it tells ``log_probability`` which pixel's class
+    probabilities a map cell sees.
+    """
+    if height * width >= 1 << 24:
+        msg = f'a {height}×{width} frame has too many pixels for a float32 index (< 2^24)'
+        raise FusionError(msg)
+    return np.arange(height * width, dtype=np.float32).reshape(height, width)
 
 
 def _load_core() -> ctypes.CDLL:
@@ -77,8 +130,12 @@ def _load_core() -> ctypes.CDLL:
         ctypes.c_int64,  # frame pixel stride (floats)
         ctypes.c_void_p,  # class_costs
         *(ctypes.c_void_p,) * 3,  # map: labels, cost, uncertainty (window's first cell)
-        ctypes.c_void_p,  # bayesian: per cell votes, Σw, ΣwL, Σw(V̂² + L²) (or NULL)
+        ctypes.c_void_p,  # the per-cell state (bayesian, log_probability; or NULL)
         ctypes.c_int64,  # floats per cell of that state
+        ctypes.c_void_p,  # log_probability: the frame's uint8 class probabilities (or NULL)
+        ctypes.c_int64,  # pixels of the frame
+        ctypes.c_void_p,  # 256 tempered likelihoods, one per quantum
+        ctypes.c_void_p,  # class costs for V̂ (+inf: the largest finite one)
     ]
     return core
 
@@ -151,11 +208,19 @@ class FusedLayers(NamedTuple):
 class FusedMap:
     """A persistent map of ``area`` fused under ``rule`` from projected frames."""
 
-    def __init__(self, area: MapGeometry, rule: str, class_costs: NDArray[np.floating]) -> None:
+    def __init__(
+        self,
+        area: MapGeometry,
+        rule: str,
+        class_costs: NDArray[np.floating],
+        *,
+        view_weight: float = 1.0,
+    ) -> None:
         """Allocate every layer the rule needs (the memory stays fixed afterwards).
 
         ``class_costs``: L per class, +inf for a class not to be traversed; it may be replaced
-        later (:attr:`class_costs`), e.g. when the per-frame maps change it.
+        later (:attr:`class_costs`), e.g. when the per-frame maps change it. ``view_weight``:
+        τ of ``log_probability``, in (0, 1].
         """
         self.class_costs = np.asarray(class_costs, np.float32)
         num_classes = len(self.class_costs)
@@ -168,23 +233,25 @@ class FusedMap:
         if not 0 < num_classes < IGNORE_LABEL:
             msg = f'number of classes must be in 1..{IGNORE_LABEL - 1}, got {num_classes}'
             raise FusionError(msg)
+        if not 0 < view_weight <= 1:
+            msg = f'view_weight must be in (0, 1], got {view_weight}'
+            raise FusionError(msg)
         self.area, self.rule, self.num_classes = area, rule, num_classes
         shape = (area.height, area.width)
         self.labels = np.full(shape, IGNORE_LABEL, np.uint8)
         self.class_cost = np.full(shape, np.nan, np.float32)
         self.uncertainty = np.full(shape, np.nan, np.float32)
         self.frames = 0
-        if rule == 'bayesian':
-            # Per cell, together (one cache line for 12 classes).
-            self._state = np.full((*shape, _state_floats(num_classes)), 0.0, np.float32)
+        # Per cell, together (one cache line for 12 classes); empty for the stateless rules.
+        self._state = np.zeros((*shape, _state_floats(rule, num_classes)), np.float32)
+        quanta = np.maximum(np.arange(PROBABILITY_LEVELS + 1), SMALLEST_QUANTUM)
+        self._likelihood = ((quanta / PROBABILITY_LEVELS) ** view_weight).astype(np.float32)
 
     @property
     def nbytes(self) -> int:
         """Bytes held by the map's layers."""
         arrays: Iterable[NDArray[np.generic]] = (self.labels, self.class_cost, self.uncertainty)
-        if self.rule == 'bayesian':
-            arrays = (*arrays, self._state)
-        return sum(a.nbytes for a in arrays)
+        return sum(a.nbytes for a in (*arrays, self._state))
 
     def known(self) -> NDArray[np.bool_]:
         """Cells seen by at least one frame."""
@@ -195,16 +262,21 @@ class FusedMap:
         """Fraction of the area's cells seen."""
         return float(np.count_nonzero(self.known())) / self.labels.size
 
-    def fuse(self, projection: Projection) -> int:
-        """Fuse one projected frame (layers: labels, L, V̂); return the number of cells it set.
+    def fuse(self, projection: Projection, probabilities: NDArray[np.uint8] | None = None) -> int:
+        """Fuse one projected frame; return the number of cells it set.
 
-        A frame that sets no cell (none seen, or no finite layers) leaves the map as it was.
+        The projection's layers: labels, L, V̂, and for ``log_probability`` the source pixel
+        (:func:`source_pixels`) of each cell, whose quantised class probabilities
+        (:func:`quantise_probabilities`, H×W×classes) are ``probabilities``. A frame that
+        sets no cell (none seen, or no finite layers) leaves the map as it was.
         """
         stack = projection.stack
         r0, c0, rows, cols = projection.window
-        if stack.dtype != np.float32 or stack.shape != (rows, cols, 4):
+        wanted = 5 if self.rule == 'log_probability' else 4
+        if stack.dtype != np.float32 or stack.shape != (rows, cols, wanted):
+            names = 'labels, L, V̂, source pixel, seen' if wanted == 5 else 'labels, L, V̂, seen'
             msg = (
-                f'a frame needs a {rows}×{cols}×4 float32 stack (labels, L, V̂, seen), '
+                f'a frame needs a {rows}×{cols}×{wanted} float32 stack ({names}), '
                 f'got {stack.shape} {stack.dtype}'
             )
             raise FusionError(msg)
@@ -214,8 +286,12 @@ class FusedMap:
         if r0 < 0 or c0 < 0 or r0 + rows > self.area.height or c0 + cols > self.area.width:
             msg = f'window {projection.window} does not lie inside the {self.area} map'
             raise FusionError(msg)
+        quanta = self._check_probabilities(probabilities)
         table = np.ascontiguousarray(self.class_costs, np.float32)
+        finite = table[np.isfinite(table)]
+        spread = np.where(np.isfinite(table), table, finite.max() if finite.size else 0)
         first = r0 * self.area.width + c0
+        width = self._state.shape[2]
         updated = _CORE.ra_fuse(
             FUSION_RULES.index(self.rule),
             rows,
@@ -229,14 +305,35 @@ class FusedMap:
             self.labels.ctypes.data + first,
             self.class_cost.ctypes.data + 4 * first,
             self.uncertainty.ctypes.data + 4 * first,
-            *(
-                (self._state.ctypes.data + 4 * first * self._state.shape[2], self._state.shape[2])
-                if self.rule == 'bayesian'
-                else (None, 0)
-            ),
+            self._state.ctypes.data + 4 * first * width if width else None,
+            width,
+            quanta.ctypes.data,
+            quanta.shape[0],
+            self._likelihood.ctypes.data,
+            spread.astype(np.float32).ctypes.data,
         )
         self.frames += updated > 0
         return int(updated)
+
+    def _check_probabilities(self, probabilities: NDArray[np.uint8] | None) -> NDArray[np.uint8]:
+        """The frame's quanta as pixels × classes (empty for the other rules), or FusionError."""
+        if self.rule != 'log_probability':
+            return np.zeros((0, self.num_classes), np.uint8)
+        if (
+            probabilities is None
+            or probabilities.dtype != np.uint8
+            or probabilities.ndim != 3
+            or probabilities.shape[2] != self.num_classes
+        ):
+            got = (
+                'none' if probabilities is None else f'{probabilities.shape} {probabilities.dtype}'
+            )
+            msg = (
+                f'log_probability fusion needs H×W×{self.num_classes} uint8 class probabilities '
+                f'per frame, got {got}'
+            )
+            raise FusionError(msg)
+        return np.ascontiguousarray(probabilities).reshape(-1, self.num_classes)
 
     def layers(self) -> FusedLayers:
         """The fused layers (views of the map's own arrays)."""
