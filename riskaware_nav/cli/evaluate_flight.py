@@ -35,6 +35,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     )
     add_option(parser, EVALUATOR['seed'])
     add_option(parser, MAPPING['max_range']._replace(default=200.0), '--max-range')
+    add_option(parser, MAPPING['view_weight'], '--view-weight')
     add_model_arguments(parser)
 
 
@@ -57,6 +58,7 @@ def run(args: argparse.Namespace) -> int:
         pairs=args.pairs,
         seed=args.seed,
         max_range=args.max_range,
+        view_weight=args.view_weight,
     )
     written = write_flight_report(evaluation, args.out)
     print(written[1].read_text(), end='')

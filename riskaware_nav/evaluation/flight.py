@@ -35,7 +35,12 @@ from riskaware_nav.evaluation.pairs import evaluate_paths, gt_cost_map
 from riskaware_nav.evaluation.settings import EvaluationError, Setting
 from riskaware_nav.evaluation.summaries import MethodSummary, PathRecord, summarize
 from riskaware_nav.io.bags import read_frames
-from riskaware_nav.maps.fusion import FUSION_RULES, FusedMap
+from riskaware_nav.maps.fusion import (
+    FUSION_RULES,
+    FusedMap,
+    quantise_probabilities,
+    source_pixels,
+)
 from riskaware_nav.maps.poses import PoseBuffer
 from riskaware_nav.maps.projection import ProjectionError, camera_pose, project_layers
 from riskaware_nav.planning.planner import plan
@@ -125,12 +130,16 @@ def evaluate_flight(
     max_range: float = 200.0,
     min_distance: float | None = None,
     class_costs: NDArray[np.floating] = DEFAULT_CLASS_COSTS,
+    view_weight: float = 1.0,
 ) -> FlightEvaluation:
-    """Fuse every frame of a flight bag under each rule and score the fused maps."""
+    """Fuse every frame of a flight bag under each rule and score the fused maps.
+
+    ``view_weight``: τ of the ``log_probability`` rule (ground truth: one-hot probabilities).
+    """
     flight = read_flight(bag)
     area = flight.world_geometry
     costs = np.asarray(class_costs, np.float32)
-    maps = {rule: FusedMap(area, rule, costs) for rule in rules}
+    maps = {rule: FusedMap(area, rule, costs, view_weight=view_weight) for rule in rules}
     poses = PoseBuffer(tolerance=0.0, max_speed=math.inf)
     for stamp, (position, quaternion) in sorted(flight.poses.items()):
         poses.add(stamp, functools.partial(camera_pose, position, quaternion))
@@ -151,6 +160,9 @@ def evaluate_flight(
             labels = frame.labels
             class_cost = gt_cost_map(frame.labels, costs)
             uncertainty = np.zeros_like(class_cost)
+            # One-hot; an unlabelled pixel is even (no evidence).
+            table = np.vstack([np.eye(len(costs)), np.full(len(costs), 1 / len(costs))])
+            probabilities = table[np.where(labels == IGNORE_LABEL, len(costs), labels)]
         else:
             if segmenter is None:
                 msg = f'a segmenter is needed for {setting.method}'
@@ -164,15 +176,15 @@ def evaluate_flight(
                 output_size=(height, width),
             )
             labels, class_cost, uncertainty = seg.labels, seg.class_cost, seg.uncertainty
+            probabilities = seg.class_probabilities
         ok, n = _accuracy(labels, frame.labels)
         correct, counted = correct + ok, counted + n
         try:
             pose = poses.match(frame.stamp_ns)
             camera = flight.camera.scaled(height, width)
             start = time.perf_counter()
-            projection = project_layers(
-                camera, pose, area, [labels, class_cost, uncertainty], max_range=max_range
-            )
+            layers = [labels, class_cost, uncertainty, source_pixels(height, width)]
+            projection = project_layers(camera, pose, area, layers, max_range=max_range)
             projected = time.perf_counter() - start
         except (ProjectionError, ValueError) as exc:
             account.skipped.append(
@@ -190,9 +202,10 @@ def evaluate_flight(
         seen = np.where(projection.valid, projection.layers[0], IGNORE_LABEL).astype(np.uint8)
         ok, n = _accuracy(seen, flight.world_labels[r0 : r0 + rows, c0 : c0 + cols])
         projected_correct, projected_counted = projected_correct + ok, projected_counted + n
+        quanta = quantise_probabilities(probabilities) if 'log_probability' in maps else None
         for rule, fused in maps.items():
             start = time.perf_counter()
-            fused.fuse(projection)
+            fused.fuse(projection, quanta)
             fuse_times[rule].append(projected + time.perf_counter() - start)
         account.evaluated += 1
     if not account.evaluated:

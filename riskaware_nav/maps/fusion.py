@@ -128,6 +128,7 @@ def _load_core() -> ctypes.CDLL:
         ctypes.c_void_p,  # frame: float32 label, cost, uncertainty, seen (> 0) per cell
         ctypes.c_int64,  # frame row stride (floats)
         ctypes.c_int64,  # frame pixel stride (floats)
+        ctypes.c_int64,  # the layer that says seen: the last
         ctypes.c_void_p,  # class_costs
         *(ctypes.c_void_p,) * 3,  # map: labels, cost, uncertainty (window's first cell)
         ctypes.c_void_p,  # the per-cell state (bayesian, log_probability; or NULL)
@@ -265,18 +266,23 @@ class FusedMap:
     def fuse(self, projection: Projection, probabilities: NDArray[np.uint8] | None = None) -> int:
         """Fuse one projected frame; return the number of cells it set.
 
-        The projection's layers: labels, L, V̂, and for ``log_probability`` the source pixel
-        (:func:`source_pixels`) of each cell, whose quantised class probabilities
-        (:func:`quantise_probabilities`, H×W×classes) are ``probabilities``. A frame that
-        sets no cell (none seen, or no finite layers) leaves the map as it was.
+        The projection's layers: labels, L, V̂, and the source pixel (:func:`source_pixels`)
+        of each cell, which ``log_probability`` needs and the other rules ignore; its
+        quantised class probabilities (:func:`quantise_probabilities`, H×W×classes) are
+        ``probabilities``. A frame that sets no cell (none seen, or no finite layers) leaves
+        the map as it was.
         """
         stack = projection.stack
         r0, c0, rows, cols = projection.window
-        wanted = 5 if self.rule == 'log_probability' else 4
-        if stack.dtype != np.float32 or stack.shape != (rows, cols, wanted):
-            names = 'labels, L, V̂, source pixel, seen' if wanted == 5 else 'labels, L, V̂, seen'
+        wanted = (5,) if self.rule == 'log_probability' else (4, 5)
+        if (
+            stack.dtype != np.float32
+            or stack.shape[:2] != (rows, cols)
+            or (stack.ndim != 3 or stack.shape[2] not in wanted)
+        ):
+            names = 'labels, L, V̂, source pixel, seen' if wanted == (5,) else 'labels, L, V̂, seen'
             msg = (
-                f'a frame needs a {rows}×{cols}×{wanted} float32 stack ({names}), '
+                f'a frame needs a {rows}×{cols}×{wanted[0]} float32 stack ({names}), '
                 f'got {stack.shape} {stack.dtype}'
             )
             raise FusionError(msg)
@@ -301,6 +307,7 @@ class FusedMap:
             stack.ctypes.data,
             stack.strides[0] // stack.itemsize,
             stack.strides[1] // stack.itemsize,
+            stack.shape[2] - 1,
             table.ctypes.data,
             self.labels.ctypes.data + first,
             self.class_cost.ctypes.data + 4 * first,

@@ -322,7 +322,8 @@ MAX_AREA_ORIGIN = 1e7
 """Largest |x| and |y| of mapping_node's ``area_origin``, m (UTM coordinates stay below it)."""
 MAX_FUSED_CELLS = 50_000_000
 """Most cells of mapping_node's fused map: 450 MB at 9 bytes a cell (``latest``,
-``min_uncertainty``), 3.65 GB at 73 (``bayesian``, 12 classes; :func:`fusion.bytes_per_cell`)."""
+``min_uncertainty``), 3.65 GB at 73 (``bayesian``, ``log_probability``, 12 classes;
+:func:`fusion.bytes_per_cell`)."""
 
 
 def area_problem(area_size: Sequence[float], resolution: float, fusion: str) -> str | None:
@@ -348,6 +349,15 @@ def _unit_quaternion_rule(value: Value) -> str | None:
 
 MAPPING_PARAMETERS: tuple[Spec, ...] = (
     Spec('fusion', 'str', 'bayesian', 'fusion rule', choices=FUSION_RULES, read_only=True),
+    Spec(
+        'view_weight',
+        'float',
+        1.0,
+        "log_probability's tempering τ of each view's class log-probabilities",
+        low=1e-3,
+        high=1.0,
+        read_only=True,
+    ),
     Spec(
         'area_origin',
         'float_array',

@@ -83,6 +83,8 @@ class Segmentation(NamedTuple):
     """Wall time of the call."""
     confidence: npt.NDArray[np.float32]
     """max over c of Ô(p, c), the top mean softmax probability, H×W (for calibration)."""
+    class_probabilities: npt.NDArray[np.float32]
+    """Ô(p, c), the mean softmax output, H×W×C (resized bilinearly; for fusion)."""
 
 
 class Segmenter:
@@ -229,6 +231,13 @@ class Segmenter:
         labels = _resize(estimate.labels, (height, width), cv2.INTER_NEAREST)
         uncertainty = _resize(estimate.uncertainty, (height, width), cv2.INTER_LINEAR)
         confidence = _resize(estimate.mean_probs.max(axis=0), (height, width), cv2.INTER_LINEAR)
+        # A copy (ascontiguousarray of a moved axis): the mean may be the next call's running sum.
+        probabilities = np.ascontiguousarray(np.moveaxis(estimate.mean_probs, 0, -1))
+        probabilities = (
+            np.asarray(cv2.resize(probabilities, (width, height), interpolation=cv2.INTER_LINEAR))
+            if probabilities.shape[:2] != (height, width)
+            else probabilities
+        )
         return Segmentation(
             labels,
             costs[labels],
@@ -237,6 +246,7 @@ class Segmenter:
             count,
             (time.perf_counter() - started) * 1e3,
             confidence,
+            probabilities.reshape(height, width, -1),
         )
 
     def _check_request(self, method: str, num_samples: int, num_bootstraps: int) -> None:
