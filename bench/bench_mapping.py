@@ -16,6 +16,7 @@ T = 5, λ = 8) under every fusion rule. Prints, measured in this run:
 - per-frame pixel accuracy and each rule's fused accuracy, and their ratio; surprise per rule.
 
 Run: nice -n 10 scripts/with_env.sh python bench/bench_mapping.py [--pairs 10] [--frames-step 25]
+[--fusion-only: the fusion times alone, without segmenting or evaluating the flight]
 """
 
 from __future__ import annotations
@@ -34,7 +35,12 @@ import pyastar2d
 
 from riskaware_nav.evaluation import Setting, evaluate_flight
 from riskaware_nav.io.bags import read_frames
-from riskaware_nav.maps.fusion import FUSION_RULES, FusedMap
+from riskaware_nav.maps.fusion import (
+    FUSION_RULES,
+    FusedMap,
+    quantise_probabilities,
+    source_pixels,
+)
 from riskaware_nav.maps.projection import (
     CameraModel,
     CameraPose,
@@ -55,6 +61,22 @@ from riskaware_nav.synthesis.flight import (
 )
 
 TARGET_MS = 10.0
+
+
+def rule_layers(
+    rule: str, labels: np.ndarray, uncertainty: np.ndarray
+) -> tuple[list[np.ndarray], np.ndarray | None]:
+    """What a rule's projection warps, and (log_probability) the frame's uint8 probabilities.
+
+    log_probability warps the source pixels alone; its probabilities: 0.7 on the label, the
+    rest even, quantised as segmentation_node sends them (not timed: the node receives them).
+    """
+    if rule != 'log_probability':
+        return [labels, DEFAULT_CLASS_COSTS[labels], uncertainty], None
+    classes = len(DEFAULT_CLASS_COSTS)
+    soft = np.full((*labels.shape, classes), 0.3 / (classes - 1), np.float32)
+    np.put_along_axis(soft, labels[..., None].astype(np.int64), 0.7, -1)
+    return [source_pixels(*labels.shape)], quantise_probabilities(soft)
 
 
 def corner_pairs(known: np.ndarray, n: int, seed: int) -> list[tuple[tuple[int, int], ...]]:
@@ -80,7 +102,7 @@ def flight_fusion_ms(bag: Path, rules: tuple[str, ...]) -> dict[str, list[float]
 
     evaluate_flight times the same work between segmentations, where torch's OpenMP threads
     still spin on the cores; a mapping_node runs in a process of its own. Layers: the frame's
-    ground-truth labels, their class costs and a random V̂.
+    ground-truth labels, their class costs and a random V̂ (:func:`rule_layers`).
     """
     flight = read_flight(bag)
     frames = [f for f in read_frames(bag) if f.labels is not None and f.stamp_ns is not None]
@@ -91,10 +113,11 @@ def flight_fusion_ms(bag: Path, rules: tuple[str, ...]) -> dict[str, list[float]
         for frame in frames:
             assert frame.labels is not None and frame.stamp_ns is not None
             labels = np.minimum(frame.labels, 11)
-            layers = [labels, DEFAULT_CLASS_COSTS[labels], rng.random(labels.shape, np.float32)]
+            layers, quanta = rule_layers(rule, labels, rng.random(labels.shape, np.float32))
             pose = camera_pose(*flight.poses[frame.stamp_ns])
             t0 = time.perf_counter()
-            fused.fuse(project_layers(flight.camera, pose, fused.area, layers, max_range=200.0))
+            projection = project_layers(flight.camera, pose, fused.area, layers, max_range=200.0)
+            fused.fuse(projection, quanta)
             times[rule].append(time.perf_counter() - t0)
     return times
 
@@ -123,12 +146,11 @@ def against_one_warp(segmented: FusedMap, camera: CameraModel, pose: CameraPose)
     print(f'one nadir-ish frame, window {window.rows} × {window.cols} cells, 30 interleaved runs:')
     for rule in FUSION_RULES:
         fused = FusedMap(area, rule, DEFAULT_CLASS_COSTS)
+        layers, quanta = rule_layers(rule, labels, uncertainty)
         ours, warp = [], []
         for _ in range(30):
             t0 = time.perf_counter()
-            fused.fuse(
-                project_layers(camera, pose, area, [labels, cost, uncertainty], max_range=200.0)
-            )
+            fused.fuse(project_layers(camera, pose, area, layers, max_range=200.0), quanta)
             t1 = time.perf_counter()
             cv2.warpPerspective(cost, to_pixel, (window.cols, window.rows), flags=flags)
             t2 = time.perf_counter()
@@ -146,6 +168,9 @@ def main() -> None:
     parser.add_argument('--pairs', type=int, default=10, help='long start/goal pairs')
     parser.add_argument('--frames-step', type=float, default=25.0, help='m between frames')
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument(
+        '--fusion-only', action='store_true', help='time the fusion alone (no segmentation)'
+    )
     args = parser.parse_args()
     keep_freed_memory()  # as every node does: large per-frame buffers are reused
     print(f'load before: {", ".join(f"{v:.2f}" for v in os.getloadavg())} (1, 5, 15 min)')
@@ -158,6 +183,18 @@ def main() -> None:
         bag = Path(folder) / 'flight'
         write_flight_bag(bag, world, pinhole(360, 480, 70.0), waypoints, seed=args.seed)
         print(f'world + {len(waypoints)} frames rendered: {time.perf_counter() - started:.1f} s')
+        if args.fusion_only:
+            alone = flight_fusion_ms(bag, FUSION_RULES)
+            print(
+                'projection + fusion of one 360×480 frame, median over the flight (target 10 ms):'
+            )
+            for rule in FUSION_RULES:
+                ms = 1e3 * statistics.median(alone[rule])
+                print(f'  {rule:16s} {ms:7.2f} ms alone ({ms / TARGET_MS:4.2f}× the target)')
+            blank = FusedMap(read_flight(bag).world_geometry, 'latest', DEFAULT_CLASS_COSTS)
+            against_one_warp(blank, pinhole(360, 480, 70.0), waypoints[len(waypoints) // 2].pose())
+            print(f'load after: {", ".join(f"{v:.2f}" for v in os.getloadavg())}')
+            return
         segmenter = load_segmenter(None, 'auto')
         evaluation = evaluate_flight(
             bag, segmenter, Setting('dropout', 8.0, 5, 0), pairs=args.pairs, seed=args.seed

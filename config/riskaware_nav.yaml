@@ -57,12 +57,17 @@ planner_node:
 # Plan on it with the planner remapped: -r risk_costmap/full:=fused/risk_costmap/full
 mapping_node:
   ros__parameters:
-    fusion: bayesian             # latest | min_uncertainty (lowest V wins) | bayesian (start-up)
+    fusion: bayesian             # latest | min_uncertainty (lowest V wins) | bayesian |
+                                 # log_probability (class posterior from the frames' class
+                                 # probabilities; README "Fusion") (start-up)
+    view_weight: 1.0             # log_probability's tempering tau of each view, 0.001..1 (start-up):
+                                 # < 1 for correlated views of one network (not yet tuned)
     area_origin: [0.0, 0.0]      # map-frame (x, y) of the area's lower-left corner, m, |x|, |y| <= 1e7 (start-up)
     area_size: [100.0, 100.0]    # [width, height] of the area, each 0.001..1e5 m (start-up)
     resolution: 0.2              # metres per fused cell, 0.001..1000 (start-up); area_size /
                                  # resolution: at most 50 000 000 cells (9 bytes a cell for latest
-                                 # and min_uncertainty, 73 for bayesian: at most 3.65 GB)
+                                 # and min_uncertainty, 73 for bayesian and log_probability:
+                                 # at most 3.65 GB)
     frame_id: map                # frame of the poses and of the fused maps (not empty)
     pose_source: pose            # pose: PoseStamped of the optical frame on uav/camera/pose |
                                  # odometry: nav_msgs/Odometry on uav/odom + the mount below (start-up)

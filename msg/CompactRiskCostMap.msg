@@ -42,5 +42,9 @@ float32 uncertainty_step        # V per quantisation step, in V's unit (max V / 
 uint8[] uncertainty             # round(V / uncertainty_step) per cell, uint8, each row
                                 # delta-coded: a cell holds its value minus its left neighbour's
                                 # (the first cell of a row: its value), modulo 256
+uint8[] class_probabilities     # round(15 * p(c)) per cell and class, 4 bits each (within 1/30
+                                # of the mean softmax p(c)): one plane per class, each in cell
+                                # order, two quanta a byte (the first in the low nibble),
+                                # compressed as `compression` says (riskaware_nav/maps/compact.py)
 
 float32 inference_ms            # network and statistics time for this frame

@@ -15,7 +15,9 @@
 #   none                V = 0 (the evaluator's ground-truth maps)
 # method combined: V is the larger of the dropout and the bootstrap V, in the same unit.
 # mapping_node's bayesian fusion mixes V with L as a cost spread (V^2 + L^2 terms): its fused V
-# is in cost units when the frames' measure is.
+# is in cost units when the frames' measure is. Its log_probability fusion ignores the frames'
+# V and reads class_probabilities: its fused V is the std of the class cost under the fused
+# class posterior, in cost units whatever the measure.
 
 string METHOD_DETERMINISTIC="deterministic"  # one pass, dropout off
 string METHOD_DROPOUT="dropout"              # MC dropout, T passes
@@ -46,5 +48,10 @@ uint8[] labels                  # predicted class index per cell
 
 string[] class_names            # class index -> name
 float32[] class_costs           # class index -> traversal cost (+inf = not traversable)
+uint8[] class_probabilities     # round(255 * p(c)) per cell and class, cell by cell in the
+                                # layers' order, the classes of a cell together (index =
+                                # (j * info.width + i) * len(class_costs) + c); p(c) is the
+                                # mean softmax output, each within 1/510 of it (for mapping_node's
+                                # log_probability fusion); empty in a fused map
 
 float32 inference_ms            # network and statistics time for this frame

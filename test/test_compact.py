@@ -14,7 +14,9 @@ from riskaware_nav.maps.compact import (
     compact_cost,
     cost_error_bound,
     decode_layers,
+    decode_probabilities,
     encode_layers,
+    encode_probabilities,
 )
 from riskaware_nav.maps.costmap import risk_aware_cost
 from riskaware_nav.semantics.classes import DEFAULT_CLASS_COSTS
@@ -118,3 +120,24 @@ def test_a_layer_longer_than_its_map_is_refused_without_inflating_it(compression
     finally:
         tracemalloc.stop()
     assert peak < 1 << 20  # the 64 MiB were never allocated
+
+
+@pytest.mark.parametrize('compression', ['zlib', 'none'])
+@pytest.mark.parametrize('shape', [(36, 48, 12), (3, 5, 3)])  # an odd number of quanta too
+def test_class_probabilities_decode_within_a_thirtieth(compression, shape):
+    probabilities = np.random.default_rng(2).dirichlet(np.ones(shape[2]), shape[:2])
+    data = encode_probabilities(probabilities, compression)
+    assert len(data) <= -(-np.prod(shape) // 2) + 64
+    quanta = decode_probabilities(data, compression, *shape)
+    assert quanta.shape == shape and quanta.dtype == np.uint8
+    assert np.abs(quanta / 15.0 - probabilities).max() <= 1 / 30 + 1e-6
+
+
+def test_bad_class_probabilities_are_refused():
+    with pytest.raises(CompactMapError, match='1 class probabilities are NaN or outside'):
+        encode_probabilities(np.array([[[0.5, np.nan]]]))
+    data = encode_probabilities(np.full((4, 4, 3), 1 / 3), 'none')
+    with pytest.raises(CompactMapError, match=r'class_probabilities has 24 cells, expected 25'):
+        decode_probabilities(data, 'none', 5, 5, 2)
+    with pytest.raises(CompactMapError, match='class_probabilities inflates to more than'):
+        decode_probabilities(zlib_bomb(64 << 20), 'zlib', 4, 4, 3)

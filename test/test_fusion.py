@@ -218,9 +218,7 @@ def posterior_frame(quanta: object, window: Window = CORNER) -> tuple[Projection
     """A window-filling frame whose every pixel has the class probabilities ``quanta``."""
     shape = (window.rows, window.cols)
     probabilities = np.tile(np.asarray(quanta, np.uint8), (*shape, 1))
-    label = int(np.argmax(probabilities[0, 0]))
-    layers = [np.full(shape, label), np.full(shape, COSTS[label]), np.zeros(shape)]
-    stack = np.stack([*layers, source_pixels(*shape), np.ones(shape)], -1).astype(np.float32)
+    stack = np.stack([source_pixels(*shape), np.ones(shape)], -1).astype(np.float32)
     return Projection(window, stack), probabilities
 
 
@@ -281,8 +279,7 @@ def test_log_probability_matches_a_float64_reference_over_ten_thousand_updates()
     fused = FusedMap(area, 'log_probability', costs, view_weight=weight)
     rng = np.random.default_rng(5)
     window = Window(0, 0, 3, 20)
-    stack = np.zeros((3, 20, 5), np.float32)
-    stack[..., 3], stack[..., 4] = source_pixels(3, 20), 1.0
+    stack = np.stack([source_pixels(3, 20), np.ones((3, 20))], -1).astype(np.float32)
     log_posterior = np.zeros((3, 20, 5))
     met = [math.inf, 0.0]  # the least and largest V̂ checked
     for n in range(10_000):
@@ -311,18 +308,32 @@ def test_log_probability_refuses_missing_or_bad_probabilities() -> None:
         fused.fuse(projection)
     with pytest.raises(FusionError, match=r'got \(2, 2, 2\) uint8'):
         fused.fuse(projection, probabilities[..., :2])
-    with pytest.raises(FusionError, match=r'2×2×5 float32 stack \(labels, L, V̂, source pixel'):
+    with pytest.raises(FusionError, match=r'2×2×2 float32 stack \(source pixel, seen\)'):
         fused.fuse(frame(0, 1.0), probabilities)
     for bad in (math.nan, math.inf, -0.5, 1.5):
         with pytest.raises(FusionError, match='1 class probabilities are NaN or outside'):
             quantise_probabilities(np.array([0.2, 0.8, bad]))
     with pytest.raises(FusionError, match=r'view_weight must be in \(0, 1\], got 0.0'):
         FusedMap(AREA, 'log_probability', COSTS, view_weight=0.0)
-    projection.stack[0, 0, 3] = 4.0  # a source pixel outside the frame: the cell is skipped
-    projection.stack[0, 1, 3] = math.nan
+    projection.stack[0, 0, 0] = 4.0  # a source pixel outside the frame: the cell is skipped
+    projection.stack[0, 1, 0] = math.nan
     assert fused.fuse(projection, probabilities) == 2 and fused.nbytes == 16 * (9 + 4 * 16)
 
 
 def test_quantised_probabilities_are_within_half_a_level() -> None:
     p = np.random.default_rng(1).dirichlet(np.ones(12), 1000)
     assert np.abs(quantise_probabilities(p) / 255.0 - p).max() <= 1 / 510 + 1e-7
+
+
+def test_log_probability_reads_probabilities_quantised_to_fewer_levels() -> None:
+    coarse = FusedMap(AREA, 'log_probability', COSTS[:2])
+    fine = FusedMap(AREA, 'log_probability', COSTS[:2])
+    p = np.array([0.8, 0.2])
+    projection, _ = posterior_frame([0, 0])
+    quanta = quantise_probabilities(np.tile(p, (2, 2, 1)), 15)
+    assert quanta[0, 0].tolist() == [12, 3]
+    coarse.fuse(projection, quanta, 15)
+    fine.fuse(projection, quantise_probabilities(np.tile(p, (2, 2, 1))))
+    assert coarse.uncertainty[0, 0] == pytest.approx(fine.uncertainty[0, 0], rel=1e-5)
+    with pytest.raises(FusionError, match=r'probability levels must be in 1\.\.255, got 0'):
+        coarse.fuse(projection, quanta, 0)

@@ -183,8 +183,9 @@ def evaluate_flight(
             pose = poses.match(frame.stamp_ns)
             camera = flight.camera.scaled(height, width)
             start = time.perf_counter()
-            layers = [labels, class_cost, uncertainty, source_pixels(height, width)]
-            projection = project_layers(camera, pose, area, layers, max_range=max_range)
+            projection = project_layers(
+                camera, pose, area, [labels, class_cost, uncertainty], max_range=max_range
+            )
             projected = time.perf_counter() - start
         except (ProjectionError, ValueError) as exc:
             account.skipped.append(
@@ -202,10 +203,17 @@ def evaluate_flight(
         seen = np.where(projection.valid, projection.layers[0], IGNORE_LABEL).astype(np.uint8)
         ok, n = _accuracy(seen, flight.world_labels[r0 : r0 + rows, c0 : c0 + cols])
         projected_correct, projected_counted = projected_correct + ok, projected_counted + n
-        quanta = quantise_probabilities(probabilities) if 'log_probability' in maps else None
         for rule, fused in maps.items():
             start = time.perf_counter()
-            fused.fuse(projection, quanta)
+            if rule == 'log_probability':  # its own projection: the source pixels alone
+                sources = [source_pixels(height, width)]
+                quanta = quantise_probabilities(probabilities)
+                fused.fuse(
+                    project_layers(camera, pose, area, sources, max_range=max_range), quanta
+                )
+                fuse_times[rule].append(time.perf_counter() - start)
+                continue
+            fused.fuse(projection)
             fuse_times[rule].append(projected + time.perf_counter() - start)
         account.evaluated += 1
     if not account.evaluated:

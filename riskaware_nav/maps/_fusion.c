@@ -3,8 +3,9 @@
  * riskaware_nav.maps.fusion (the rules are documented there).
  *
  * Plain C99 without the Python C API, loaded with ctypes. The frame is a rows x cols window,
- * per cell the floats label, cost, uncertainty, [source pixel,] seen (> 0 where the frame sees
- * the cell; at `seen_at`), `pixel_stride` floats apart at `frame`, rows `row_stride` apart. The map's
+ * per cell the floats label, cost, uncertainty, seen (> 0 where the frame sees the cell) or,
+ * for log_probability, source pixel, seen; `pixel_stride` floats apart at `frame`, rows
+ * `row_stride` apart. The map's
  * layers are pointers to the window's first cell, rows `stride` cells apart (the map's width).
  * The per-cell state holds `state_width` floats; it is read ahead of the update (a cell's
  * update waits on memory otherwise):
@@ -64,20 +65,21 @@ static void update_posterior(float *p, int known, const uint8_t *quanta, int32_t
 }
 
 int64_t ra_fuse(int32_t rule, int32_t rows, int32_t cols, int64_t stride, int32_t classes,
-                const float *frame, int64_t row_stride, int64_t pixel_stride, int64_t seen_at,
+                const float *frame, int64_t row_stride, int64_t pixel_stride,
                 const float *class_costs, uint8_t *map_labels,
                 float *map_cost, float *map_uncertainty, float *state, int64_t state_width,
                 const uint8_t *probabilities, int64_t pixels, const float *likelihood,
                 const float *spread_costs) {
   int64_t updated = 0;
+  const int64_t seen_at = rule == LOG_PROBABILITY ? 1 : 3;
   for (int32_t r = 0; r < rows; ++r) {
     const int64_t out = (int64_t)r * stride;
     for (int32_t c = 0; c < cols; ++c) {
       const int64_t m = out + c;
       const float *pixel = frame + r * row_stride + c * pixel_stride;
       if (!(pixel[seen_at] > 0.0f)) continue;
-      if (rule == LOG_PROBABILITY) { /* the class probabilities alone: not L, V̂ or the label */
-        const float source = pixel[3];
+      if (rule == LOG_PROBABILITY) {
+        const float source = pixel[0];
         if (!(source >= 0.0f && source < (float)pixels)) continue;
         if (c + AHEAD < cols) PREFETCH(state + (m + AHEAD) * state_width);
         update_posterior(state + m * state_width, map_labels[m] != UNKNOWN,

@@ -12,6 +12,11 @@ Both byte layers are compressed with ``zlib`` (or sent as they are, ``none``). D
 V̂' = step · q with |V̂' − V̂| ≤ step / 2, so every cell's cost is within
 ``λ · step / 2 = λ · max V̂ / 510`` of C (:func:`cost_error_bound`) and a path's cost within
 that times its number of cells. Everything else of C is exact.
+
+For fusion (``log_probability``) it may also send each cell's class probabilities, 4 bits a
+class (:data:`PROBABILITY_LEVELS` = 15: round(15 p), within 1/30 of p), class-major planes
+packed two quanta a byte and compressed like the other layers (:func:`encode_probabilities`):
+8 bits a class would be 100 KB at 120×160 after zlib, 4 bits 27 KB (BENCHMARKS.md).
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from riskaware_nav.maps.costmap import risk_aware_cost
+from riskaware_nav.maps.fusion import FusionError, quantise_probabilities
 
 if TYPE_CHECKING:
     import numpy.typing as npt
@@ -33,12 +39,16 @@ __all__ = [
     'compact_cost',
     'cost_error_bound',
     'decode_layers',
+    'decode_probabilities',
     'encode_layers',
+    'encode_probabilities',
 ]
 
 COMPRESSIONS = ('zlib', 'none')
 LEVELS = 255
 """Quantisation levels of V̂ (uint8)."""
+PROBABILITY_LEVELS = 15
+"""Quantisation levels of a class probability (4 bits)."""
 
 
 class CompactMapError(ValueError):
@@ -99,6 +109,37 @@ def decode_layers(
         planes.append(np.frombuffer(raw, np.uint8).reshape(height, width))
     quantised = np.cumsum(planes[1], axis=1, dtype=np.uint8)  # undoes the deltas modulo 256
     return planes[0], quantised.astype(np.float32) * np.float32(layers.uncertainty_step)
+
+
+def encode_probabilities(
+    probabilities: npt.NDArray[np.floating], compression: str = 'zlib'
+) -> bytes:
+    """H×W×C class probabilities as 4-bit quanta, class-major, two a byte (low nibble first)."""
+    if compression not in COMPRESSIONS:
+        raise CompactMapError(f'compression must be one of {COMPRESSIONS}, got {compression!r}')
+    try:
+        quanta = quantise_probabilities(probabilities, PROBABILITY_LEVELS)
+    except FusionError as exc:
+        raise CompactMapError(str(exc)) from None
+    planes = np.moveaxis(quanta, -1, 0).ravel()
+    if planes.size % 2:
+        planes = np.append(planes, np.uint8(0))
+    return _compress((planes[0::2] | (planes[1::2] << 4)).tobytes(), compression)
+
+
+def decode_probabilities(
+    data: bytes, compression: str, height: int, width: int, classes: int
+) -> npt.NDArray[np.uint8]:
+    """The H×W×C quanta (0..:data:`PROBABILITY_LEVELS`) of :func:`encode_probabilities`."""
+    if compression not in COMPRESSIONS:
+        raise CompactMapError(f'unknown compression {compression!r}')
+    quanta = height * width * classes
+    raw = _decompress(data, compression, 'class_probabilities', 1, -(-quanta // 2))
+    packed = np.frombuffer(raw, np.uint8)
+    planes = np.stack([packed & 15, packed >> 4], axis=-1).ravel()[:quanta]
+    if planes.size and int(planes.max()) > PROBABILITY_LEVELS:
+        raise CompactMapError(f'a class probability quantum is {int(planes.max())}, above 15')
+    return np.ascontiguousarray(np.moveaxis(planes.reshape(classes, height, width), 0, -1))
 
 
 def compact_cost(

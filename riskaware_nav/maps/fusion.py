@@ -2,8 +2,8 @@
 
 The area is an axis-aligned map (:class:`riskaware_nav.maps.grid.MapGeometry`); its memory is fixed
 when it is made (:attr:`FusedMap.nbytes`). Every frame, resampled into the area by
-:func:`riskaware_nav.maps.projection.project_layers` (layers: labels, L, V̂, and for
-``log_probability`` each cell's source pixel), updates the cells it sees under one of the
+:func:`riskaware_nav.maps.projection.project_layers` (layers: labels, L, V̂; for
+``log_probability`` each cell's source pixel alone), updates the cells it sees under one of the
 :data:`FUSION_RULES` (the per-cell update is compiled: ``_fusion.c``):
 
 - ``latest``: the newest frame that saw a cell wins (the baseline).
@@ -71,9 +71,10 @@ FUSION_RULES = ('latest', 'min_uncertainty', 'bayesian', 'log_probability')
 STATEFUL = {'bayesian': 4, 'log_probability': 0}
 """The rules that keep a per-cell state: floats it holds beyond one per class."""
 PROBABILITY_LEVELS = 255
-"""A class probability p travels as round(255 p), uint8: within 1/510 of p."""
+"""A class probability p travels as round(n p), n = 255 (uint8, RiskCostMap) or 15 (4 bits,
+CompactRiskCostMap): within 1/(2n) of p."""
 SMALLEST_QUANTUM = 0.25
-"""Quanta a probability quantised to 0 counts as (p < 1/510: taken as 1/1020)."""
+"""Quanta a probability quantised to 0 counts as (p < 1/(2n): taken as 1/(4n))."""
 
 
 def _state_floats(rule: str, num_classes: int) -> int:
@@ -89,18 +90,20 @@ def bytes_per_cell(rule: str, num_classes: int) -> int:
     return 9 + 4 * _state_floats(rule, num_classes)
 
 
-def quantise_probabilities(probabilities: NDArray[np.floating]) -> NDArray[np.uint8]:
-    """Per-class probabilities (… × classes, each in [0, 1]) as uint8 quanta round(255 p).
+def quantise_probabilities(
+    probabilities: NDArray[np.floating], levels: int = PROBABILITY_LEVELS
+) -> NDArray[np.uint8]:
+    """Per-class probabilities (… × classes, each in [0, 1]) as uint8 quanta round(levels p).
 
-    Each quantum is within 1/510 of its probability. FusionError for NaN or values outside
-    [0, 1] (by more than float rounding).
+    Each quantum is within 1/(2 levels) of its probability. FusionError for NaN or values
+    outside [0, 1] (by more than float rounding).
     """
     p = np.asarray(probabilities, np.float32)
     if not (np.isfinite(p).all() and (p >= -1e-6).all() and (p <= 1 + 1e-6).all()):
         bad = p[~(np.isfinite(p) & (p >= -1e-6) & (p <= 1 + 1e-6))]
         msg = f'{bad.size} class probabilities are NaN or outside [0, 1] (e.g. {bad[0]})'
         raise FusionError(msg)
-    return np.rint(np.clip(p, 0, 1) * PROBABILITY_LEVELS).astype(np.uint8)
+    return np.rint(np.clip(p, 0, 1) * levels).astype(np.uint8)
 
 
 def source_pixels(height: int, width: int) -> NDArray[np.float32]:
@@ -128,7 +131,6 @@ def _load_core() -> ctypes.CDLL:
         ctypes.c_void_p,  # frame: float32 label, cost, uncertainty, seen (> 0) per cell
         ctypes.c_int64,  # frame row stride (floats)
         ctypes.c_int64,  # frame pixel stride (floats)
-        ctypes.c_int64,  # the layer that says seen: the last
         ctypes.c_void_p,  # class_costs
         *(ctypes.c_void_p,) * 3,  # map: labels, cost, uncertainty (window's first cell)
         ctypes.c_void_p,  # the per-cell state (bayesian, log_probability; or NULL)
@@ -245,8 +247,7 @@ class FusedMap:
         self.frames = 0
         # Per cell, together (one cache line for 12 classes); empty for the stateless rules.
         self._state = np.zeros((*shape, _state_floats(rule, num_classes)), np.float32)
-        quanta = np.maximum(np.arange(PROBABILITY_LEVELS + 1), SMALLEST_QUANTUM)
-        self._likelihood = ((quanta / PROBABILITY_LEVELS) ** view_weight).astype(np.float32)
+        self.view_weight = view_weight
 
     @property
     def nbytes(self) -> int:
@@ -263,26 +264,26 @@ class FusedMap:
         """Fraction of the area's cells seen."""
         return float(np.count_nonzero(self.known())) / self.labels.size
 
-    def fuse(self, projection: Projection, probabilities: NDArray[np.uint8] | None = None) -> int:
+    def fuse(
+        self,
+        projection: Projection,
+        probabilities: NDArray[np.uint8] | None = None,
+        levels: int = PROBABILITY_LEVELS,
+    ) -> int:
         """Fuse one projected frame; return the number of cells it set.
 
-        The projection's layers: labels, L, V̂, and the source pixel (:func:`source_pixels`)
-        of each cell, which ``log_probability`` needs and the other rules ignore; its
-        quantised class probabilities (:func:`quantise_probabilities`, H×W×classes) are
-        ``probabilities``. A frame that sets no cell (none seen, or no finite layers) leaves
-        the map as it was.
+        The projection's layers: labels, L, V̂; for ``log_probability`` only the source pixel
+        of each cell (:func:`source_pixels`), whose class probabilities, quantised to
+        ``levels`` (:func:`quantise_probabilities`, H×W×classes), are ``probabilities``.
+        A frame that sets no cell (none seen, or no finite layers) leaves the map as it was.
         """
         stack = projection.stack
         r0, c0, rows, cols = projection.window
-        wanted = (5,) if self.rule == 'log_probability' else (4, 5)
-        if (
-            stack.dtype != np.float32
-            or stack.shape[:2] != (rows, cols)
-            or (stack.ndim != 3 or stack.shape[2] not in wanted)
-        ):
-            names = 'labels, L, V̂, source pixel, seen' if wanted == (5,) else 'labels, L, V̂, seen'
+        layers = 2 if self.rule == 'log_probability' else 4
+        if stack.dtype != np.float32 or stack.shape != (rows, cols, layers):
+            names = 'source pixel, seen' if layers == 2 else 'labels, L, V̂, seen'
             msg = (
-                f'a frame needs a {rows}×{cols}×{wanted[0]} float32 stack ({names}), '
+                f'a frame needs a {rows}×{cols}×{layers} float32 stack ({names}), '
                 f'got {stack.shape} {stack.dtype}'
             )
             raise FusionError(msg)
@@ -293,6 +294,12 @@ class FusedMap:
             msg = f'window {projection.window} does not lie inside the {self.area} map'
             raise FusionError(msg)
         quanta = self._check_probabilities(probabilities)
+        if not 1 <= levels <= PROBABILITY_LEVELS:
+            msg = f'probability levels must be in 1..{PROBABILITY_LEVELS}, got {levels}'
+            raise FusionError(msg)
+        # Quanta above ``levels`` count as certain (p = 1).
+        steps = np.clip(np.arange(PROBABILITY_LEVELS + 1), SMALLEST_QUANTUM, levels)
+        likelihood = ((steps / levels) ** self.view_weight).astype(np.float32)
         table = np.ascontiguousarray(self.class_costs, np.float32)
         finite = table[np.isfinite(table)]
         spread = np.where(np.isfinite(table), table, finite.max() if finite.size else 0)
@@ -307,7 +314,6 @@ class FusedMap:
             stack.ctypes.data,
             stack.strides[0] // stack.itemsize,
             stack.strides[1] // stack.itemsize,
-            stack.shape[2] - 1,
             table.ctypes.data,
             self.labels.ctypes.data + first,
             self.class_cost.ctypes.data + 4 * first,
@@ -316,7 +322,7 @@ class FusedMap:
             width,
             quanta.ctypes.data,
             quanta.shape[0],
-            self._likelihood.ctypes.data,
+            likelihood.ctypes.data,
             spread.astype(np.float32).ctypes.data,
         )
         self.frames += updated > 0

@@ -28,7 +28,8 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.stores import ros2_jazzy
 from std_msgs.msg import Header
 
-from riskaware_nav.maps.compact import CompactLayers, encode_layers
+from riskaware_nav.maps.compact import CompactLayers, encode_layers, encode_probabilities
+from riskaware_nav.maps.fusion import quantise_probabilities
 from riskaware_nav.maps.grid import image_to_grid, path_poses
 
 if TYPE_CHECKING:
@@ -182,11 +183,13 @@ def risk_costmap_cdr(
     class_names: Sequence[str],
     class_costs: npt.NDArray[np.float32],
     inference_ms: float,
+    class_probabilities: npt.NDArray[np.floating] | None = None,
 ) -> bytes:
     """A serialized riskaware_nav/RiskCostMap from image-shaped arrays.
 
     The layers are flipped into grid order (riskaware_nav.maps.grid); ``class_costs`` are per
-    class (+inf = not traversable).
+    class (+inf = not traversable); ``class_probabilities`` (H×W×C, quantised to uint8) are
+    sent where given.
     """
     layers = {
         name: np.ascontiguousarray(image_to_grid(layer.astype(dtype, copy=False)))
@@ -197,6 +200,11 @@ def risk_costmap_cdr(
             ('labels', labels, np.uint8),
         )
     }
+    layers['class_probabilities'] = (
+        np.zeros(0, np.uint8)
+        if class_probabilities is None
+        else image_to_grid(quantise_probabilities(class_probabilities))
+    )
     head = _costmap_fields(
         header,
         geometry,
@@ -225,11 +233,13 @@ def compact_risk_costmap_cdr(
     class_costs: npt.NDArray[np.float32],
     compression: str,
     inference_ms: float,
+    class_probabilities: npt.NDArray[np.floating] | None = None,
 ) -> bytes:
     """A serialized riskaware_nav/CompactRiskCostMap from image-shaped labels and V̂.
 
     The layers are encoded by :func:`riskaware_nav.maps.compact.encode_layers` in grid order;
-    ``class_costs`` are per class (+inf = not traversable).
+    ``class_costs`` are per class (+inf = not traversable); ``class_probabilities`` (H×W×C)
+    by :func:`riskaware_nav.maps.compact.encode_probabilities`, where given.
     """
     layers = encode_layers(labels[::-1], uncertainty[::-1], compression)  # rows in grid order
     msg = TYPESTORE.types[COMPACT_RISK_COSTMAP](
@@ -248,6 +258,12 @@ def compact_risk_costmap_cdr(
         labels=np.frombuffer(layers.labels, np.uint8),
         uncertainty_step=layers.uncertainty_step,
         uncertainty=np.frombuffer(layers.uncertainty, np.uint8),
+        class_probabilities=np.frombuffer(
+            b''
+            if class_probabilities is None
+            else encode_probabilities(class_probabilities[::-1], compression),
+            np.uint8,
+        ),
     )
     return _serialize(msg, COMPACT_RISK_COSTMAP)
 
@@ -326,6 +342,7 @@ class RiskCostMapFields(NamedTuple):
     class_names: list[str]
     class_costs: npt.NDArray[np.float32]
     inference_ms: float
+    class_probabilities: npt.NDArray[np.uint8]
 
 
 def read_risk_costmap(data: bytes) -> RiskCostMapFields:
@@ -345,6 +362,7 @@ def read_risk_costmap(data: bytes) -> RiskCostMapFields:
         class_names=msg.class_names,
         class_costs=msg.class_costs,
         inference_ms=msg.inference_ms,
+        class_probabilities=msg.class_probabilities,
     )
 
 
@@ -387,6 +405,8 @@ class CompactRiskCostMapFields(NamedTuple):
     class_costs: npt.NDArray[np.float32]
     layers: CompactLayers
     inference_ms: float
+    class_probabilities: bytes
+    """Still encoded (:func:`riskaware_nav.maps.compact.decode_probabilities`); b'': not sent."""
 
 
 def read_compact_risk_costmap(data: bytes) -> CompactRiskCostMapFields:
@@ -405,4 +425,5 @@ def read_compact_risk_costmap(data: bytes) -> CompactRiskCostMapFields:
             msg.labels.tobytes(), msg.uncertainty.tobytes(), msg.uncertainty_step, msg.compression
         ),
         inference_ms=msg.inference_ms,
+        class_probabilities=msg.class_probabilities.tobytes(),
     )

@@ -20,7 +20,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo
 from std_msgs.msg import Header
 
-from riskaware_nav.maps.fusion import FusedMap, FusionError, check_frame
+from riskaware_nav.maps.fusion import FusedMap, FusionError, check_frame, source_pixels
 from riskaware_nav.maps.grid import MapGeometry, cost_to_occupancy
 from riskaware_nav.maps.poses import (
     NoPoseError,
@@ -74,6 +74,8 @@ class Waiting(NamedTuple):
     msg: Any
     layers: list[npt.NDArray[Any]]
     arrived: float
+    probabilities: npt.NDArray[np.uint8] | None = None
+    """H×W×classes quanta, for log_probability fusion."""
 
 
 class MappingNode(Node):
@@ -250,6 +252,13 @@ class MappingNode(Node):
         except FusionError as exc:
             self._skip('bad_values', f'frame at {stamp / 1e9:.3f} s: {exc}')
             return
+        probabilities = None
+        if self._value('fusion') == 'log_probability':
+            try:
+                probabilities = self._class_probabilities(msg, layers[0].shape)
+            except ValueError as exc:
+                self._skip('bad_values', f'frame at {stamp / 1e9:.3f} s: {exc}')
+                return
         self._newest_frame = max(stamp, self._newest_frame or stamp)
         if self._camera is None:
             reason = self._camera_error or 'no CameraInfo on uav/camera/camera_info yet'
@@ -258,7 +267,23 @@ class MappingNode(Node):
                 f'frame at {stamp / 1e9:.3f} s: {reason}',
             )
             return
-        self._place(Waiting(msg, layers, time.monotonic()))
+        self._place(Waiting(msg, layers, time.monotonic(), probabilities))
+
+    @staticmethod
+    def _class_probabilities(msg: Any, shape: tuple[int, ...]) -> npt.NDArray[np.uint8]:
+        """A frame's class probabilities, image-shaped H×W×classes; ValueError if it has none."""
+        classes = len(msg.class_costs)
+        quanta = np.asarray(msg.class_probabilities, np.uint8)
+        if quanta.size != shape[0] * shape[1] * classes:
+            text = (
+                f'{quanta.size} class_probabilities, log_probability fusion needs one per cell '
+                f'and class ({shape[0]} × {shape[1]} × {classes}; a segmentation_node sends them)'
+            )
+            raise ValueError(text)
+        if shape[0] * shape[1] >= 1 << 24:  # source_pixels' float32 index
+            text = f'a {shape[0]} × {shape[1]} frame is too large for log_probability (< 2^24)'
+            raise ValueError(text)
+        return np.ascontiguousarray(quanta.reshape(shape[0], shape[1], classes)[::-1])
 
     def _place(self, frame: Waiting) -> None:
         """Match the frame to its pose, project and fuse it; or let it wait, or skip it."""
@@ -294,7 +319,7 @@ class MappingNode(Node):
                 self._camera.scaled(height, width),
                 pose,
                 self._area,
-                layers,
+                layers if frame.probabilities is None else [source_pixels(height, width)],
                 max_range=self._value('max_range'),
             )
         except OutsideAreaError as exc:
@@ -306,13 +331,18 @@ class MappingNode(Node):
         class_costs = np.asarray(msg.class_costs, np.float32)
         try:
             if self._fused is None:
-                self._fused = FusedMap(self._area, self._value('fusion'), class_costs)
+                self._fused = FusedMap(
+                    self._area,
+                    self._value('fusion'),
+                    class_costs,
+                    view_weight=self._value('view_weight'),
+                )
             elif len(class_costs) != len(self._fused.class_costs):
                 raise FusionError(
                     f'{len(class_costs)} class costs, the map has {len(self._fused.class_costs)}'
                 )
             self._fused.class_costs = class_costs
-            fused_cells = self._fused.fuse(projection)
+            fused_cells = self._fused.fuse(projection, frame.probabilities)
         except FusionError as exc:
             self._skip('malformed', f'{at}: {exc}')
             return

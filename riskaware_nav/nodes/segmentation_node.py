@@ -277,6 +277,7 @@ class SegmentationNode(Node):
             'class_names': AEROSCAPES_CLASSES,
             'class_costs': layer_costs,
             'inference_ms': seg.inference_ms,
+            'class_probabilities': seg.class_probabilities,  # for log_probability fusion
         }
         # Serialized on the publisher threads; the arrays are this frame's own, never reused.
         self._map_threads['compact'].put(

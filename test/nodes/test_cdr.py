@@ -15,7 +15,7 @@ from riskaware_nav.msg import CompactRiskCostMap, RiskCostMap
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
-from riskaware_nav.maps.compact import decode_layers
+from riskaware_nav.maps.compact import decode_layers, decode_probabilities
 from riskaware_nav.maps.grid import MapGeometry, grid_to_image
 from riskaware_nav.nodes.cdr import (
     TYPESTORE,
@@ -120,6 +120,7 @@ def _risk_costmap(frame_id, method, shape, names):
         'labels': rng.integers(0, 12, size=shape).astype(np.uint8),
     }
     class_costs = DEFAULT_CLASS_COSTS[: len(names)]
+    layers['class_probabilities'] = rng.random((*shape, len(names)), dtype=np.float32)
     header = _header(frame_id)
     data = risk_costmap_cdr(
         header,
@@ -144,9 +145,12 @@ def test_risk_costmap_cdr_reads_back_as_its_fields(frame_id, method, shape, name
     assert msg.info == map_info(geometry, header.stamp)
     assert (msg.method, msg.uncertainty_measure, msg.num_samples) == (method, 'cost_std', 5)
     assert (msg.risk_weight, msg.inference_ms) == (8.0, 12.5)
+    probabilities = layers.pop('class_probabilities')
     for name, layer in layers.items():
         cells = np.asarray(getattr(msg, name), dtype=layer.dtype)
         np.testing.assert_array_equal(grid_to_image(cells, *shape), layer)
+    quanta = np.asarray(msg.class_probabilities, np.uint8).reshape(*shape, len(names))[::-1]
+    assert np.abs(quanta / 255.0 - probabilities).max(initial=0.0) <= 1 / 510 + 1e-6
     assert msg.class_names == list(names)
     np.testing.assert_array_equal(np.asarray(msg.class_costs, np.float32), class_costs)
     assert_encoding(msg, 'riskaware_nav/msg/RiskCostMap', data)
@@ -233,6 +237,7 @@ def test_compact_risk_costmap_cdr_reads_back_with_rclpy_and_decodes(frame_id, co
         class_costs=class_costs,
         compression=compression,
         inference_ms=12.5,
+        class_probabilities=(probabilities := rng.dirichlet(np.ones(12), shape)),
     )
     msg = deserialize_message(data, CompactRiskCostMap)
     assert_encoding(msg, 'riskaware_nav/msg/CompactRiskCostMap', data)
@@ -250,3 +255,6 @@ def test_compact_risk_costmap_cdr_reads_back_with_rclpy_and_decodes(frame_id, co
     assert np.abs(decoded - uncertainty).max() <= step / 2 * (1 + 1e-4)
     np.testing.assert_array_equal(fields.class_costs, class_costs)
     assert fields.inference_ms == 12.5
+    assert fields.class_probabilities == bytes(msg.class_probabilities)
+    quanta = decode_probabilities(fields.class_probabilities, compression, *shape, 12)[::-1]
+    assert np.abs(quanta / 15.0 - probabilities).max() <= 1 / 30 + 1e-6

@@ -59,12 +59,16 @@ def camera_info(height: int, width: int, focal: float) -> CameraInfo:
 
 
 def frame_cdr(
-    sec: float, risk_weight: float = 8.0, class_costs: list[float] | None = None
+    sec: float,
+    risk_weight: float = 8.0,
+    class_costs: list[float] | None = None,
+    probabilities: np.ndarray | None = None,
 ) -> bytes:
     """A 60 × 80 per-frame map: road (label 10) with some vegetation, V̂ = 1.
 
-    ``risk_weight`` and ``class_costs`` (default: the default class costs) go into the message
-    as they are; its layers are those of the default class costs and λ = 8.
+    ``risk_weight``, ``class_costs`` (default: the default class costs) and the 60 × 80 × 12
+    ``probabilities`` (default: none) go into the message as they are; its layers are those of
+    the default class costs and λ = 8.
     """
     labels = np.full((60, 80), 10, np.uint8)
     labels[:, :20] = 9
@@ -84,6 +88,7 @@ def frame_cdr(
         class_names=AEROSCAPES_CLASSES,
         class_costs=costs if class_costs is None else np.asarray(class_costs, np.float32),
         inference_ms=1.0,
+        class_probabilities=probabilities,
     )
 
 
@@ -264,7 +269,10 @@ def test_bad_parameters_are_refused_at_start_up_as_at_run_time_and_the_node_goes
     )
     start_up = {
         'resolution:=0': 'resolution must be a finite number in [0.001, 1000] m',
-        'fusion:=magic': "fusion must be one of latest, min_uncertainty, bayesian, got 'magic'",
+        'fusion:=magic': (
+            "fusion must be one of latest, min_uncertainty, bayesian, log_probability, got 'magic'"
+        ),
+        'view_weight:=0.0': 'view_weight must be a finite number in [0.001, 1], got 0.0',
         'area_size:=[1e9, 1e9]': 'area_size must be 2 values, each a finite number in [0.001',
         'area_size:=[10000.0, 10000.0]': (
             f'is 50000 × 50000 cells, must be 1..{MAX_FUSED_CELLS} cells (73 bytes a cell'
@@ -572,3 +580,47 @@ def test_a_skipped_frame_turns_diagnostics_warn_for_the_window_then_a_fused_one_
     ok = level_after(seen, DiagnosticStatus.OK)
     assert ok is not None and ok['skipped_bad_values'] == '1' and ok['recent_skipped'] == '0'
     probe.spin_until(lambda: count_of(diagnostics, 'fused') == 1, 20, 'the frame fused', node)
+
+
+def test_log_probability_fusion_grows_sure_over_agreeing_frames_and_skips_a_frame_without_them(
+    probe: Probe, processes: Processes, tmp_path: Path
+) -> None:
+    params = mapping_params(tmp_path, fusion='log_probability', view_weight=0.5)
+    node = processes.ros2_run('mapping_node', '--ros-args', '--params-file', str(params))
+    fused = probe.collect(RiskCostMap, '/fused/risk_costmap/full', MAP_QOS)
+    frames, poses, diagnostics = camera_inputs(probe, node)
+    probabilities = np.zeros((60, 80, 12), np.float32)
+    probabilities[..., 10], probabilities[..., 9] = 0.7, 0.3  # road, some say vegetation
+    spreads = []
+    for sec in (1, 2, 3):
+        pose = pose_msg(sec, (20.0, 20.0, 30.0), NORTH_UP)
+        publish_counted(probe, node, diagnostics, poses, pose, 'poses')
+        frames.publish(frame_cdr(sec, probabilities=probabilities))
+        fused_when(probe, node, diagnostics, sec)
+        probe.spin_until(
+            lambda sec=sec: bool(fused) and fused[-1].header.stamp.sec == sec,
+            10,
+            f'the fused map of {sec} frames',
+            node,
+        )
+        labels = grid_to_image(np.asarray(fused[-1].labels), 80, 80)
+        assert (labels[10:70, 10:70] == 10).all()  # the probabilities' class, not the labels'
+        spreads.append(float(grid_to_image(np.asarray(fused[-1].uncertainty), 80, 80)[40, 40]))
+    # V̂ = std of the class cost (road 1, vegetation 5) under the posterior: (0.7, 0.3)^(τ n).
+    q = np.array([178.0, 77.0])  # the quantised 0.7 and 0.3
+    for n, spread in enumerate(spreads, 1):
+        p = q ** (0.5 * n) / (q ** (0.5 * n)).sum()
+        assert spread == pytest.approx(4.0 * math.sqrt(p[0] * p[1]), rel=1e-4)
+    assert spreads[0] > spreads[1] > spreads[2]
+
+    publish_counted(
+        probe, node, diagnostics, poses, pose_msg(4, (20.0, 20.0, 30.0), NORTH_UP), 'poses'
+    )
+    publish_handled(probe, node, diagnostics, frames, frame_cdr(4))  # without probabilities
+    counts = diagnostics_of(diagnostics)
+    assert counts['skipped_bad_values'] == '1' and counts['fused'] == '3'
+    assert (
+        '0 class_probabilities, log_probability fusion needs one per cell'
+        in (counts['last_skip_reason'])
+    )
+    assert node.alive()
