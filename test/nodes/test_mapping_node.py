@@ -20,6 +20,7 @@ from std_msgs.msg import Header
 from test_hardening import refusal_at_start_up, set_parameters
 
 from riskaware_nav.io.bags import Frame, read_frames
+from riskaware_nav.maps.fusion import quantise_probabilities
 from riskaware_nav.maps.grid import MapGeometry, grid_to_image
 from riskaware_nav.maps.projection import look_rotation, quaternion_of
 from riskaware_nav.nodes.cdr import read_risk_costmap, risk_costmap_cdr
@@ -606,11 +607,14 @@ def test_log_probability_fusion_grows_sure_over_agreeing_frames_and_skips_a_fram
         labels = grid_to_image(np.asarray(fused[-1].labels), 80, 80)
         assert (labels[10:70, 10:70] == 10).all()  # the probabilities' class, not the labels'
         spreads.append(float(grid_to_image(np.asarray(fused[-1].uncertainty), 80, 80)[40, 40]))
-    # V̂ = std of the class cost (road 1, vegetation 5) under the posterior: (0.7, 0.3)^(τ n).
-    q = np.array([178.0, 77.0])  # the quantised 0.7 and 0.3
+    # V̂ = std of the class cost under the posterior ∝ q^(τ n): q the quanta of 0.7 and 0.3,
+    # the other classes' 0 counting as a quarter quantum.
+    q = np.maximum(quantise_probabilities(probabilities[0, 0]), 0.25)
+    costs = DEFAULT_CLASS_COSTS.astype(np.float64)
     for n, spread in enumerate(spreads, 1):
         p = q ** (0.5 * n) / (q ** (0.5 * n)).sum()
-        assert spread == pytest.approx(4.0 * math.sqrt(p[0] * p[1]), rel=1e-4)
+        expected = math.sqrt(p @ (costs - p @ costs) ** 2)
+        assert spread == pytest.approx(expected, rel=1e-4)
     assert spreads[0] > spreads[1] > spreads[2]
 
     publish_counted(
