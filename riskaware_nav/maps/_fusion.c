@@ -26,42 +26,47 @@
 #define LOG_PROBABILITY 3
 #define FLOOR 1e-12f /* least posterior of a class: ln 1e-12 = -27.6 nats below certainty */
 #define AHEAD 16     /* cells of the state fetched ahead of their update */
+#define MAX_CLASSES 254
 #if defined(__GNUC__)
 #define PREFETCH(address) __builtin_prefetch((address), 1)
 #else
 #define PREFETCH(address) ((void)0)
 #endif
 
-/* One frame cell into the posterior p of a map cell; sets its label, L and V̂. */
-static void update_posterior(float *p, int known, const uint8_t *quanta, int32_t classes,
-                             const float *likelihood, const float *class_costs,
-                             const float *spread_costs, uint8_t *label, float *cost,
+/* One frame cell into the posterior p of a map cell; sets its label, L and V̂. In float: the
+ * posterior is normalised and V̂ centred (two passes over the classes), nothing cancels. */
+static void update_posterior(float *restrict p, int known, const uint8_t *restrict quanta,
+                             int32_t classes, const float *restrict likelihood,
+                             const float *restrict class_costs,
+                             const float *restrict spread_costs, uint8_t *label, float *cost,
                              float *uncertainty) {
+  float gained[MAX_CLASSES];
+  for (int32_t k = 0; k < classes; ++k) gained[k] = likelihood[quanta[k]];
   float total = 0.0f;
-  for (int32_t k = 0; k < classes; ++k) {
-    const float q = likelihood[quanta[k]];
-    p[k] = known ? p[k] * q : q;
-    total += p[k];
+  if (known) {
+    for (int32_t k = 0; k < classes; ++k) total += (p[k] *= gained[k]);
+  } else {
+    for (int32_t k = 0; k < classes; ++k) total += (p[k] = gained[k]);
   }
   const float inverse = 1.0f / total;
-  int32_t best = 0;
-  double sum = 0.0, mean = 0.0;
+  float sum = 0.0f, mean = 0.0f;
   for (int32_t k = 0; k < classes; ++k) {
     const float value = p[k] * inverse;
     p[k] = value > FLOOR ? value : FLOOR;
-    if (p[k] > p[best]) best = k;
     sum += p[k];
-    mean += (double)p[k] * spread_costs[k];
+    mean += p[k] * spread_costs[k];
   }
   mean /= sum;
-  double spread = 0.0;
+  float spread = 0.0f;
+  int32_t best = 0;
   for (int32_t k = 0; k < classes; ++k) {
-    const double d = spread_costs[k] - mean;
-    spread += (double)p[k] * d * d;
+    const float d = spread_costs[k] - mean;
+    spread += p[k] * d * d;
   }
+  for (int32_t k = 1; k < classes; ++k) best = p[k] > p[best] ? k : best;
   *label = (uint8_t)best;
   *cost = class_costs[best];
-  *uncertainty = (float)sqrt(spread / sum);
+  *uncertainty = sqrtf(spread / sum);
 }
 
 int64_t ra_fuse(int32_t rule, int32_t rows, int32_t cols, int64_t stride, int32_t classes,
