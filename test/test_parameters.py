@@ -214,7 +214,8 @@ def test_evaluator_refusals_name_the_parameter_and_range(
         (
             'fusion',
             'magic',
-            "fusion must be one of latest, min_uncertainty, bayesian, log_probability, got 'magic'",
+            'fusion must be one of latest, min_uncertainty, bayesian, log_probability, '
+            "got 'magic'",
         ),
         ('view_weight', 0.0, r'view_weight must be a finite number in \[0.001, 1\], got 0.0'),
         ('pose_source', 'tf', 'pose_source must be one of pose, odometry'),

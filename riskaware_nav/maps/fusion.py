@@ -21,7 +21,9 @@ when it is made (:attr:`FusedMap.nbytes`). Every frame, resampled into the area 
 - ``log_probability``: Bayes' rule on each cell's class posterior, from the per-class
   probabilities of every frame's pixels (:func:`quantise_probabilities`): the cell's
   log-posterior gains τ·log pₖ per class for every view, normalised like log-sum-exp (kept as
-  the normalised posterior itself, float32; statistics in float64). τ = ``view_weight`` in
+  the normalised posterior itself, float32, whose statistics are computed centred: checked
+  against a float64 log-domain reference over 10⁴ updates; a quantum 0 counts as a quarter
+  quantum, p = 1/1020 for uint8, 1/60 for 4 bits). τ = ``view_weight`` in
   (0, 1] tempers the views: frames of one network over one cell are correlated, and τ = 1
   would count each as independent evidence. A class never falls below a posterior of 1e-12
   (−27.6 nats), so the map can still change its mind. The fused class is the posterior's

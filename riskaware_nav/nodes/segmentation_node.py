@@ -277,7 +277,6 @@ class SegmentationNode(Node):
             'class_names': AEROSCAPES_CLASSES,
             'class_costs': layer_costs,
             'inference_ms': seg.inference_ms,
-            'class_probabilities': seg.class_probabilities,  # for log_probability fusion
         }
         # Serialized on the publisher threads; the arrays are this frame's own, never reused.
         self._map_threads['compact'].put(
@@ -302,7 +301,14 @@ class SegmentationNode(Node):
             lambda: self._send(
                 'full',
                 self._full_pub,
-                risk_costmap_cdr(header, geometry, class_cost=seg.class_cost, cost=cost, **about),
+                risk_costmap_cdr(
+                    header,
+                    geometry,
+                    class_cost=seg.class_cost,
+                    cost=cost,
+                    class_probabilities=seg.class_probabilities,  # for log_probability fusion
+                    **about,
+                ),
             )
         )
         self._map_threads['debug'].put(
