@@ -60,8 +60,9 @@ mapping_node:
     fusion: bayesian             # latest | min_uncertainty (lowest V wins) | bayesian |
                                  # log_probability (class posterior from the frames' class
                                  # probabilities; README "Fusion") (start-up)
-    view_weight: 1.0             # log_probability's tempering tau of each view, 0.001..1 (start-up):
-                                 # < 1 for correlated views of one network (not yet tuned)
+    view_weight: 1.0             # log_probability: tempering tau of each view, 0.001..1
+                                 # (start-up); < 1 for correlated views of one network; it
+                                 # scales V, not the fused class (not yet tuned)
     area_origin: [0.0, 0.0]      # map-frame (x, y) of the area's lower-left corner, m, |x|, |y| <= 1e7 (start-up)
     area_size: [100.0, 100.0]    # [width, height] of the area, each 0.001..1e5 m (start-up)
     resolution: 0.2              # metres per fused cell, 0.001..1000 (start-up); area_size /
