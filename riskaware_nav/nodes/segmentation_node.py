@@ -327,7 +327,14 @@ class SegmentationNode(ManagedNode):
             lambda: self._send(
                 'full',
                 self._full_pub,
-                risk_costmap_cdr(header, geometry, class_cost=seg.class_cost, cost=cost, **about),
+                risk_costmap_cdr(
+                    header,
+                    geometry,
+                    class_cost=seg.class_cost,
+                    cost=cost,
+                    class_probabilities=seg.class_probabilities,  # for log_probability fusion
+                    **about,
+                ),
             )
         )
         self._map_threads['debug'].put(
