@@ -38,6 +38,8 @@ segmentation_node:
     max_image_pixels: 16777216   # bigger frames (w x h, from the PNG/JPEG header) are skipped
     max_inference_time: 5.0      # s; a longer inference: /diagnostics WARN (done), ERROR (running)
     compact_compression: zlib    # zlib | none: the layers of /risk_costmap/compact (run-time)
+    class_probabilities: false   # true: /risk_costmap/full carries the mean softmax (uint8 per
+                                 # class), which mapping_node's log_probability fusion needs
     diagnostics_window: 10.0     # s, 2..86400: a bad input or error keeps /diagnostics WARN this
                                  # long (the counts in it stay cumulative)
     autostart: true              # configure and activate at start-up; false: stay unconfigured

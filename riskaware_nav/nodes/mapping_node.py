@@ -295,7 +295,8 @@ class MappingNode(ManagedNode):
         if quanta.size != shape[0] * shape[1] * classes:
             text = (
                 f'{quanta.size} class_probabilities, log_probability fusion needs one per cell '
-                f'and class ({shape[0]} × {shape[1]} × {classes}; a segmentation_node sends them)'
+                f'and class ({shape[0]} × {shape[1]} × {classes}; segmentation_node sends them '
+                'with class_probabilities:=true)'
             )
             raise ValueError(text)
         if shape[0] * shape[1] >= 1 << 24:  # source_pixels' float32 index

@@ -332,7 +332,9 @@ class SegmentationNode(ManagedNode):
                     geometry,
                     class_cost=seg.class_cost,
                     cost=cost,
-                    class_probabilities=seg.class_probabilities,  # for log_probability fusion
+                    class_probabilities=(  # for mapping_node's log_probability fusion
+                        seg.class_probabilities if p['class_probabilities'] else None
+                    ),
                     **about,
                 ),
             )

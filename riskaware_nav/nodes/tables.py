@@ -198,6 +198,13 @@ SEGMENTATION_PARAMETERS: tuple[Spec, ...] = (
         choices=COMPRESSIONS,
     ),
     Spec(
+        'class_probabilities',
+        'bool',
+        False,
+        "send the mean softmax in /risk_costmap/full (mapping_node's log_probability fusion "
+        'reads it; 2.2 to 4.3 MB a map at 360 × 480)',
+    ),
+    Spec(
         'link_pacing',
         'bool',
         False,
