@@ -5,8 +5,10 @@
 from __future__ import annotations
 
 import os
+import re
 import sys
 from collections.abc import Callable
+from pathlib import Path
 
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
@@ -39,6 +41,31 @@ def set_publication_mode() -> None:
     os.environ.setdefault('RMW_FASTRTPS_PUBLICATION_MODE', 'AUTO')
 
 
+def send_buffer_problem(
+    profile: str | None = None, wmem_max: Path = Path('/proc/sys/net/core/wmem_max')
+) -> str | None:
+    """Why the Fast DDS profile's UDP send buffer will be smaller than it asks, or None.
+
+    Linux caps a socket's send buffer at ``net.core.wmem_max`` (212992 bytes on a stock
+    Ubuntu); the large-data profile asks for 1 MiB so that a frame's maps leave in one go
+    across hosts (BENCHMARKS.md: 38 % of plans arrived at 10 Mbit/s with the 208 KiB default).
+    """
+    profile = os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE') if profile is None else profile
+    try:
+        text = Path(profile).read_text() if profile else ''
+        limit = int(wmem_max.read_text())
+    except (OSError, ValueError):
+        return None
+    asked = [int(size) for size in re.findall(r'<sendBufferSize>\s*(\d+)\s*<', text)]
+    if not asked or max(asked) <= limit:
+        return None
+    return (
+        f'net.core.wmem_max is {limit} bytes, below the {max(asked)} bytes of send buffer that '
+        f'{Path(profile).name} asks for: maps sent to another host lose frames '
+        f'(sysctl -w net.core.wmem_max={max(asked)})'
+    )
+
+
 def run_node(
     make_node: Callable[[], Node],
     args: list[str] | None = None,
@@ -61,6 +88,8 @@ def run_node(
         return 0
     keep_freed_memory()  # steady per-frame latency (riskaware_nav/nodes/allocator.py)
     set_publication_mode()
+    if (problem := send_buffer_problem()) is not None:
+        print(f'{make_node.__name__}: warning: {problem}', file=sys.stderr)
     rclpy.init(args=args)
     # The executor exists before the node: a signal while rclpy.spin() still built one would
     # leave a half-made executor whose __del__ prints a traceback (rclpy 7.1).
