@@ -50,9 +50,12 @@ def send_buffer_problem(
     Ubuntu); the large-data profile asks for 1 MiB so that a frame's maps leave in one go
     across hosts (BENCHMARKS.md: 38 % of plans arrived at 10 Mbit/s with the 208 KiB default).
     """
-    profile = os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE') if profile is None else profile
+    if profile is None:
+        profile = os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE', '')
+    if not profile:
+        return None
     try:
-        text = Path(profile).read_text() if profile else ''
+        text = Path(profile).read_text()
         limit = int(wmem_max.read_text())
     except (OSError, ValueError):
         return None
