@@ -96,6 +96,21 @@ def test_deterministic_is_the_weight_averaged_model_with_zero_uncertainty(
     assert np.all(result.uncertainty == 0)
 
 
+def test_class_probabilities_only_when_asked_for_at_the_output_size(segmenter, image):
+    assert segmenter.segment(image, method='dropout', num_samples=2).class_probabilities is None
+    result = segmenter.segment(
+        image, method='dropout', num_samples=2, output_size=(30, 40), class_probabilities=True
+    )
+    probabilities = result.class_probabilities
+    assert probabilities is not None and probabilities.shape == (30, 40, 12)
+    np.testing.assert_allclose(probabilities.sum(axis=2), 1.0, atol=1e-4)
+    at_input = segmenter.segment(
+        image, method='dropout', num_samples=2, output_size=INPUT, class_probabilities=True
+    )
+    assert at_input.class_probabilities is not None  # not resized: the labels are its argmax
+    assert np.array_equal(at_input.class_probabilities.argmax(axis=2), at_input.labels)
+
+
 def test_dropout_with_shared_prefix_equals_unshared_passes_with_the_same_masks(
     dropout_model, bootstrap_models, image
 ):

@@ -174,8 +174,10 @@ def evaluate_flight(
                 num_bootstraps=max(setting.num_bootstraps, 1),
                 class_costs=costs,
                 output_size=(height, width),
+                class_probabilities=True,
             )
             labels, class_cost, uncertainty = seg.labels, seg.class_cost, seg.uncertainty
+            assert seg.class_probabilities is not None  # asked for
             probabilities = seg.class_probabilities
         ok, n = _accuracy(labels, frame.labels)
         correct, counted = correct + ok, counted + n

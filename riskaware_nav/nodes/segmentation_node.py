@@ -278,6 +278,7 @@ class SegmentationNode(ManagedNode):
             class_costs=class_costs,
             output_size=(map_h, map_w),
             cvar_alpha=p['cvar_alpha'],
+            class_probabilities=p['class_probabilities'],
         )
         non_traversable = [AEROSCAPES_CLASSES.index(n) for n in p['non_traversable'] if n]
         cost = risk_aware_cost(
@@ -332,9 +333,7 @@ class SegmentationNode(ManagedNode):
                     geometry,
                     class_cost=seg.class_cost,
                     cost=cost,
-                    class_probabilities=(  # for mapping_node's log_probability fusion
-                        seg.class_probabilities if p['class_probabilities'] else None
-                    ),
+                    class_probabilities=seg.class_probabilities,  # log_probability fusion
                     **about,
                 ),
             )

@@ -84,8 +84,8 @@ class Segmentation(NamedTuple):
     """Wall time of the call."""
     confidence: npt.NDArray[np.float32]
     """max over c of Ô(p, c), the top mean softmax probability, H×W (for calibration)."""
-    class_probabilities: npt.NDArray[np.float32]
-    """Ô(p, c), the mean softmax output, H×W×C (resized bilinearly; for fusion)."""
+    class_probabilities: npt.NDArray[np.float32] | None
+    """Ô(p, c), the mean softmax output, H×W×C (resized bilinearly; for fusion), if asked for."""
 
 
 class Segmenter:
@@ -198,6 +198,7 @@ class Segmenter:
         output_size: tuple[int, int] | None = None,
         seed: int | None = None,
         cvar_alpha: float = 0.1,
+        class_probabilities: bool = False,
     ) -> Segmentation:
         """Segment ``image`` (H×W×3 uint8 RGB) and estimate the uncertainty of its cost.
 
@@ -214,6 +215,8 @@ class Segmenter:
             cvar_alpha: α of the ``cvar`` measure (see
                 :data:`~riskaware_nav.semantics.names.RISK_MEASURES`: with it and
                 ``expected_cost``, L is E_Ô[cost], resized bilinearly).
+            class_probabilities: also return the mean softmax at the output size (a copy and
+                a resize of C channels: only when a caller fuses it).
 
         Raises:
             SamplerError: an unknown method, T or K out of range, or a method whose models
@@ -248,12 +251,8 @@ class Segmenter:
             class_cost = _resize(class_cost, (height, width), cv2.INTER_LINEAR)
         uncertainty = _resize(spread, (height, width), cv2.INTER_LINEAR)
         confidence = _resize(estimate.mean_probs.max(axis=0), (height, width), cv2.INTER_LINEAR)
-        # A copy (ascontiguousarray of a moved axis): the mean may be the next call's running sum.
-        probabilities = np.ascontiguousarray(np.moveaxis(estimate.mean_probs, 0, -1))
         probabilities = (
-            np.asarray(cv2.resize(probabilities, (width, height), interpolation=cv2.INTER_LINEAR))
-            if probabilities.shape[:2] != (height, width)
-            else probabilities
+            _probabilities(estimate.mean_probs, (height, width)) if class_probabilities else None
         )
         return Segmentation(
             labels,
@@ -263,7 +262,7 @@ class Segmenter:
             count,
             (time.perf_counter() - started) * 1e3,
             confidence,
-            probabilities.reshape(height, width, -1),
+            probabilities,
         )
 
     def _check_request(self, method: str, num_samples: int, num_bootstraps: int) -> None:
@@ -386,6 +385,18 @@ def _risk_maps(
     if measure == 'expected_cost':
         return expected, np.zeros_like(expected)
     return expected, np.maximum(cvar_cost(mean_probs, costs, alpha) - expected, 0)
+
+
+def _probabilities(
+    mean_probs: npt.NDArray[np.float32], size: tuple[int, int]
+) -> npt.NDArray[np.float32]:
+    """The C×h×w mean softmax as H×W×C at ``size`` (bilinear)."""
+    # A copy (ascontiguousarray of a moved axis): the mean may be the next call's running sum.
+    probabilities = np.ascontiguousarray(np.moveaxis(mean_probs, 0, -1))
+    if probabilities.shape[:2] != size:
+        resized = cv2.resize(probabilities, (size[1], size[0]), interpolation=cv2.INTER_LINEAR)
+        probabilities = np.asarray(resized)
+    return probabilities.reshape(size[0], size[1], -1)
 
 
 def _resize(array: np.ndarray, size: tuple[int, int], interpolation: int) -> np.ndarray:
