@@ -7,10 +7,10 @@ from pathlib import Path
 
 import yaml
 
+from riskaware_nav.nodes.mapping_table import MAPPING_PARAMETERS
 from riskaware_nav.nodes.parameter_spec import Spec, check
 from riskaware_nav.nodes.tables import (
     EVALUATOR_PARAMETERS,
-    MAPPING_PARAMETERS,
     PLANNER_PARAMETERS,
     SEGMENTATION_PARAMETERS,
 )

@@ -16,16 +16,14 @@ from riskaware_nav.evaluation import (
     Setting,
     settings,
 )
+from riskaware_nav.nodes.mapping_table import MAPPING_PARAMETERS, MAX_FUSED_CELLS, area_problem
 from riskaware_nav.nodes.parameter_spec import Spec, check, constraint
 from riskaware_nav.nodes.tables import (
     EVALUATOR_PARAMETERS,
-    MAPPING_PARAMETERS,
-    MAX_FUSED_CELLS,
     MAX_NUM_BOOTSTRAPS,
     MAX_NUM_SAMPLES,
     PLANNER_PARAMETERS,
     SEGMENTATION_PARAMETERS,
-    area_problem,
 )
 
 SEGMENTATION = {spec.name: spec for spec in SEGMENTATION_PARAMETERS}

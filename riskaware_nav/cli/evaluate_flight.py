@@ -9,7 +9,8 @@ from riskaware_nav.cli import add_option
 from riskaware_nav.cli.evaluate import SEGMENTATION, add_model_arguments
 from riskaware_nav.evaluation import METHODS, Setting
 from riskaware_nav.maps.fusion import FUSION_RULES
-from riskaware_nav.nodes.tables import EVALUATOR_PARAMETERS, MAPPING_PARAMETERS
+from riskaware_nav.nodes.mapping_table import MAPPING_PARAMETERS
+from riskaware_nav.nodes.tables import EVALUATOR_PARAMETERS
 from riskaware_nav.perception.loading import load_segmenter
 
 EVALUATOR = {spec.name: spec for spec in EVALUATOR_PARAMETERS}

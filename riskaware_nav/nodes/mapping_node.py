@@ -44,8 +44,9 @@ from riskaware_nav.nodes._main import run_node
 from riskaware_nav.nodes.cdr import occupancy_grid_cdr, read_risk_costmap, risk_costmap_cdr
 from riskaware_nav.nodes.counts import RecentWindow
 from riskaware_nav.nodes.lifecycle import ManagedNode
+from riskaware_nav.nodes.mapping_table import MAPPING_PARAMETERS, area_problem
 from riskaware_nav.nodes.messages import MAP_QOS, SensorSubscription, costmap_layer, stamp_ns
-from riskaware_nav.nodes.tables import MAPPING_PARAMETERS, MAX_COST, area_problem
+from riskaware_nav.nodes.tables import MAX_COST
 
 PENDING = 8
 """Frames that may wait for a pose newer than their stamp (poses can arrive after the map)."""

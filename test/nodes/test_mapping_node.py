@@ -24,8 +24,8 @@ from riskaware_nav.maps.fusion import quantise_probabilities
 from riskaware_nav.maps.grid import MapGeometry, grid_to_image
 from riskaware_nav.maps.projection import look_rotation, quaternion_of
 from riskaware_nav.nodes.cdr import read_risk_costmap, risk_costmap_cdr
+from riskaware_nav.nodes.mapping_table import MAX_FUSED_CELLS
 from riskaware_nav.nodes.messages import MAP_QOS, image_msg, image_qos
-from riskaware_nav.nodes.tables import MAX_FUSED_CELLS
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
 from riskaware_nav.synthesis.flight import (
     lawnmower,
