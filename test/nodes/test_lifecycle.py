@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
@@ -144,6 +145,7 @@ def test_planner_node_answers_and_publishes_only_while_active_and_keeps_its_map(
     managed = Managed(probe, node, 'planner_node')
     plan_path = probe.node.create_client(GetPlan, '/plan_path')
     paths = probe.collect(PathMsg, '/plan')
+    diagnostics = probe.collect(DiagnosticArray, '/diagnostics')
     request = GetPlan.Request(start=pose(2, 2), goal=pose(2, 27))
     assert managed.state() == 'unconfigured'
 
@@ -163,6 +165,9 @@ def test_planner_node_answers_and_publishes_only_while_active_and_keeps_its_map(
     probe.wait_for_subscriber(goals, node)
     goals.publish(pose(2, 27))
     probe.wait_for_messages(paths, 1, node)
+    # /diagnostics is a lifecycle publisher like the other nodes': it reports while active.
+    probe.wait_for_messages(diagnostics, 1, node)
+    assert diagnostics[-1].status[0].name == 'riskaware_nav: planner_node'
 
     managed.go(Transition.TRANSITION_DEACTIVATE, 'inactive')
     managed.until(lambda: not managed.serves('/plan_path'), 'plan_path withdrawn')
