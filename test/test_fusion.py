@@ -16,17 +16,18 @@ from riskaware_nav.maps.fusion import (
     bytes_per_cell,
     check_frame,
     quantise_probabilities,
-    source_pixels,
 )
 from riskaware_nav.maps.grid import MapGeometry
 from riskaware_nav.maps.projection import (
     CameraModel,
+    GroundView,
     Projection,
     Window,
     camera_pose,
     look_rotation,
     project_layers,
     quaternion_of,
+    view_ground,
 )
 from riskaware_nav.semantics.classes import IGNORE_LABEL
 
@@ -103,11 +104,13 @@ def test_invalid_cells_and_bad_layers_leave_the_map_alone() -> None:
 def test_memory_is_fixed_by_the_area() -> None:
     assert FusedMap(AREA, 'latest', COSTS).nbytes == 16 * 9
     assert FusedMap(AREA, 'bayesian', COSTS).nbytes == 16 * (9 + 4 * 16)  # 3 + 3 padded
+    assert FusedMap(AREA, 'log_probability', COSTS).nbytes == 16 * (9 + 4 * 4)  # 3, padded
     for rule in FUSION_RULES:  # what the mapping node's cell bound is stated in
         for classes in (3, 12, 14):
             fused = FusedMap(AREA, rule, np.ones(classes, np.float32))
             assert fused.nbytes == 16 * bytes_per_cell(rule, classes)
     assert bytes_per_cell('bayesian', 12) == 73 and bytes_per_cell('latest', 12) == 9
+    assert bytes_per_cell('log_probability', 12) == 57
 
 
 def test_an_unknown_rule_is_refused() -> None:
@@ -214,12 +217,22 @@ def test_bayesian_uncertainty_stays_exact_over_many_agreeing_frames() -> None:
             assert fused.uncertainty[0, 0] == pytest.approx(0.05, rel=1e-3), n
 
 
-def posterior_frame(quanta: object, window: Window = CORNER) -> tuple[Projection, np.ndarray]:
+def nadir_view(window: Window = CORNER, area: MapGeometry = AREA) -> GroundView:
+    """A nadir camera whose pixels land one to one on the cells of ``window`` (1 m cells)."""
+    rows, cols = window.rows, window.cols
+    camera = CameraModel(10.0, 10.0, (cols - 1) / 2, (rows - 1) / 2, rows, cols)
+    x = area.origin_x + window.col0 + cols / 2
+    y = area.origin_y + area.height - window.row0 - rows / 2
+    pose = camera_pose([x, y, 10.0], quaternion_of(look_rotation(math.pi / 2, 0.0)))
+    view = view_ground(camera, pose, area, max_range=1e3)
+    assert view.window == window
+    return view
+
+
+def posterior_frame(quanta: object, window: Window = CORNER) -> tuple[GroundView, np.ndarray]:
     """A window-filling frame whose every pixel has the class probabilities ``quanta``."""
-    shape = (window.rows, window.cols)
-    probabilities = np.tile(np.asarray(quanta, np.uint8), (*shape, 1))
-    stack = np.stack([source_pixels(*shape), np.ones(shape)], -1).astype(np.float32)
-    return Projection(window, stack), probabilities
+    probabilities = np.tile(np.asarray(quanta, np.uint8), (window.rows, window.cols, 1))
+    return nadir_view(window), probabilities
 
 
 def cost_std(posterior: np.ndarray, costs: np.ndarray) -> np.ndarray:
@@ -278,8 +291,7 @@ def test_log_probability_matches_a_float64_reference_over_ten_thousand_updates()
     weight, floor = 0.05, 1e-12
     fused = FusedMap(area, 'log_probability', costs, view_weight=weight)
     rng = np.random.default_rng(5)
-    window = Window(0, 0, 3, 20)
-    stack = np.stack([source_pixels(3, 20), np.ones((3, 20))], -1).astype(np.float32)
+    view = nadir_view(Window(0, 0, 3, 20), area)
     log_posterior = np.zeros((3, 20, 5))
     met = [math.inf, 0.0]  # the least and largest V̂ checked
     for n in range(10_000):
@@ -287,7 +299,7 @@ def test_log_probability_matches_a_float64_reference_over_ten_thousand_updates()
         # in spells where one class is favoured (cells also reach the floor).
         favoured = 40.0 * (np.arange(5) == n // 1000) if n % 2000 >= 1000 else 0.0
         quanta = quantise_probabilities(rng.dirichlet(np.ones(5) + favoured, (3, 20)))
-        assert fused.fuse(Projection(window, stack), quanta) == 60
+        assert fused.fuse(view, quanta) == 60
         log_posterior += weight * np.log(np.maximum(quanta, 0.25) / 255.0)
         log_posterior -= np.logaddexp.reduce(log_posterior, axis=-1, keepdims=True)
         log_posterior = np.log(np.maximum(np.exp(log_posterior), floor))
@@ -304,20 +316,22 @@ def test_log_probability_matches_a_float64_reference_over_ten_thousand_updates()
 def test_log_probability_refuses_missing_or_bad_probabilities() -> None:
     fused = FusedMap(AREA, 'log_probability', COSTS)
     projection, probabilities = posterior_frame([25, 25, 205])
-    with pytest.raises(FusionError, match='needs H×W×3 uint8 class probabilities per frame'):
+    with pytest.raises(FusionError, match='needs 2×2×3 uint8 class probabilities per frame'):
         fused.fuse(projection)
     with pytest.raises(FusionError, match=r'got \(2, 2, 2\) uint8'):
         fused.fuse(projection, probabilities[..., :2])
-    with pytest.raises(FusionError, match=r'2×2×2 float32 stack \(source pixel, seen\)'):
+    with pytest.raises(FusionError, match=r'got \(2, 3, 3\) uint8'):
+        fused.fuse(projection, np.zeros((2, 3, 3), np.uint8))
+    with pytest.raises(FusionError, match='log_probability fusion needs a ground view'):
         fused.fuse(frame(0, 1.0), probabilities)
+    with pytest.raises(FusionError, match='bayesian fusion needs a projection of labels'):
+        FusedMap(AREA, 'bayesian', COSTS).fuse(projection)
     for bad in (math.nan, math.inf, -0.5, 1.5):
         with pytest.raises(FusionError, match='1 class probabilities are NaN or outside'):
             quantise_probabilities(np.array([0.2, 0.8, bad]))
     with pytest.raises(FusionError, match=r'view_weight must be in \(0, 1\], got 0.0'):
         FusedMap(AREA, 'log_probability', COSTS, view_weight=0.0)
-    projection.stack[0, 0, 0] = 4.0  # a source pixel outside the frame: the cell is skipped
-    projection.stack[0, 1, 0] = math.nan
-    assert fused.fuse(projection, probabilities) == 2 and fused.nbytes == 16 * (9 + 4 * 16)
+    assert fused.fuse(projection, probabilities) == 4 and fused.nbytes == 16 * (9 + 4 * 4)
 
 
 def test_quantised_probabilities_are_within_half_a_level() -> None:

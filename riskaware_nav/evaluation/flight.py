@@ -35,14 +35,14 @@ from riskaware_nav.evaluation.pairs import evaluate_paths, gt_cost_map
 from riskaware_nav.evaluation.settings import EvaluationError, Setting
 from riskaware_nav.evaluation.summaries import MethodSummary, PathRecord, summarize
 from riskaware_nav.io.bags import read_frames
-from riskaware_nav.maps.fusion import (
-    FUSION_RULES,
-    FusedMap,
-    quantise_probabilities,
-    source_pixels,
-)
+from riskaware_nav.maps.fusion import FUSION_RULES, FusedMap, quantise_probabilities
 from riskaware_nav.maps.poses import PoseBuffer
-from riskaware_nav.maps.projection import ProjectionError, camera_pose, project_layers
+from riskaware_nav.maps.projection import (
+    ProjectionError,
+    camera_pose,
+    project_layers,
+    view_ground,
+)
 from riskaware_nav.planning.planner import plan
 from riskaware_nav.semantics.classes import DEFAULT_CLASS_COSTS, IGNORE_LABEL
 from riskaware_nav.synthesis.flight import read_flight
@@ -207,12 +207,9 @@ def evaluate_flight(
         projected_correct, projected_counted = projected_correct + ok, projected_counted + n
         for rule, fused in maps.items():
             start = time.perf_counter()
-            if rule == 'log_probability':  # its own projection: the source pixels alone
-                sources = [source_pixels(height, width)]
+            if rule == 'log_probability':  # the core projects the frame's cells itself
                 quanta = quantise_probabilities(probabilities)
-                fused.fuse(
-                    project_layers(camera, pose, area, sources, max_range=max_range), quanta
-                )
+                fused.fuse(view_ground(camera, pose, area, max_range=max_range), quanta)
                 fuse_times[rule].append(time.perf_counter() - start)
                 continue
             fused.fuse(projection)

@@ -2,98 +2,138 @@
  * Fusion of one projected frame into a window of a fused map: the compiled core of
  * riskaware_nav.maps.fusion (the rules are documented there).
  *
- * Plain C99 without the Python C API, loaded with ctypes. The frame is a rows x cols window,
- * per cell the floats label, cost, uncertainty, seen (> 0 where the frame sees the cell) or,
- * for log_probability, source pixel, seen; `pixel_stride` floats apart at `frame`, rows
- * `row_stride` apart. The map's
+ * C99 without the Python C API (and GCC or Clang vector extensions for log_probability),
+ * loaded with ctypes. ra_fuse: the frame is a rows x cols window, per cell the floats label,
+ * cost, uncertainty, seen (> 0 where the frame sees the cell), `pixel_stride` floats apart at
+ * `frame`, rows `row_stride` apart. ra_fuse_view (log_probability) projects each window cell
+ * into the frame itself and reads the pixel's uint8 quantised class probabilities. The map's
  * layers are pointers to the window's first cell, rows `stride` cells apart (the map's width).
  * The per-cell state holds `state_width` floats; it is read ahead of the update (a cell's
  * update waits on memory otherwise):
  * - bayesian: `classes` votes, then Σw, the weighted mean cost M, Σw(L - M)^2 (West's
  *   weighted update, centred: no cancellation) and Σw V^2;
- * - log_probability: the cell's class posterior, normalised, each class at least FLOOR.
- *   A frame's cell multiplies it by its source pixel's tempered likelihoods, p^tau, looked up
- *   from the pixel's uint8 quantised probabilities in `likelihood` (256 entries): the exp of
- *   adding tau log p to the log-posterior, renormalised as log-sum-exp would.
+ * - log_probability: the cell's class posterior, normalised, each class at least FLOOR, 0
+ *   past the last class (the state is padded to 4 classes). A view multiplies it by its
+ *   pixel's tempered likelihoods, p^tau, looked up from the pixel's quanta (256 entries a
+ *   table): the exp of adding tau log p to the log-posterior, renormalised as log-sum-exp
+ *   would; four classes at a time.
  */
 #include <math.h>
 #include <stdint.h>
+#include <string.h>
 
 #define UNKNOWN 255
 #define LATEST 0
 #define MIN_UNCERTAINTY 1
 #define BAYESIAN 2
-#define LOG_PROBABILITY 3
 #define FLOOR 1e-12f /* least posterior of a class: ln 1e-12 = -27.6 nats below certainty */
 #define AHEAD 16     /* cells of the state fetched ahead of their update */
+#define BATCH 16     /* log_probability cells updated together */
 #define MAX_CLASSES 254
+#define LANES 4
+#define MAX_GROUPS ((MAX_CLASSES + LANES - 1) / LANES)
 #if defined(__GNUC__)
 #define PREFETCH(address) __builtin_prefetch((address), 1)
 #else
 #define PREFETCH(address) ((void)0)
 #endif
 
-/* One frame cell into the posterior p of a map cell; sets its label, L and V̂. In float: the
- * posterior is normalised and V̂ centred (two passes over the classes), nothing cancels. */
-static void update_posterior(float *restrict p, int known, const uint8_t *restrict quanta,
-                             int32_t classes, const float *restrict likelihood,
-                             const float *restrict class_costs,
-                             const float *restrict spread_costs, uint8_t *label, float *cost,
-                             float *uncertainty) {
-  float gained[MAX_CLASSES];
-  for (int32_t k = 0; k < classes; ++k) gained[k] = likelihood[quanta[k]];
-  float total = 0.0f;
-  if (known) {
-    for (int32_t k = 0; k < classes; ++k) total += (p[k] *= gained[k]);
-  } else {
-    for (int32_t k = 0; k < classes; ++k) total += (p[k] = gained[k]);
+/* Four classes of a posterior at once (GCC and Clang vector extensions); `lanes_at` for
+ * memory that is only float-aligned. */
+typedef float lanes __attribute__((vector_size(16)));
+typedef float lanes_at __attribute__((vector_size(16), aligned(4), may_alias));
+typedef int32_t masks __attribute__((vector_size(16)));
+
+static inline float total_of(lanes v) { return (v[0] + v[1]) + (v[2] + v[3]); }
+
+/* The tempered likelihoods of classes k..k+3 of one pixel (0 past the last class). */
+static inline lanes gather(const uint8_t *restrict quanta, int32_t k, int32_t classes,
+                           const float *restrict likelihood) {
+  if (k + LANES <= classes)
+    return (lanes){likelihood[quanta[k]], likelihood[quanta[k + 1]], likelihood[quanta[k + 2]],
+                   likelihood[quanta[k + 3]]};
+  lanes out = {0.0f, 0.0f, 0.0f, 0.0f};
+  for (int32_t j = 0; k + j < classes; ++j) out[j] = likelihood[quanta[k + j]];
+  return out;
+}
+
+/* The map cells a batch updates together: their updates are independent, so the processor
+ * overlaps their long chains (a division, a square root) instead of waiting on each. */
+typedef struct {
+  int32_t count;
+  int64_t cell[BATCH];             /* offset from the window's first cell */
+  const uint8_t *quanta[BATCH];    /* the cell's pixel's quanta */
+  const float *likelihood[BATCH];  /* the tempered likelihoods of its weight level */
+} batch;
+
+/* One view of each cell of the batch into its posterior p (`state_width` floats: 4 per group,
+ * 0 past the last class); sets its label, L and V̂. `floors` is FLOOR per class (0 past the
+ * last), `spread` the class costs for V̂ (0 past the last). In float: the posterior is
+ * normalised and V̂ centred, so nothing cancels. */
+static void update_posteriors(const batch *b, int32_t classes, const lanes *restrict floors,
+                              const lanes *restrict spread, const float *restrict class_costs,
+                              uint8_t *labels, float *cost, float *uncertainty, float *state,
+                              int64_t state_width) {
+  const int32_t groups = (classes + LANES - 1) / LANES;
+  lanes posterior[BATCH][MAX_GROUPS];
+  float inverse[BATCH], mean[BATCH], square[BATCH];
+  for (int32_t i = 0; i < b->count; ++i) {
+    const float *p = state + b->cell[i] * state_width;
+    const int known = labels[b->cell[i]] != UNKNOWN;
+    lanes sum = {0.0f, 0.0f, 0.0f, 0.0f};
+    for (int32_t g = 0; g < groups; ++g) {
+      const lanes gained = gather(b->quanta[i], g * LANES, classes, b->likelihood[i]);
+      posterior[i][g] = known ? (lanes)(*(const lanes_at *)(p + g * LANES)) * gained : gained;
+      sum += posterior[i][g];
+    }
+    inverse[i] = total_of(sum);
   }
-  const float inverse = 1.0f / total;
-  float sum = 0.0f, mean = 0.0f;
-  for (int32_t k = 0; k < classes; ++k) {
-    const float value = p[k] * inverse;
-    p[k] = value > FLOOR ? value : FLOOR;
-    sum += p[k];
-    mean += p[k] * spread_costs[k];
+  for (int32_t i = 0; i < b->count; ++i) inverse[i] = 1.0f / inverse[i];
+  for (int32_t i = 0; i < b->count; ++i) {
+    float *p = state + b->cell[i] * state_width;
+    lanes moment = {0.0f, 0.0f, 0.0f, 0.0f};
+    for (int32_t g = 0; g < groups; ++g) {
+      const lanes value = posterior[i][g] * inverse[i];
+      const masks above = value > floors[g];
+      posterior[i][g] = (lanes)(((masks)value & above) | ((masks)floors[g] & ~above));
+      *(lanes_at *)(p + g * LANES) = posterior[i][g];
+      moment += posterior[i][g] * spread[g];
+    }
+    /* The posterior sums to 1 within float rounding (the floors add at most 254e-12). */
+    mean[i] = total_of(moment);
   }
-  mean /= sum;
-  float spread = 0.0f;
-  int32_t best = 0;
-  for (int32_t k = 0; k < classes; ++k) {
-    const float d = spread_costs[k] - mean;
-    spread += p[k] * d * d;
+  for (int32_t i = 0; i < b->count; ++i) {
+    lanes squares = {0.0f, 0.0f, 0.0f, 0.0f};
+    for (int32_t g = 0; g < groups; ++g) {
+      const lanes d = spread[g] - mean[i];
+      squares += posterior[i][g] * d * d;
+    }
+    square[i] = total_of(squares);
   }
-  for (int32_t k = 1; k < classes; ++k) best = p[k] > p[best] ? k : best;
-  *label = (uint8_t)best;
-  *cost = class_costs[best];
-  *uncertainty = sqrtf(spread / sum);
+  for (int32_t i = 0; i < b->count; ++i) {
+    const float *p = state + b->cell[i] * state_width;
+    int32_t best = 0;
+    float top = p[0];
+    for (int32_t k = 1; k < classes; ++k)
+      if (p[k] > top) top = p[best = k];
+    labels[b->cell[i]] = (uint8_t)best;
+    cost[b->cell[i]] = class_costs[best];
+  }
+  for (int32_t i = 0; i < b->count; ++i) square[i] = sqrtf(square[i]);
+  for (int32_t i = 0; i < b->count; ++i) uncertainty[b->cell[i]] = square[i];
 }
 
 int64_t ra_fuse(int32_t rule, int32_t rows, int32_t cols, int64_t stride, int32_t classes,
                 const float *frame, int64_t row_stride, int64_t pixel_stride,
-                const float *class_costs, uint8_t *map_labels,
-                float *map_cost, float *map_uncertainty, float *state, int64_t state_width,
-                const uint8_t *probabilities, int64_t pixels, const float *likelihood,
-                const float *spread_costs) {
+                const float *class_costs, uint8_t *map_labels, float *map_cost,
+                float *map_uncertainty, float *state, int64_t state_width) {
   int64_t updated = 0;
-  const int64_t seen_at = rule == LOG_PROBABILITY ? 1 : 3;
   for (int32_t r = 0; r < rows; ++r) {
     const int64_t out = (int64_t)r * stride;
     for (int32_t c = 0; c < cols; ++c) {
       const int64_t m = out + c;
       const float *pixel = frame + r * row_stride + c * pixel_stride;
-      if (!(pixel[seen_at] > 0.0f)) continue;
-      if (rule == LOG_PROBABILITY) {
-        const float source = pixel[0];
-        if (!(source >= 0.0f && source < (float)pixels)) continue;
-        if (c + AHEAD < cols) PREFETCH(state + (m + AHEAD) * state_width);
-        update_posterior(state + m * state_width, map_labels[m] != UNKNOWN,
-                         probabilities + (int64_t)source * classes, classes, likelihood,
-                         class_costs, spread_costs, map_labels + m, map_cost + m,
-                         map_uncertainty + m);
-        ++updated;
-        continue;
-      }
+      if (!(pixel[3] > 0.0f)) continue;
       const float label = pixel[0], l = pixel[1], v = pixel[2];
       if (!(label >= 0.0f && label < (float)classes) || !isfinite(l) || !isfinite(v)) continue;
       const uint8_t k = (uint8_t)label;
@@ -121,4 +161,103 @@ int64_t ra_fuse(int32_t rule, int32_t rows, int32_t cols, int64_t stride, int32_
     }
   }
   return updated;
+}
+
+/* The weight level (1..levels) of a view of the ground through pixel (u, v); see the layout
+ * of `view` at ra_fuse_view. w = min(1, cell / gsd) cos(theta) (1 - rho^2 / 2). */
+static int32_t weight_level(const double *view, double u, double v, int32_t levels) {
+  const double a = (u - view[15]) / view[13], b = (v - view[16]) / view[14];
+  const double norm = sqrt(a * a + b * b + 1.0);
+  const double cos_theta = -(view[17] * a + view[18] * b + view[19]) / norm;
+  const double ratio = 1.0 / (norm * cos_theta); /* cos(alpha) / cos(theta) */
+  const double gsd = view[20] / sqrt(view[13] * view[14]) * ratio * sqrt(ratio);
+  const double du = u - view[15], dv = v - view[16];
+  const double rho2 = (du * du + dv * dv) / view[22];
+  const double fine = view[21] < gsd ? view[21] / gsd : 1.0;
+  const double weight = fine * cos_theta * (1.0 - 0.5 * (rho2 < 1.0 ? rho2 : 1.0));
+  const int32_t level = (int32_t)(weight * levels + 0.5);
+  return level < 1 ? 1 : level > levels ? levels : level;
+}
+
+/*
+ * log_probability: one frame into a rows x cols window of the map, projected here cell by
+ * cell. `view` (doubles): [0..8] the homography window cell (col, row, 1) -> homogeneous image
+ * pixel (row-major); [9], [10] the ground offset (x, y) of cell (0, 0) from the camera, [11]
+ * the cell size, [12] max_range squared; [13..16] fx, fy, cx, cy; [17..19] the map z of the
+ * optical frame's x, y, z axes; [20] the camera's height, [21] the cell size, [22] the image's
+ * half-diagonal squared (px^2). A cell is seen when it is in front of the camera, within
+ * max_range of the point below it and its nearest pixel lies inside the image_rows x
+ * image_cols image; that pixel's quanta (`classes` bytes each) pick the tempered likelihoods
+ * from `likelihood`: 256 entries, or with `weight_levels` > 0 one table of 256 per weight
+ * level 1..weight_levels (weight_level).
+ */
+int64_t ra_fuse_view(int32_t rows, int32_t cols, int64_t stride, int32_t classes,
+                     const double *view, int32_t image_rows, int32_t image_cols,
+                     const uint8_t *probabilities, const float *likelihood,
+                     int32_t weight_levels, const float *class_costs,
+                     const float *spread_costs, uint8_t *map_labels, float *map_cost,
+                     float *map_uncertainty, float *state, int64_t state_width) {
+  lanes floors[MAX_GROUPS], spread[MAX_GROUPS];
+  const int32_t groups = (classes + LANES - 1) / LANES;
+  for (int32_t k = 0; k < groups * LANES; ++k) {
+    floors[k / LANES][k % LANES] = k < classes ? FLOOR : 0.0f;
+    spread[k / LANES][k % LANES] = k < classes ? spread_costs[k] : 0.0f;
+  }
+  const double *h = view;
+  batch pending = {0, {0}, {0}, {0}};
+  int64_t updated = 0;
+  for (int32_t r = 0; r < rows; ++r) {
+    const int64_t out = (int64_t)r * stride;
+    const double dy = view[10] - view[11] * r;
+    for (int32_t c = 0; c < cols; ++c) {
+      const double depth = h[6] * c + h[7] * r + h[8];
+      const double dx = view[9] + view[11] * c;
+      if (!(depth > 0.0) || !(dx * dx + dy * dy <= view[12])) continue;
+      const double inverse = 1.0 / depth;
+      const double u = (h[0] * c + h[1] * r + h[2]) * inverse;
+      const double v = (h[3] * c + h[4] * r + h[5]) * inverse;
+      if (!(u > -0.5 && u < image_cols - 0.5 && v > -0.5 && v < image_rows - 0.5)) continue;
+      const int64_t m = out + c;
+      /* u, v > -0.5: the truncation is the rounding down. */
+      const int64_t source = (int64_t)(v + 0.5) * image_cols + (int64_t)(u + 0.5);
+      PREFETCH(state + m * state_width);
+      PREFETCH(state + m * state_width + state_width - 1);
+      pending.cell[pending.count] = m;
+      pending.quanta[pending.count] = probabilities + source * classes;
+      pending.likelihood[pending.count] =
+          weight_levels > 0
+              ? likelihood + 256 * (weight_level(view, u, v, weight_levels) - 1)
+              : likelihood;
+      if (++pending.count == BATCH) {
+        update_posteriors(&pending, classes, floors, spread, class_costs, map_labels, map_cost,
+                          map_uncertainty, state, state_width);
+        updated += pending.count;
+        pending.count = 0;
+      }
+    }
+  }
+  update_posteriors(&pending, classes, floors, spread, class_costs, map_labels, map_cost,
+                    map_uncertainty, state, state_width);
+  updated += pending.count;
+  return updated;
+}
+
+/* A rolling window's move: cell (r, c) of a rows x cols array of `cell_bytes`-byte cells goes
+ * to (r + dr, c + dc) in place; cells that leave are dropped, those that enter take `fill`
+ * (`cell_bytes` bytes). Rows are visited in the order that never overwrites a source. */
+void ra_shift(uint8_t *cells, int64_t rows, int64_t cols, int64_t cell_bytes, int64_t dr,
+              int64_t dc, const uint8_t *fill) {
+  const int64_t row_bytes = cols * cell_bytes, kept = cols - (dc > 0 ? dc : -dc);
+  for (int64_t i = 0; i < rows; ++i) {
+    const int64_t r = dr > 0 ? rows - 1 - i : i, source = r - dr;
+    uint8_t *row = cells + r * row_bytes;
+    int64_t first = 0, last = cols; /* the cells of the row to fill */
+    if (source >= 0 && source < rows && kept > 0) {
+      const uint8_t *from = cells + source * row_bytes + (dc < 0 ? -dc : 0) * cell_bytes;
+      memmove(row + (dc > 0 ? dc : 0) * cell_bytes, from, (size_t)(kept * cell_bytes));
+      first = dc > 0 ? 0 : kept;
+      last = dc > 0 ? dc : cols;
+    }
+    for (int64_t c = first; c < last; ++c) memcpy(row + c * cell_bytes, fill, (size_t)cell_bytes);
+  }
 }

@@ -2,8 +2,10 @@
 
 The area is an axis-aligned map (:class:`riskaware_nav.maps.grid.MapGeometry`); its memory is fixed
 when it is made (:attr:`FusedMap.nbytes`). Every frame, resampled into the area by
-:func:`riskaware_nav.maps.projection.project_layers` (layers: labels, L, V̂; for
-``log_probability`` each cell's source pixel alone), updates the cells it sees under one of the
+:func:`riskaware_nav.maps.projection.project_layers` (layers: labels, L, V̂) or, for
+``log_probability``, placed by :func:`riskaware_nav.maps.projection.view_ground` (the compiled
+core projects each cell into the frame and reads its pixel's class probabilities: nothing
+image- or window-sized is made per frame), updates the cells it sees under one of the
 :data:`FUSION_RULES` (the per-cell update is compiled: ``_fusion.c``):
 
 - ``latest``: the newest frame that saw a cell wins (the baseline).
@@ -22,7 +24,9 @@ when it is made (:attr:`FusedMap.nbytes`). Every frame, resampled into the area 
   probabilities of every frame's pixels (:func:`quantise_probabilities`): the cell's
   log-posterior gains τ·log pₖ per class for every view, normalised like log-sum-exp (kept as
   the normalised posterior itself, float32, whose statistics are computed centred: checked
-  against a float64 log-domain reference over 10⁴ updates; a quantum 0 counts as a quarter
+  against a float64 log-domain reference over 10⁴ updates; float32 because the posterior is
+  renormalised and floored at every view, so a rounding never grows, while 16-bit floats
+  could not hold the floor and would drift by ~2⁻¹¹ a view; a quantum 0 counts as a quarter
   quantum, p = 1/1020 for uint8, 1/60 for 4 bits). τ = ``view_weight`` in
   (0, 1] tempers the views: frames of one network over one cell are correlated, and τ = 1
   would count each as independent evidence. A class never falls below a posterior of 1e-12
@@ -32,6 +36,12 @@ when it is made (:attr:`FusedMap.nbytes`). Every frame, resampled into the area 
   (Σₖ pₖ (Lₖ − E[L])²)^½, in cost units whatever the frames' uncertainty measure: it shrinks
   as agreeing views accumulate and grows where they disagree. A class that is not traversable
   (+inf) enters V̂ at the largest finite class cost. The frames' own V̂ is not used.
+  With ``view_geometry``, each view of a cell is weighted as well: τ·w with
+  w = min(1, s / g) · cos θ · (1 − ρ²/2), g the pixel's ground sampling distance (the square
+  root of its footprint on the ground; s the map's cell size: a pixel finer than a cell is
+  whole evidence for it), θ its ray's angle from straight down and ρ its distance from the
+  principal point over the image's half-diagonal; w is rounded to 1/16 (at least 1/16): 1 for
+  the centre of a nadir view whose pixels are no coarser than the cells.
 
 C = L + λ·V̂ is recomputed from the fused layers (:meth:`FusedMap.cost`), +inf for the classes
 whose cost in ``class_costs`` is +inf (not traversable). Cells never seen are
@@ -46,6 +56,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
+from riskaware_nav.maps.projection import GroundView
 from riskaware_nav.native import load_library
 from riskaware_nav.semantics.classes import IGNORE_LABEL
 
@@ -63,15 +74,17 @@ __all__ = [
     'FusedMap',
     'FusionError',
     'bytes_per_cell',
+    'centred_area',
     'check_frame',
     'quantise_probabilities',
-    'source_pixels',
 ]
 
 FUSION_RULES = ('latest', 'min_uncertainty', 'bayesian', 'log_probability')
 """The rules, in the order of the compiled core's rule codes."""
-STATEFUL = {'bayesian': 4, 'log_probability': 0}
-"""The rules that keep a per-cell state: floats it holds beyond one per class."""
+STATEFUL = {'bayesian': (4, 16), 'log_probability': (0, 4)}
+"""The rules that keep a per-cell state: floats it holds beyond one per class, padded to."""
+WEIGHT_LEVELS = 16
+"""``view_geometry`` weights are rounded to multiples of 1/16 (one likelihood table each)."""
 PROBABILITY_LEVELS = 255
 """A class probability p travels as round(n p), n = 255 (uint8, RiskCostMap) or 15 (4 bits,
 CompactRiskCostMap): within 1/(2n) of p."""
@@ -80,11 +93,15 @@ SMALLEST_QUANTUM = 0.25
 
 
 def _state_floats(rule: str, num_classes: int) -> int:
-    """Floats per cell of a rule's state, padded to 16 (one cache line).
+    """Floats per cell of a rule's state.
 
-    bayesian: the votes, Σw, M, Σw(L − M)², ΣwV̂²; log_probability: the class posterior.
+    bayesian: the votes, Σw, M, Σw(L − M)², ΣwV̂², padded to 16 (one cache line);
+    log_probability: the class posterior, padded to 4 (the core's vectors of 4 classes).
     """
-    return -(-(num_classes + STATEFUL[rule]) // 16) * 16 if rule in STATEFUL else 0
+    if rule not in STATEFUL:
+        return 0
+    extra, multiple = STATEFUL[rule]
+    return -(-(num_classes + extra) // multiple) * multiple
 
 
 def bytes_per_cell(rule: str, num_classes: int) -> int:
@@ -108,18 +125,6 @@ def quantise_probabilities(
     return np.rint(np.clip(p, 0, 1) * levels).astype(np.uint8)
 
 
-def source_pixels(height: int, width: int) -> NDArray[np.float32]:
-    """An H×W layer holding each pixel's index r·W + c (exact in float32 below 2²⁴ pixels).
-
-    Projected with a frame's other layers, it tells ``log_probability`` which pixel's class
-    probabilities a map cell sees.
-    """
-    if height * width >= 1 << 24:
-        msg = f'a {height}×{width} frame has too many pixels for a float32 index (< 2^24)'
-        raise FusionError(msg)
-    return np.arange(height * width, dtype=np.float32).reshape(height, width)
-
-
 def _load_core() -> ctypes.CDLL:
     """Load the compiled core (``_fusion.c``) and declare its function."""
     core = load_library('maps', '_fusion', 'the fusion core')
@@ -135,12 +140,33 @@ def _load_core() -> ctypes.CDLL:
         ctypes.c_int64,  # frame pixel stride (floats)
         ctypes.c_void_p,  # class_costs
         *(ctypes.c_void_p,) * 3,  # map: labels, cost, uncertainty (window's first cell)
-        ctypes.c_void_p,  # the per-cell state (bayesian, log_probability; or NULL)
+        ctypes.c_void_p,  # the per-cell state (bayesian; or NULL)
         ctypes.c_int64,  # floats per cell of that state
-        ctypes.c_void_p,  # log_probability: the frame's uint8 class probabilities (or NULL)
-        ctypes.c_int64,  # pixels of the frame
-        ctypes.c_void_p,  # 256 tempered likelihoods, one per quantum
+    ]
+    core.ra_fuse_view.restype = ctypes.c_int64
+    core.ra_fuse_view.argtypes = [
+        ctypes.c_int32,  # rows
+        ctypes.c_int32,  # cols
+        ctypes.c_int64,  # stride: the map's width
+        ctypes.c_int32,  # classes
+        ctypes.c_void_p,  # the view's geometry: GroundView.geometry, 23 doubles
+        ctypes.c_int32,  # image rows
+        ctypes.c_int32,  # image cols
+        ctypes.c_void_p,  # the frame's uint8 class probabilities, pixels × classes
+        ctypes.c_void_p,  # tempered likelihoods: 256 per quantum, per weight level
+        ctypes.c_int32,  # weight levels (0: no view_geometry weights)
+        ctypes.c_void_p,  # class_costs
         ctypes.c_void_p,  # class costs for V̂ (+inf: the largest finite one)
+        *(ctypes.c_void_p,) * 3,  # map: labels, cost, uncertainty (window's first cell)
+        ctypes.c_void_p,  # the class posteriors
+        ctypes.c_int64,  # floats per cell of them
+    ]
+    core.ra_shift.restype = None
+    core.ra_shift.argtypes = [
+        ctypes.c_void_p,  # the cells
+        *(ctypes.c_int64,) * 3,  # rows, cols, bytes a cell
+        *(ctypes.c_int64,) * 2,  # the move: rows down, columns right
+        ctypes.c_void_p,  # what an entering cell holds (bytes a cell)
     ]
     return core
 
@@ -202,6 +228,14 @@ def check_frame(
     return costs.astype(np.float32)
 
 
+def centred_area(area: MapGeometry, x: float, y: float) -> MapGeometry:
+    """``area`` moved by whole cells so that the cell holding (x, y) m is its centre cell."""
+    res = area.resolution
+    column = math.floor((x - area.origin_x) / res) - area.width // 2
+    row = math.floor((y - area.origin_y) / res) - area.height // 2
+    return area._replace(origin_x=area.origin_x + column * res, origin_y=area.origin_y + row * res)
+
+
 class FusedLayers(NamedTuple):
     """The fused map, image-shaped: labels (IGNORE_LABEL unknown), L and V̂ (NaN unknown)."""
 
@@ -220,12 +254,14 @@ class FusedMap:
         class_costs: NDArray[np.floating],
         *,
         view_weight: float = 1.0,
+        view_geometry: bool = False,
     ) -> None:
         """Allocate every layer the rule needs (the memory stays fixed afterwards).
 
         ``class_costs``: L per class, +inf for a class not to be traversed; it may be replaced
         later (:attr:`class_costs`), e.g. when the per-frame maps change it. ``view_weight``:
-        τ of ``log_probability``, in (0, 1].
+        τ of ``log_probability``, in (0, 1]; ``view_geometry``: weight its views by their
+        viewing geometry as well (the module's docstring).
         """
         self.class_costs = np.asarray(class_costs, np.float32)
         num_classes = len(self.class_costs)
@@ -250,6 +286,7 @@ class FusedMap:
         # Per cell, together (one cache line for 12 classes); empty for the stateless rules.
         self._state = np.zeros((*shape, _state_floats(rule, num_classes)), np.float32)
         self.view_weight = view_weight
+        self.view_geometry = view_geometry
 
     @property
     def nbytes(self) -> int:
@@ -268,43 +305,35 @@ class FusedMap:
 
     def fuse(
         self,
-        projection: Projection,
+        projection: Projection | GroundView,
         probabilities: NDArray[np.uint8] | None = None,
         levels: int = PROBABILITY_LEVELS,
     ) -> int:
         """Fuse one projected frame; return the number of cells it set.
 
-        The projection's layers: labels, L, V̂; for ``log_probability`` only the source pixel
-        of each cell (:func:`source_pixels`), whose class probabilities, quantised to
-        ``levels`` (:func:`quantise_probabilities`, H×W×classes), are ``probabilities``.
-        A frame that sets no cell (none seen, or no finite layers) leaves the map as it was.
+        ``projection``: the frame's labels, L, V̂ projected (:class:`Projection`); for
+        ``log_probability`` where it lies (:class:`GroundView`) and its pixels' class
+        probabilities, quantised to ``levels`` (:func:`quantise_probabilities`,
+        H×W×classes), as ``probabilities``. A frame that sets no cell (none seen, or no
+        finite layers) leaves the map as it was.
         """
+        if self.rule == 'log_probability':
+            return self._fuse_view(projection, probabilities, levels)
+        if isinstance(projection, GroundView):
+            msg = f'{self.rule} fusion needs a projection of labels, L, V̂, got a ground view'
+            raise FusionError(msg)
         stack = projection.stack
-        r0, c0, rows, cols = projection.window
-        layers = 2 if self.rule == 'log_probability' else 4
-        if stack.dtype != np.float32 or stack.shape != (rows, cols, layers):
-            names = 'source pixel, seen' if layers == 2 else 'labels, L, V̂, seen'
+        r0, c0, rows, cols = self._check_window(projection.window)
+        if stack.dtype != np.float32 or stack.shape != (rows, cols, 4):
             msg = (
-                f'a frame needs a {rows}×{cols}×{layers} float32 stack ({names}), '
+                f'a frame needs a {rows}×{cols}×4 float32 stack (labels, L, V̂, seen), '
                 f'got {stack.shape} {stack.dtype}'
             )
             raise FusionError(msg)
         if stack.strides[2] != stack.itemsize or min(stack.strides) < 0:
             msg = f'the layers of a {rows}×{cols} frame must be interleaved, got {stack.strides}'
             raise FusionError(msg)
-        if r0 < 0 or c0 < 0 or r0 + rows > self.area.height or c0 + cols > self.area.width:
-            msg = f'window {projection.window} does not lie inside the {self.area} map'
-            raise FusionError(msg)
-        quanta = self._check_probabilities(probabilities)
-        if not 1 <= levels <= PROBABILITY_LEVELS:
-            msg = f'probability levels must be in 1..{PROBABILITY_LEVELS}, got {levels}'
-            raise FusionError(msg)
-        # Quanta above ``levels`` count as certain (p = 1).
-        steps = np.clip(np.arange(PROBABILITY_LEVELS + 1), SMALLEST_QUANTUM, levels)
-        likelihood = ((steps / levels) ** self.view_weight).astype(np.float32)
         table = np.ascontiguousarray(self.class_costs, np.float32)
-        finite = table[np.isfinite(table)]
-        spread = np.where(np.isfinite(table), table, finite.max() if finite.size else 0)
         first = r0 * self.area.width + c0
         width = self._state.shape[2]
         updated = _CORE.ra_fuse(
@@ -322,33 +351,119 @@ class FusedMap:
             self.uncertainty.ctypes.data + 4 * first,
             self._state.ctypes.data + 4 * first * width if width else None,
             width,
-            quanta.ctypes.data,
-            quanta.shape[0],
-            likelihood.ctypes.data,
-            spread.astype(np.float32).ctypes.data,
         )
         self.frames += updated > 0
         return int(updated)
 
-    def _check_probabilities(self, probabilities: NDArray[np.uint8] | None) -> NDArray[np.uint8]:
-        """The frame's quanta as pixels × classes (empty for the other rules), or FusionError."""
-        if self.rule != 'log_probability':
-            return np.zeros((0, self.num_classes), np.uint8)
+    def _check_window(self, window: tuple[int, int, int, int]) -> tuple[int, int, int, int]:
+        """The window, or FusionError when it does not lie inside the map."""
+        r0, c0, rows, cols = window
+        if r0 < 0 or c0 < 0 or r0 + rows > self.area.height or c0 + cols > self.area.width:
+            msg = f'window {tuple(window)} does not lie inside the {self.area} map'
+            raise FusionError(msg)
+        return r0, c0, rows, cols
+
+    def _fuse_view(
+        self,
+        view: Projection | GroundView,
+        probabilities: NDArray[np.uint8] | None,
+        levels: int,
+    ) -> int:
+        """``log_probability``: one frame placed by ``view``; the compiled core projects it."""
+        if not isinstance(view, GroundView):
+            msg = 'log_probability fusion needs a ground view of the frame (view_ground)'
+            raise FusionError(msg)
+        r0, c0, rows, cols = self._check_window(view.window)
+        image = (view.camera.height, view.camera.width)
+        quanta = self._check_probabilities(probabilities, image)
+        if not 1 <= levels <= PROBABILITY_LEVELS:
+            msg = f'probability levels must be in 1..{PROBABILITY_LEVELS}, got {levels}'
+            raise FusionError(msg)
+        # Quanta above ``levels`` count as certain (p = 1). One table per weight level.
+        steps = np.clip(np.arange(PROBABILITY_LEVELS + 1), SMALLEST_QUANTUM, levels) / levels
+        weights = np.arange(1, WEIGHT_LEVELS + 1) / WEIGHT_LEVELS if self.view_geometry else [1]
+        exponents = self.view_weight * np.asarray(weights, np.float64)[:, None]
+        likelihood = np.ascontiguousarray(steps[None, :] ** exponents, np.float32)
+        table = np.ascontiguousarray(self.class_costs, np.float32)
+        finite = table[np.isfinite(table)]
+        spread = np.where(np.isfinite(table), table, finite.max() if finite.size else 0)
+        geometry = np.ascontiguousarray(view.geometry, np.float64)
+        first = r0 * self.area.width + c0
+        width = self._state.shape[2]
+        updated = _CORE.ra_fuse_view(
+            rows,
+            cols,
+            self.area.width,
+            self.num_classes,
+            geometry.ctypes.data,
+            image[0],
+            image[1],
+            quanta.ctypes.data,
+            likelihood.ctypes.data,
+            WEIGHT_LEVELS if self.view_geometry else 0,
+            table.ctypes.data,
+            spread.astype(np.float32).ctypes.data,
+            self.labels.ctypes.data + first,
+            self.class_cost.ctypes.data + 4 * first,
+            self.uncertainty.ctypes.data + 4 * first,
+            self._state.ctypes.data + 4 * first * width,
+            width,
+        )
+        self.frames += updated > 0
+        return int(updated)
+
+    def _check_probabilities(
+        self, probabilities: NDArray[np.uint8] | None, image: tuple[int, int]
+    ) -> NDArray[np.uint8]:
+        """The frame's quanta (image rows × cols × classes) as pixels × classes, or FusionError."""
         if (
             probabilities is None
             or probabilities.dtype != np.uint8
-            or probabilities.ndim != 3
-            or probabilities.shape[2] != self.num_classes
+            or probabilities.shape != (*image, self.num_classes)
         ):
             got = (
                 'none' if probabilities is None else f'{probabilities.shape} {probabilities.dtype}'
             )
             msg = (
-                f'log_probability fusion needs H×W×{self.num_classes} uint8 class probabilities '
-                f'per frame, got {got}'
+                f'log_probability fusion needs {image[0]}×{image[1]}×{self.num_classes} uint8 '
+                f"class probabilities per frame (the camera's size), got {got}"
             )
             raise FusionError(msg)
         return np.ascontiguousarray(probabilities).reshape(-1, self.num_classes)
+
+    def recentre(self, x: float, y: float, *, slack: float = 0.0) -> bool:
+        """Move the map's window (a rolling window) so that (x, y) m lies in its centre cell.
+
+        Only when (x, y) is more than ``slack`` m (in x or y) from the centre: each move
+        shifts all the map's memory. Cells that leave the window are dropped, those that enter
+        are unknown; the memory stays the same. True when the window moved.
+        """
+        if not (math.isfinite(x) and math.isfinite(y)):
+            msg = f'a rolling window follows a finite position, got ({x}, {y}) m'
+            raise FusionError(msg)
+        area, res = self.area, self.area.resolution
+        centre_x = area.origin_x + (area.width // 2 + 0.5) * res
+        centre_y = area.origin_y + (area.height // 2 + 0.5) * res
+        if max(abs(x - centre_x), abs(y - centre_y)) <= slack:
+            return False
+        moved = centred_area(area, x, y)
+        right = round((moved.origin_x - area.origin_x) / res)
+        up = round((moved.origin_y - area.origin_y) / res)
+        if right == 0 and up == 0:
+            return False
+        unknown = np.float32(np.nan).tobytes()
+        for array, fill in (
+            (self.labels, bytes([IGNORE_LABEL])),
+            (self.class_cost, unknown),
+            (self.uncertainty, unknown),
+            (self._state, bytes(4 * self._state.shape[2])),
+        ):
+            if fill:  # the stateless rules' state holds nothing
+                _CORE.ra_shift(
+                    array.ctypes.data, area.height, area.width, len(fill), up, -right, fill
+                )
+        self.area = moved
+        return True
 
     def layers(self) -> FusedLayers:
         """The fused layers (views of the map's own arrays)."""

@@ -10,7 +10,8 @@ G = K Rᵀ [e₁ e₂ −t]. A pixel whose ray points at or above the horizon ha
 dropped; so is a ground point farther than ``max_range`` from the point below the camera.
 :func:`project_layers` resamples a frame's image-shaped layers into the window of an
 axis-aligned map (:mod:`riskaware_nav.maps.grid`'s convention) that the frame covers, with one
-``cv2.warpPerspective`` of all layers and a mask of the cells seen.
+``cv2.warpPerspective`` of all layers and a mask of the cells seen; :func:`view_ground` says
+only where the frame lies in that window, for the fusion core to project each cell itself.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ if TYPE_CHECKING:
 __all__ = [
     'CameraModel',
     'CameraPose',
+    'GroundView',
     'OutsideAreaError',
     'PoseError',
     'Projection',
@@ -45,6 +47,7 @@ __all__ = [
     'project_layers',
     'quaternion_of',
     'rotation_of',
+    'view_ground',
 ]
 
 UNIT_TOLERANCE = 1e-3
@@ -126,6 +129,20 @@ class Projection(NamedTuple):
     def layers(self) -> tuple[NDArray[np.float32], ...]:
         """The layers, as views of ``stack``."""
         return tuple(self.stack[..., k] for k in range(self.stack.shape[2] - 1))
+
+
+class GroundView(NamedTuple):
+    """Where a frame lies over a map window, for the fusion core to project each cell into it.
+
+    ``geometry``: 23 float64, the layout of ``ra_fuse_view`` in ``_fusion.c``: the homography
+    window cell (col, row, 1) → pixel, the ground offset of cell (0, 0) from the camera, the
+    cell size, max_range², fx, fy, cx, cy, the map z of the optical axes, the camera's height,
+    the cell size, the image's half-diagonal² (px²).
+    """
+
+    window: Window
+    camera: CameraModel
+    geometry: NDArray[np.float64]
 
 
 def camera_model(k: ArrayLike, height: int, width: int) -> CameraModel:
@@ -261,6 +278,9 @@ def _check_view(camera: CameraModel, pose: CameraPose) -> NDArray[np.float64]:
 
 def _window(camera: CameraModel, pose: CameraPose, area: MapGeometry, max_range: float) -> Window:
     """The window of ``area`` that can hold the frame's ground points (within range)."""
+    if not max_range > 0:
+        msg = f'max_range must be positive, got {max_range}'
+        raise ProjectionError(msg)
     corners = _check_view(camera, pose)
     tx, ty, tz = pose.position
     x0, x1, y0, y1 = tx - max_range, tx + max_range, ty - max_range, ty + max_range
@@ -299,9 +319,6 @@ def project_layers(
     (horizontally) of the point below it. ProjectionError when no pixel sees the ground,
     OutsideAreaError when the footprint misses the area.
     """
-    if not max_range > 0:
-        msg = f'max_range must be positive, got {max_range}'
-        raise ProjectionError(msg)
     for layer in layers:
         if layer.shape[:2] != (camera.height, camera.width):
             msg = (
@@ -311,15 +328,7 @@ def project_layers(
             raise ProjectionError(msg)
     window = _window(camera, pose, area, max_range)
     res = area.resolution
-    # Window pixel (c', r') → ground (x, y): the centre of map pixel (row0 + r', col0 + c').
-    to_ground = np.array(
-        [
-            [res, 0.0, area.origin_x + (window.col0 + 0.5) * res],
-            [0.0, -res, area.origin_y + (area.height - window.row0 - 0.5) * res],
-            [0.0, 0.0, 1.0],
-        ]
-    )
-    to_pixel = ground_homography(camera, pose) @ to_ground
+    to_ground, to_pixel = _window_homography(camera, pose, area, window)
     size = (window.cols, window.rows)
     flags = cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP
     # One warp of every layer at once (float32 channels hold uint8 labels exactly), plus a
@@ -345,6 +354,48 @@ def project_layers(
         dx, dy = x0 + res * cols, y0 - res * rows
         seen[~(dx * dx + dy * dy <= reach)] = 0.0
     return Projection(window, warped)
+
+
+def _window_homography(
+    camera: CameraModel, pose: CameraPose, area: MapGeometry, window: Window
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Window pixel (c', r') → ground (x, y) and → image pixel (homogeneous), as two 3×3.
+
+    Window pixel (c', r') is the centre of map pixel (row0 + r', col0 + c').
+    """
+    res = area.resolution
+    to_ground = np.array(
+        [
+            [res, 0.0, area.origin_x + (window.col0 + 0.5) * res],
+            [0.0, -res, area.origin_y + (area.height - window.row0 - 0.5) * res],
+            [0.0, 0.0, 1.0],
+        ]
+    )
+    return to_ground, ground_homography(camera, pose) @ to_ground
+
+
+def view_ground(
+    camera: CameraModel, pose: CameraPose, area: MapGeometry, *, max_range: float
+) -> GroundView:
+    """Where the frame lies over the window of ``area`` it covers, for ``log_probability``.
+
+    A cell is seen as in :func:`project_layers`: in front of the camera, within
+    ``max_range``, its centre inside the image (the core projects it). ProjectionError
+    when no pixel sees the ground, OutsideAreaError when the footprint misses the area.
+    """
+    window = _window(camera, pose, area, max_range)
+    to_ground, to_pixel = _window_homography(camera, pose, area, window)
+    x, y, height = pose.position
+    geometry = np.concatenate(
+        [
+            to_pixel.ravel(),
+            [to_ground[0, 2] - x, to_ground[1, 2] - y, area.resolution, max_range * max_range],
+            [camera.fx, camera.fy, camera.cx, camera.cy],
+            pose.rotation[2],
+            [height, area.resolution, (camera.width / 2) ** 2 + (camera.height / 2) ** 2],
+        ]
+    )
+    return GroundView(window, camera, geometry)
 
 
 def mounted_pose(

@@ -20,7 +20,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo
 from std_msgs.msg import Header
 
-from riskaware_nav.maps.fusion import FusedMap, FusionError, check_frame, source_pixels
+from riskaware_nav.maps.fusion import FusedMap, FusionError, centred_area, check_frame
 from riskaware_nav.maps.grid import MapGeometry, cost_to_occupancy
 from riskaware_nav.maps.poses import (
     NoPoseError,
@@ -38,6 +38,7 @@ from riskaware_nav.maps.projection import (
     camera_pose,
     mounted_pose,
     project_layers,
+    view_ground,
 )
 from riskaware_nav.msg import RiskCostMap  # type: ignore[attr-defined]  # generated, no __all__
 from riskaware_nav.nodes._main import run_node
@@ -300,9 +301,6 @@ class MappingNode(ManagedNode):
                 'with class_probabilities:=true)'
             )
             raise ValueError(text)
-        if shape[0] * shape[1] >= 1 << 24:  # source_pixels' float32 index
-            text = f'a {shape[0]} × {shape[1]} frame is too large for log_probability (< 2^24)'
-            raise ValueError(text)
         return np.ascontiguousarray(quanta.reshape(shape[0], shape[1], classes)[::-1])
 
     def _place(self, frame: Waiting) -> None:
@@ -334,13 +332,14 @@ class MappingNode(ManagedNode):
             return
         height, width = layers[0].shape
         started = time.perf_counter()
+        if self._value('rolling_window'):
+            self._follow(float(pose.position[0]), float(pose.position[1]))
         try:
-            projection = project_layers(
-                self._camera.scaled(height, width),
-                pose,
-                self._area,
-                layers if frame.probabilities is None else [source_pixels(height, width)],
-                max_range=self._value('max_range'),
+            camera, reach = self._camera.scaled(height, width), self._value('max_range')
+            projection = (
+                project_layers(camera, pose, self._area, layers, max_range=reach)
+                if frame.probabilities is None
+                else view_ground(camera, pose, self._area, max_range=reach)
             )
         except OutsideAreaError as exc:
             self._skip('outside_area', f'{at}: {exc}')
@@ -356,6 +355,7 @@ class MappingNode(ManagedNode):
                     self._value('fusion'),
                     class_costs,
                     view_weight=self._value('view_weight'),
+                    view_geometry=self._value('view_geometry'),
                 )
             elif len(class_costs) != len(self._fused.class_costs):
                 raise FusionError(
@@ -383,6 +383,15 @@ class MappingNode(ManagedNode):
         self._stamp = msg.header.stamp
         self._counts['fused'] += 1
         self._dirty = True
+
+    def _follow(self, x: float, y: float) -> None:
+        """Rolling window: centre the area on the UAV, moved once it is 1/8 of the area off."""
+        if self._fused is None:
+            self._area = centred_area(self._area, x, y)
+            return
+        side = min(self._area.width, self._area.height) * self._area.resolution
+        self._fused.recentre(x, y, slack=side / 8)
+        self._area = self._fused.area
 
     def _skip(self, kind: str, text: str) -> None:
         """Count a skipped frame by reason; log it unless that reason was logged in 2 s."""

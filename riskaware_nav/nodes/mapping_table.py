@@ -21,8 +21,8 @@ MAX_AREA_ORIGIN = 1e7
 """Largest |x| and |y| of mapping_node's ``area_origin``, m (UTM coordinates stay below it)."""
 MAX_FUSED_CELLS = 50_000_000
 """Most cells of mapping_node's fused map: 450 MB at 9 bytes a cell (``latest``,
-``min_uncertainty``), 3.65 GB at 73 (``bayesian``, ``log_probability``, 12 classes;
-:func:`fusion.bytes_per_cell`)."""
+``min_uncertainty``), 3.65 GB at 73 (``bayesian``, 12 classes), 2.85 GB at 57
+(``log_probability``, 12 classes; :func:`fusion.bytes_per_cell`)."""
 
 
 def area_problem(area_size: Sequence[float], resolution: float, fusion: str) -> str | None:
@@ -55,6 +55,21 @@ MAPPING_PARAMETERS: tuple[Spec, ...] = (
         "log_probability's tempering τ of each view's class log-probabilities",
         low=1e-3,
         high=1.0,
+        read_only=True,
+    ),
+    Spec(
+        'view_geometry',
+        'bool',
+        False,
+        "log_probability: weight each view by its pixels' ground sampling distance, "
+        'obliqueness and distance from the image centre',
+        read_only=True,
+    ),
+    Spec(
+        'rolling_window',
+        'bool',
+        False,
+        'the area_size window follows the UAV (centred on it; area_origin unused)',
         read_only=True,
     ),
     Spec(
