@@ -24,6 +24,7 @@ from riskaware_nav.maps.projection import (
     Projection,
     Window,
     camera_pose,
+    image_to_ground,
     look_rotation,
     project_layers,
     quaternion_of,
@@ -351,3 +352,67 @@ def test_log_probability_reads_probabilities_quantised_to_fewer_levels() -> None
     assert coarse.uncertainty[0, 0] == pytest.approx(fine.uncertainty[0, 0], rel=1e-5)
     with pytest.raises(FusionError, match=r'probability levels must be in 1\.\.255, got 0'):
         coarse.fuse(projection, quanta, 0)
+
+
+def centre_cell_uncertainty(height: float, pitch: float, *, geometry: bool, tau: float) -> float:
+    """V̂ of the cell under the image centre after one view of p = (0.9, 0.1) everywhere."""
+    area = MapGeometry(200, 200, 1.0, -100.0, -100.0)
+    camera = CameraModel(20.0, 20.0, 10.0, 10.0, 21, 21)
+    rotation = quaternion_of(look_rotation(math.pi / 2, pitch))
+    x, y = image_to_ground(camera, camera_pose([0.0, 0.0, height], rotation), 10.0, 10.0)
+    pose = camera_pose([0.5 - x, 0.5 - y, height], rotation)  # the centre ray hits (0.5, 0.5)
+    fused = FusedMap(area, 'log_probability', COSTS[:2], view_weight=tau, view_geometry=geometry)
+    probabilities = np.tile(np.uint8([230, 25]), (21, 21, 1))
+    assert fused.fuse(view_ground(camera, pose, area, max_range=1e3), probabilities) > 0
+    return float(fused.uncertainty[99, 100])
+
+
+@pytest.mark.parametrize(
+    ('height', 'pitch', 'level'),
+    [
+        (10.0, 0.0, 16),  # nadir, pixels of 0.5 m finer than the 1 m cells: w = 1
+        (10.0, math.radians(40), 12),  # oblique: w = cos 40° = 0.766 (GSD 0.75 m, still fine)
+        (40.0, 0.0, 8),  # farther: pixels of 2 m over 1 m cells, w = 1/2
+    ],
+)
+def test_view_geometry_weighs_a_view_by_the_documented_formula(
+    height: float, pitch: float, level: int
+) -> None:
+    weighted = centre_cell_uncertainty(height, pitch, geometry=True, tau=0.8)
+    reference = centre_cell_uncertainty(height, pitch, geometry=False, tau=0.8 * level / 16)
+    assert weighted == pytest.approx(reference, rel=1e-6)
+
+
+def test_a_more_oblique_or_farther_view_counts_less_and_weights_are_off_by_default() -> None:
+    nadir = centre_cell_uncertainty(10.0, 0.0, geometry=True, tau=1.0)
+    assert nadir == pytest.approx(centre_cell_uncertainty(10.0, 0.0, geometry=False, tau=1.0))
+    oblique = [
+        centre_cell_uncertainty(10.0, math.radians(a), geometry=True, tau=1.0)
+        for a in (20, 40, 60)
+    ]
+    farther = [centre_cell_uncertainty(h, 0.0, geometry=True, tau=1.0) for h in (30.0, 40.0, 80.0)]
+    for spreads in (oblique, farther):  # less weight: a flatter posterior, a larger V̂
+        assert nadir < spreads[0] < spreads[1] < spreads[2]
+    assert FusedMap(AREA, 'log_probability', COSTS).view_geometry is False
+
+
+def test_log_probability_sees_the_cells_a_warped_projection_sees_with_their_pixels() -> None:
+    area = MapGeometry(400, 400, 0.5, -100.0, -100.0)
+    camera = CameraModel(100.0, 100.0, 79.5, 59.5, 120, 160)
+    tilted = camera_pose([0.0, 0.0, 50.0], quaternion_of(look_rotation(0.3, math.radians(30))))
+    pixel = np.arange(120 * 160).reshape(120, 160)
+    warped = project_layers(camera, tilted, area, [pixel // 160, pixel % 160], max_range=40.0)
+    fused = FusedMap(area, 'log_probability', COSTS[:2])
+    view = view_ground(camera, tilted, area, max_range=40.0)
+    assert view.window == warped.window
+    # Class 0's quantum tells which pixel (row mod 2, col mod 3) a cell read: V̂ shows it.
+    row, col = np.mgrid[0:120, 0:160]
+    probabilities = np.stack([40 * (row % 2) + 60 * (col % 3) + 5, np.full((120, 160), 5)], -1)
+    assert fused.fuse(view, probabilities.astype(np.uint8)) == np.count_nonzero(warped.valid)
+    r0, c0, rows, cols = view.window
+    np.testing.assert_array_equal(fused.known()[r0 : r0 + rows, c0 : c0 + cols], warped.valid)
+    rows_read, cols_read = (layer[warped.valid].astype(int) for layer in warped.layers)
+    posterior = 40 * (rows_read % 2) + 60 * (cols_read % 3) + 5
+    spread = fused.uncertainty[r0 : r0 + rows, c0 : c0 + cols][warped.valid]
+    p = posterior / (posterior + 5.0)
+    np.testing.assert_allclose(spread, 15.0 * np.sqrt(p * (1 - p)), rtol=1e-5)
