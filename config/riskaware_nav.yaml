@@ -79,11 +79,17 @@ mapping_node:
     view_weight: 1.0             # log_probability: tempering tau of each view, 0.001..1
                                  # (start-up); < 1 for correlated views of one network; it
                                  # scales V, not the fused class (not yet tuned)
+    view_geometry: false         # log_probability: weight each view by its pixels' ground
+                                 # sampling distance, obliqueness and distance from the image
+                                 # centre (README "Fusion"; start-up)
+    rolling_window: false        # true: the area_size window follows the UAV, recentred on it
+                                 # once it is 1/8 of the window off centre (area_origin unused;
+                                 # cells that leave are dropped; start-up)
     area_origin: [0.0, 0.0]      # map-frame (x, y) of the area's lower-left corner, m, |x|, |y| <= 1e7 (start-up)
     area_size: [100.0, 100.0]    # [width, height] of the area, each 0.001..1e5 m (start-up)
     resolution: 0.2              # metres per fused cell, 0.001..1000 (start-up); area_size /
                                  # resolution: at most 50 000 000 cells (9 bytes a cell for latest
-                                 # and min_uncertainty, 73 for bayesian and log_probability:
+                                 # and min_uncertainty, 73 for bayesian, 57 for log_probability:
                                  # at most 3.65 GB)
     frame_id: map                # frame of the poses and of the fused maps (not empty)
     pose_source: pose            # pose: PoseStamped of the optical frame on uav/camera/pose |

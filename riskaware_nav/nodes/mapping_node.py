@@ -127,8 +127,9 @@ class MappingNode(ManagedNode):
         self.create_timer(1.0, self._publish_diagnostics)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.get_logger().info(
-            f'ready: {self._value("fusion")} fusion of a {width_m:g} × {height_m:g} m area at '
-            f'({x0:g}, {y0:g}), {self._area.width} × {self._area.height} cells of {res:g} m'
+            f'ready: {self._value("fusion")} fusion of a {width_m:g} × {height_m:g} m area '
+            + ('following the UAV' if self._value('rolling_window') else f'at ({x0:g}, {y0:g})')
+            + f', {self._area.width} × {self._area.height} cells of {res:g} m'
         )
 
     def activate(self) -> None:

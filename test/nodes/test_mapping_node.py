@@ -628,3 +628,34 @@ def test_log_probability_fusion_grows_sure_over_agreeing_frames_and_skips_a_fram
         in (counts['last_skip_reason'])
     )
     assert node.alive()
+
+
+def test_a_rolling_window_follows_the_uav_beyond_area_origin_and_keeps_its_size(
+    probe: Probe, processes: Processes, tmp_path: Path
+) -> None:
+    params = mapping_params(tmp_path, rolling_window=True, fusion='log_probability')
+    node = processes.ros2_run('mapping_node', '--ros-args', '--params-file', str(params))
+    fused = probe.collect(RiskCostMap, '/fused/risk_costmap/full', MAP_QOS)
+    frames, poses, diagnostics = camera_inputs(probe, node)
+    probabilities = np.zeros((60, 80, 12), np.float32)
+    probabilities[..., 10] = 1.0
+    # Far outside the fixed area [0, 40] m: a fixed map would skip both as outside_area.
+    for n, (sec, x, y) in enumerate([(1, 100.0, 100.0), (20, 300.0, -50.0)], 1):  # 13 m/s
+        publish_counted(
+            probe, node, diagnostics, poses, pose_msg(sec, (x, y, 30.0), NORTH_UP), 'poses'
+        )
+        frames.publish(frame_cdr(sec, probabilities=probabilities))
+        fused_when(probe, node, diagnostics, n)
+        probe.spin_until(
+            lambda sec=sec: bool(fused) and fused[-1].header.stamp.sec == sec,
+            10,
+            f'the fused map of frame {n}',
+            node,
+        )
+        info = fused[-1].info
+        assert (info.width, info.height, info.resolution) == (80, 80, 0.5)
+        # Centred on the UAV: its cell is the window's centre cell.
+        assert (info.origin.position.x, info.origin.position.y) == (x - 20.0, y - 20.0)
+        labels = grid_to_image(np.asarray(fused[-1].labels), 80, 80)
+        assert (labels[10:70, 10:70] == 10).all()
+    assert count_of(diagnostics, 'skipped_outside_area') == 0 and node.alive()
