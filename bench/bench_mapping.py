@@ -35,18 +35,16 @@ import pyastar2d
 
 from riskaware_nav.evaluation import Setting, evaluate_flight
 from riskaware_nav.io.bags import read_frames
-from riskaware_nav.maps.fusion import (
-    FUSION_RULES,
-    FusedMap,
-    quantise_probabilities,
-    source_pixels,
-)
+from riskaware_nav.maps.fusion import FUSION_RULES, FusedMap, quantise_probabilities
 from riskaware_nav.maps.projection import (
     CameraModel,
     CameraPose,
+    GroundView,
+    Projection,
     camera_pose,
     ground_homography,
     project_layers,
+    view_ground,
 )
 from riskaware_nav.nodes.allocator import keep_freed_memory
 from riskaware_nav.perception.loading import load_segmenter
@@ -68,15 +66,25 @@ def rule_layers(
 ) -> tuple[list[np.ndarray], np.ndarray | None]:
     """What a rule's projection warps, and (log_probability) the frame's uint8 probabilities.
 
-    log_probability warps the source pixels alone; its probabilities: 0.7 on the label, the
-    rest even, quantised as segmentation_node sends them (not timed: the node receives them).
+    log_probability warps nothing (the core projects each cell); its probabilities: 0.7 on
+    the label, the rest even, quantised as segmentation_node sends them (not timed: the node
+    receives them).
     """
     if rule != 'log_probability':
         return [labels, DEFAULT_CLASS_COSTS[labels], uncertainty], None
     classes = len(DEFAULT_CLASS_COSTS)
     soft = np.full((*labels.shape, classes), 0.3 / (classes - 1), np.float32)
     np.put_along_axis(soft, labels[..., None].astype(np.int64), 0.7, -1)
-    return [source_pixels(*labels.shape)], quantise_probabilities(soft)
+    return [], quantise_probabilities(soft)
+
+
+def place(
+    camera: CameraModel, pose: CameraPose, fused: FusedMap, layers: list[np.ndarray]
+) -> Projection | GroundView:
+    """The frame projected as its map's rule reads it (as mapping_node does)."""
+    if fused.rule == 'log_probability':
+        return view_ground(camera, pose, fused.area, max_range=200.0)
+    return project_layers(camera, pose, fused.area, layers, max_range=200.0)
 
 
 def corner_pairs(known: np.ndarray, n: int, seed: int) -> list[tuple[tuple[int, int], ...]]:
@@ -116,8 +124,7 @@ def flight_fusion_ms(bag: Path, rules: tuple[str, ...]) -> dict[str, list[float]
             layers, quanta = rule_layers(rule, labels, rng.random(labels.shape, np.float32))
             pose = camera_pose(*flight.poses[frame.stamp_ns])
             t0 = time.perf_counter()
-            projection = project_layers(flight.camera, pose, fused.area, layers, max_range=200.0)
-            fused.fuse(projection, quanta)
+            fused.fuse(place(flight.camera, pose, fused, layers), quanta)
             times[rule].append(time.perf_counter() - t0)
     return times
 
@@ -150,7 +157,7 @@ def against_one_warp(segmented: FusedMap, camera: CameraModel, pose: CameraPose)
         ours, warp = [], []
         for _ in range(30):
             t0 = time.perf_counter()
-            fused.fuse(project_layers(camera, pose, area, layers, max_range=200.0), quanta)
+            fused.fuse(place(camera, pose, fused, layers), quanta)
             t1 = time.perf_counter()
             cv2.warpPerspective(cost, to_pixel, (window.cols, window.rows), flags=flags)
             t2 = time.perf_counter()
