@@ -167,9 +167,10 @@ int64_t ra_fuse(int32_t rule, int32_t rows, int32_t cols, int64_t stride, int32_
  * of `view` at ra_fuse_view. w = min(1, cell / gsd) cos(theta) (1 - rho^2 / 2). */
 static int32_t weight_level(const double *view, double u, double v, int32_t levels) {
   const double a = (u - view[15]) / view[13], b = (v - view[16]) / view[14];
-  const double norm = sqrt(a * a + b * b + 1.0);
-  const double cos_theta = -(view[17] * a + view[18] * b + view[19]) / norm;
-  const double ratio = 1.0 / (norm * cos_theta); /* cos(alpha) / cos(theta) */
+  /* The ray (a, b, 1) of the optical frame: |ray| cos(theta) downwards, |ray| = 1 / cos(alpha). */
+  const double down = -(view[17] * a + view[18] * b + view[19]);
+  const double cos_theta = down / sqrt(a * a + b * b + 1.0), ratio = 1.0 / down;
+  /* The pixel's footprint: (h / f)^2 (cos(alpha) / cos(theta))^3 square metres. */
   const double gsd = view[20] / sqrt(view[13] * view[14]) * ratio * sqrt(ratio);
   const double du = u - view[15], dv = v - view[16];
   const double rho2 = (du * du + dv * dv) / view[22];
@@ -189,12 +190,13 @@ static int32_t weight_level(const double *view, double u, double v, int32_t leve
  * max_range of the point below it and its nearest pixel lies inside the image_rows x
  * image_cols image; that pixel's quanta (`classes` bytes each) pick the tempered likelihoods
  * from `likelihood`: 256 entries, or with `weight_levels` > 0 one table of 256 per weight
- * level 1..weight_levels (weight_level).
+ * level 1..weight_levels: each pixel's level (weight_level at its centre) is computed first,
+ * into `levels` (image_rows x image_cols bytes; unused without weights).
  */
 int64_t ra_fuse_view(int32_t rows, int32_t cols, int64_t stride, int32_t classes,
                      const double *view, int32_t image_rows, int32_t image_cols,
                      const uint8_t *probabilities, const float *likelihood,
-                     int32_t weight_levels, const float *class_costs,
+                     int32_t weight_levels, uint8_t *levels, const float *class_costs,
                      const float *spread_costs, uint8_t *map_labels, float *map_cost,
                      float *map_uncertainty, float *state, int64_t state_width) {
   lanes floors[MAX_GROUPS], spread[MAX_GROUPS];
@@ -203,6 +205,10 @@ int64_t ra_fuse_view(int32_t rows, int32_t cols, int64_t stride, int32_t classes
     floors[k / LANES][k % LANES] = k < classes ? FLOOR : 0.0f;
     spread[k / LANES][k % LANES] = k < classes ? spread_costs[k] : 0.0f;
   }
+  if (weight_levels > 0)
+    for (int32_t v = 0; v < image_rows; ++v)
+      for (int32_t u = 0; u < image_cols; ++u)
+        levels[(int64_t)v * image_cols + u] = (uint8_t)weight_level(view, u, v, weight_levels);
   const double *h = view;
   batch pending = {0, {0}, {0}, {0}};
   int64_t updated = 0;
@@ -225,9 +231,7 @@ int64_t ra_fuse_view(int32_t rows, int32_t cols, int64_t stride, int32_t classes
       pending.cell[pending.count] = m;
       pending.quanta[pending.count] = probabilities + source * classes;
       pending.likelihood[pending.count] =
-          weight_levels > 0
-              ? likelihood + 256 * (weight_level(view, u, v, weight_levels) - 1)
-              : likelihood;
+          weight_levels > 0 ? likelihood + 256 * (levels[source] - 1) : likelihood;
       if (++pending.count == BATCH) {
         update_posteriors(&pending, classes, floors, spread, class_costs, map_labels, map_cost,
                           map_uncertainty, state, state_width);

@@ -40,8 +40,8 @@ image- or window-sized is made per frame), updates the cells it sees under one o
   w = min(1, s / g) · cos θ · (1 − ρ²/2), g the pixel's ground sampling distance (the square
   root of its footprint on the ground; s the map's cell size: a pixel finer than a cell is
   whole evidence for it), θ its ray's angle from straight down and ρ its distance from the
-  principal point over the image's half-diagonal; w is rounded to 1/16 (at least 1/16): 1 for
-  the centre of a nadir view whose pixels are no coarser than the cells.
+  principal point over the image's half-diagonal, at the pixel's centre; w is rounded to 1/16
+  (at least 1/16): 1 for the centre of a nadir view whose pixels are no coarser than the cells.
 
 C = L + λ·V̂ is recomputed from the fused layers (:meth:`FusedMap.cost`), +inf for the classes
 whose cost in ``class_costs`` is +inf (not traversable). Cells never seen are
@@ -155,6 +155,7 @@ def _load_core() -> ctypes.CDLL:
         ctypes.c_void_p,  # the frame's uint8 class probabilities, pixels × classes
         ctypes.c_void_p,  # tempered likelihoods: 256 per quantum, per weight level
         ctypes.c_int32,  # weight levels (0: no view_geometry weights)
+        ctypes.c_void_p,  # with them: a byte per pixel, for its weight level
         ctypes.c_void_p,  # class_costs
         ctypes.c_void_p,  # class costs for V̂ (+inf: the largest finite one)
         *(ctypes.c_void_p,) * 3,  # map: labels, cost, uncertainty (window's first cell)
@@ -387,6 +388,8 @@ class FusedMap:
         table = np.ascontiguousarray(self.class_costs, np.float32)
         finite = table[np.isfinite(table)]
         spread = np.where(np.isfinite(table), table, finite.max() if finite.size else 0)
+        spread = spread.astype(np.float32)  # held here: the core reads it
+        pixel_levels = np.empty(image if self.view_geometry else 0, np.uint8)
         geometry = np.ascontiguousarray(view.geometry, np.float64)
         first = r0 * self.area.width + c0
         width = self._state.shape[2]
@@ -401,8 +404,9 @@ class FusedMap:
             quanta.ctypes.data,
             likelihood.ctypes.data,
             WEIGHT_LEVELS if self.view_geometry else 0,
+            pixel_levels.ctypes.data,
             table.ctypes.data,
-            spread.astype(np.float32).ctypes.data,
+            spread.ctypes.data,
             self.labels.ctypes.data + first,
             self.class_cost.ctypes.data + 4 * first,
             self.uncertainty.ctypes.data + 4 * first,
