@@ -6,6 +6,7 @@ evaluated with ``riskaware_nav.evaluation.flight.evaluate_flight`` (the shipped 
 T = 5, λ = 8) under every fusion rule. Prints, measured in this run:
 
 - projection + fusion of one frame into the 2000 × 2000 map, median ms per rule over the flight
+  (wall clock and CPU time)
   (timed alone, as in a mapping_node; and as evaluate_flight saw it, between segmentations) and
   its ratio to the 10 ms target; and, robust to the machine's load, the same for one frame
   interleaved with one plain single-channel ``cv2.warpPerspective`` of it into the same window
@@ -105,8 +106,12 @@ def corner_pairs(known: np.ndarray, n: int, seed: int) -> list[tuple[tuple[int, 
     return pairs
 
 
-def flight_fusion_ms(bag: Path, rules: tuple[str, ...]) -> dict[str, list[float]]:
-    """Projection + fusion of every frame of the bag into fresh maps, timed alone.
+def flight_fusion_ms(
+    bag: Path, rules: tuple[str, ...]
+) -> tuple[dict[str, list[float]], dict[str, list[float]]]:
+    """Projection + fusion of every frame of the bag into fresh maps, timed alone: wall-clock
+    and CPU seconds (the process's; on a loaded machine the wall clock also counts the waits
+    for a core).
 
     evaluate_flight times the same work between segmentations, where torch's OpenMP threads
     still spin on the cores; a mapping_node runs in a process of its own. Layers: the frame's
@@ -116,6 +121,7 @@ def flight_fusion_ms(bag: Path, rules: tuple[str, ...]) -> dict[str, list[float]
     frames = [f for f in read_frames(bag) if f.labels is not None and f.stamp_ns is not None]
     rng = np.random.default_rng(0)
     times: dict[str, list[float]] = {rule: [] for rule in rules}
+    cpu: dict[str, list[float]] = {rule: [] for rule in rules}
     for rule in rules:
         fused = FusedMap(flight.world_geometry, rule, DEFAULT_CLASS_COSTS)
         for frame in frames:
@@ -123,10 +129,11 @@ def flight_fusion_ms(bag: Path, rules: tuple[str, ...]) -> dict[str, list[float]
             labels = np.minimum(frame.labels, 11)
             layers, quanta = rule_layers(rule, labels, rng.random(labels.shape, np.float32))
             pose = camera_pose(*flight.poses[frame.stamp_ns])
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             fused.fuse(place(flight.camera, pose, fused, layers), quanta)
             times[rule].append(time.perf_counter() - t0)
-    return times
+            cpu[rule].append(time.process_time() - c0)
+    return times, cpu
 
 
 def against_one_warp(segmented: FusedMap, camera: CameraModel, pose: CameraPose) -> None:
@@ -191,13 +198,16 @@ def main() -> None:
         write_flight_bag(bag, world, pinhole(360, 480, 70.0), waypoints, seed=args.seed)
         print(f'world + {len(waypoints)} frames rendered: {time.perf_counter() - started:.1f} s')
         if args.fusion_only:
-            alone = flight_fusion_ms(bag, FUSION_RULES)
+            alone, cpu = flight_fusion_ms(bag, FUSION_RULES)
             print(
                 'projection + fusion of one 360×480 frame, median over the flight (target 10 ms):'
             )
             for rule in FUSION_RULES:
                 ms = 1e3 * statistics.median(alone[rule])
-                print(f'  {rule:16s} {ms:7.2f} ms alone ({ms / TARGET_MS:4.2f}× the target)')
+                print(
+                    f'  {rule:16s} {ms:7.2f} ms alone ({ms / TARGET_MS:4.2f}× the target), '
+                    f'{1e3 * statistics.median(cpu[rule]):7.2f} ms CPU'
+                )
             blank = FusedMap(read_flight(bag).world_geometry, 'latest', DEFAULT_CLASS_COSTS)
             against_one_warp(blank, pinhole(360, 480, 70.0), waypoints[len(waypoints) // 2].pose())
             print(f'load after: {", ".join(f"{v:.2f}" for v in os.getloadavg())}')
@@ -206,7 +216,7 @@ def main() -> None:
         evaluation = evaluate_flight(
             bag, segmenter, Setting('dropout', 8.0, 5, 0), pairs=args.pairs, seed=args.seed
         )
-        alone = flight_fusion_ms(bag, FUSION_RULES)
+        alone, cpu = flight_fusion_ms(bag, FUSION_RULES)
     g = evaluation.maps['bayesian'].area
     print(f'\nfused map {g.height} × {g.width} cells of {g.resolution:g} m')
     print('projection + fusion of one 360×480 frame, median over the flight (target 10 ms):')
@@ -214,6 +224,7 @@ def main() -> None:
         ms = 1e3 * statistics.median(alone[rule])
         print(
             f'  {rule:16s} {ms:7.2f} ms alone ({ms / TARGET_MS:4.2f}× the target); '
+            f'{1e3 * statistics.median(cpu[rule]):7.2f} ms CPU; '
             f'{evaluation.fuse_ms[rule]:6.2f} ms between segmentations'
         )
 

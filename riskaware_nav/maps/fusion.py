@@ -284,7 +284,8 @@ class FusedMap:
         self.class_cost = np.full(shape, np.nan, np.float32)
         self.uncertainty = np.full(shape, np.nan, np.float32)
         self.frames = 0
-        # Per cell, together (one cache line for 12 classes); empty for the stateless rules.
+        # Per cell, together (bayesian: one cache line for 12 classes); empty for the stateless
+        # rules.
         self._state = np.zeros((*shape, _state_floats(rule, num_classes)), np.float32)
         self.view_weight = view_weight
         self.view_geometry = view_geometry
