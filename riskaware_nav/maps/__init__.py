@@ -51,6 +51,7 @@ from riskaware_nav.maps.poses import (
 from riskaware_nav.maps.projection import (
     CameraModel,
     CameraPose,
+    GroundView,
     OutsideAreaError,
     PoseError,
     Projection,
@@ -61,6 +62,7 @@ from riskaware_nav.maps.projection import (
     image_to_ground,
     mounted_pose,
     project_layers,
+    view_ground,
 )
 
 __all__ = [
@@ -75,6 +77,7 @@ __all__ = [
     'FusedMap',
     'FusionError',
     'GeometryError',
+    'GroundView',
     'LinkPacer',
     'MapGeometry',
     'NoPoseError',
@@ -109,4 +112,5 @@ __all__ = [
     'point_to_pixel',
     'project_layers',
     'risk_aware_cost',
+    'view_ground',
 ]

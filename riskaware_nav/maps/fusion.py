@@ -46,6 +46,10 @@ image- or window-sized is made per frame), updates the cells it sees under one o
 C = L + λ·V̂ is recomputed from the fused layers (:meth:`FusedMap.cost`), +inf for the classes
 whose cost in ``class_costs`` is +inf (not traversable). Cells never seen are
 unknown: label ``IGNORE_LABEL``, NaN L and V̂, ``unknown_cost`` in C.
+
+A rolling window (Nav2's ``rolling_window``): :meth:`FusedMap.recentre` moves the area by whole
+cells to centre it on the UAV, shifting every layer and the state in place; cells that leave
+are dropped, those that enter are unknown, and the memory stays the same.
 """
 
 from __future__ import annotations
