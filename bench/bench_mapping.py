@@ -6,6 +6,7 @@ evaluated with ``riskaware_nav.evaluation.flight.evaluate_flight`` (the shipped 
 T = 5, λ = 8) under every fusion rule. Prints, measured in this run:
 
 - projection + fusion of one frame into the 2000 × 2000 map, median ms per rule over the flight
+  (wall clock and CPU time)
   (timed alone, as in a mapping_node; and as evaluate_flight saw it, between segmentations) and
   its ratio to the 10 ms target; and, robust to the machine's load, the same for one frame
   interleaved with one plain single-channel ``cv2.warpPerspective`` of it into the same window
@@ -35,18 +36,16 @@ import pyastar2d
 
 from riskaware_nav.evaluation import Setting, evaluate_flight
 from riskaware_nav.io.bags import read_frames
-from riskaware_nav.maps.fusion import (
-    FUSION_RULES,
-    FusedMap,
-    quantise_probabilities,
-    source_pixels,
-)
+from riskaware_nav.maps.fusion import FUSION_RULES, FusedMap, quantise_probabilities
 from riskaware_nav.maps.projection import (
     CameraModel,
     CameraPose,
+    GroundView,
+    Projection,
     camera_pose,
     ground_homography,
     project_layers,
+    view_ground,
 )
 from riskaware_nav.nodes.allocator import keep_freed_memory
 from riskaware_nav.perception.loading import load_segmenter
@@ -68,15 +67,25 @@ def rule_layers(
 ) -> tuple[list[np.ndarray], np.ndarray | None]:
     """What a rule's projection warps, and (log_probability) the frame's uint8 probabilities.
 
-    log_probability warps the source pixels alone; its probabilities: 0.7 on the label, the
-    rest even, quantised as segmentation_node sends them (not timed: the node receives them).
+    log_probability warps nothing (the core projects each cell); its probabilities: 0.7 on
+    the label, the rest even, quantised as segmentation_node sends them (not timed: the node
+    receives them).
     """
     if rule != 'log_probability':
         return [labels, DEFAULT_CLASS_COSTS[labels], uncertainty], None
     classes = len(DEFAULT_CLASS_COSTS)
     soft = np.full((*labels.shape, classes), 0.3 / (classes - 1), np.float32)
     np.put_along_axis(soft, labels[..., None].astype(np.int64), 0.7, -1)
-    return [source_pixels(*labels.shape)], quantise_probabilities(soft)
+    return [], quantise_probabilities(soft)
+
+
+def place(
+    camera: CameraModel, pose: CameraPose, fused: FusedMap, layers: list[np.ndarray]
+) -> Projection | GroundView:
+    """The frame projected as its map's rule reads it (as mapping_node does)."""
+    if fused.rule == 'log_probability':
+        return view_ground(camera, pose, fused.area, max_range=200.0)
+    return project_layers(camera, pose, fused.area, layers, max_range=200.0)
 
 
 def corner_pairs(known: np.ndarray, n: int, seed: int) -> list[tuple[tuple[int, int], ...]]:
@@ -97,8 +106,12 @@ def corner_pairs(known: np.ndarray, n: int, seed: int) -> list[tuple[tuple[int, 
     return pairs
 
 
-def flight_fusion_ms(bag: Path, rules: tuple[str, ...]) -> dict[str, list[float]]:
-    """Projection + fusion of every frame of the bag into fresh maps, timed alone.
+def flight_fusion_ms(
+    bag: Path, rules: tuple[str, ...]
+) -> tuple[dict[str, list[float]], dict[str, list[float]]]:
+    """Projection + fusion of every frame of the bag into fresh maps, timed alone: wall-clock
+    and CPU seconds (the process's; on a loaded machine the wall clock also counts the waits
+    for a core).
 
     evaluate_flight times the same work between segmentations, where torch's OpenMP threads
     still spin on the cores; a mapping_node runs in a process of its own. Layers: the frame's
@@ -108,6 +121,7 @@ def flight_fusion_ms(bag: Path, rules: tuple[str, ...]) -> dict[str, list[float]
     frames = [f for f in read_frames(bag) if f.labels is not None and f.stamp_ns is not None]
     rng = np.random.default_rng(0)
     times: dict[str, list[float]] = {rule: [] for rule in rules}
+    cpu: dict[str, list[float]] = {rule: [] for rule in rules}
     for rule in rules:
         fused = FusedMap(flight.world_geometry, rule, DEFAULT_CLASS_COSTS)
         for frame in frames:
@@ -115,11 +129,11 @@ def flight_fusion_ms(bag: Path, rules: tuple[str, ...]) -> dict[str, list[float]
             labels = np.minimum(frame.labels, 11)
             layers, quanta = rule_layers(rule, labels, rng.random(labels.shape, np.float32))
             pose = camera_pose(*flight.poses[frame.stamp_ns])
-            t0 = time.perf_counter()
-            projection = project_layers(flight.camera, pose, fused.area, layers, max_range=200.0)
-            fused.fuse(projection, quanta)
+            t0, c0 = time.perf_counter(), time.process_time()
+            fused.fuse(place(flight.camera, pose, fused, layers), quanta)
             times[rule].append(time.perf_counter() - t0)
-    return times
+            cpu[rule].append(time.process_time() - c0)
+    return times, cpu
 
 
 def against_one_warp(segmented: FusedMap, camera: CameraModel, pose: CameraPose) -> None:
@@ -150,7 +164,7 @@ def against_one_warp(segmented: FusedMap, camera: CameraModel, pose: CameraPose)
         ours, warp = [], []
         for _ in range(30):
             t0 = time.perf_counter()
-            fused.fuse(project_layers(camera, pose, area, layers, max_range=200.0), quanta)
+            fused.fuse(place(camera, pose, fused, layers), quanta)
             t1 = time.perf_counter()
             cv2.warpPerspective(cost, to_pixel, (window.cols, window.rows), flags=flags)
             t2 = time.perf_counter()
@@ -184,13 +198,16 @@ def main() -> None:
         write_flight_bag(bag, world, pinhole(360, 480, 70.0), waypoints, seed=args.seed)
         print(f'world + {len(waypoints)} frames rendered: {time.perf_counter() - started:.1f} s')
         if args.fusion_only:
-            alone = flight_fusion_ms(bag, FUSION_RULES)
+            alone, cpu = flight_fusion_ms(bag, FUSION_RULES)
             print(
                 'projection + fusion of one 360×480 frame, median over the flight (target 10 ms):'
             )
             for rule in FUSION_RULES:
                 ms = 1e3 * statistics.median(alone[rule])
-                print(f'  {rule:16s} {ms:7.2f} ms alone ({ms / TARGET_MS:4.2f}× the target)')
+                print(
+                    f'  {rule:16s} {ms:7.2f} ms alone ({ms / TARGET_MS:4.2f}× the target), '
+                    f'{1e3 * statistics.median(cpu[rule]):7.2f} ms CPU'
+                )
             blank = FusedMap(read_flight(bag).world_geometry, 'latest', DEFAULT_CLASS_COSTS)
             against_one_warp(blank, pinhole(360, 480, 70.0), waypoints[len(waypoints) // 2].pose())
             print(f'load after: {", ".join(f"{v:.2f}" for v in os.getloadavg())}')
@@ -199,7 +216,7 @@ def main() -> None:
         evaluation = evaluate_flight(
             bag, segmenter, Setting('dropout', 8.0, 5, 0), pairs=args.pairs, seed=args.seed
         )
-        alone = flight_fusion_ms(bag, FUSION_RULES)
+        alone, cpu = flight_fusion_ms(bag, FUSION_RULES)
     g = evaluation.maps['bayesian'].area
     print(f'\nfused map {g.height} × {g.width} cells of {g.resolution:g} m')
     print('projection + fusion of one 360×480 frame, median over the flight (target 10 ms):')
@@ -207,6 +224,7 @@ def main() -> None:
         ms = 1e3 * statistics.median(alone[rule])
         print(
             f'  {rule:16s} {ms:7.2f} ms alone ({ms / TARGET_MS:4.2f}× the target); '
+            f'{1e3 * statistics.median(cpu[rule]):7.2f} ms CPU; '
             f'{evaluation.fuse_ms[rule]:6.2f} ms between segmentations'
         )
 

@@ -16,17 +16,19 @@ from riskaware_nav.maps.fusion import (
     bytes_per_cell,
     check_frame,
     quantise_probabilities,
-    source_pixels,
 )
 from riskaware_nav.maps.grid import MapGeometry
 from riskaware_nav.maps.projection import (
     CameraModel,
+    GroundView,
     Projection,
     Window,
     camera_pose,
+    image_to_ground,
     look_rotation,
     project_layers,
     quaternion_of,
+    view_ground,
 )
 from riskaware_nav.semantics.classes import IGNORE_LABEL
 
@@ -103,11 +105,13 @@ def test_invalid_cells_and_bad_layers_leave_the_map_alone() -> None:
 def test_memory_is_fixed_by_the_area() -> None:
     assert FusedMap(AREA, 'latest', COSTS).nbytes == 16 * 9
     assert FusedMap(AREA, 'bayesian', COSTS).nbytes == 16 * (9 + 4 * 16)  # 3 + 3 padded
+    assert FusedMap(AREA, 'log_probability', COSTS).nbytes == 16 * (9 + 4 * 4)  # 3, padded
     for rule in FUSION_RULES:  # what the mapping node's cell bound is stated in
         for classes in (3, 12, 14):
             fused = FusedMap(AREA, rule, np.ones(classes, np.float32))
             assert fused.nbytes == 16 * bytes_per_cell(rule, classes)
     assert bytes_per_cell('bayesian', 12) == 73 and bytes_per_cell('latest', 12) == 9
+    assert bytes_per_cell('log_probability', 12) == 57
 
 
 def test_an_unknown_rule_is_refused() -> None:
@@ -214,12 +218,22 @@ def test_bayesian_uncertainty_stays_exact_over_many_agreeing_frames() -> None:
             assert fused.uncertainty[0, 0] == pytest.approx(0.05, rel=1e-3), n
 
 
-def posterior_frame(quanta: object, window: Window = CORNER) -> tuple[Projection, np.ndarray]:
+def nadir_view(window: Window = CORNER, area: MapGeometry = AREA) -> GroundView:
+    """A nadir camera whose pixels land one to one on the cells of ``window`` (1 m cells)."""
+    rows, cols = window.rows, window.cols
+    camera = CameraModel(10.0, 10.0, (cols - 1) / 2, (rows - 1) / 2, rows, cols)
+    x = area.origin_x + window.col0 + cols / 2
+    y = area.origin_y + area.height - window.row0 - rows / 2
+    pose = camera_pose([x, y, 10.0], quaternion_of(look_rotation(math.pi / 2, 0.0)))
+    view = view_ground(camera, pose, area, max_range=1e3)
+    assert view.window == window
+    return view
+
+
+def posterior_frame(quanta: object, window: Window = CORNER) -> tuple[GroundView, np.ndarray]:
     """A window-filling frame whose every pixel has the class probabilities ``quanta``."""
-    shape = (window.rows, window.cols)
-    probabilities = np.tile(np.asarray(quanta, np.uint8), (*shape, 1))
-    stack = np.stack([source_pixels(*shape), np.ones(shape)], -1).astype(np.float32)
-    return Projection(window, stack), probabilities
+    probabilities = np.tile(np.asarray(quanta, np.uint8), (window.rows, window.cols, 1))
+    return nadir_view(window), probabilities
 
 
 def cost_std(posterior: np.ndarray, costs: np.ndarray) -> np.ndarray:
@@ -278,8 +292,7 @@ def test_log_probability_matches_a_float64_reference_over_ten_thousand_updates()
     weight, floor = 0.05, 1e-12
     fused = FusedMap(area, 'log_probability', costs, view_weight=weight)
     rng = np.random.default_rng(5)
-    window = Window(0, 0, 3, 20)
-    stack = np.stack([source_pixels(3, 20), np.ones((3, 20))], -1).astype(np.float32)
+    view = nadir_view(Window(0, 0, 3, 20), area)
     log_posterior = np.zeros((3, 20, 5))
     met = [math.inf, 0.0]  # the least and largest V̂ checked
     for n in range(10_000):
@@ -287,7 +300,7 @@ def test_log_probability_matches_a_float64_reference_over_ten_thousand_updates()
         # in spells where one class is favoured (cells also reach the floor).
         favoured = 40.0 * (np.arange(5) == n // 1000) if n % 2000 >= 1000 else 0.0
         quanta = quantise_probabilities(rng.dirichlet(np.ones(5) + favoured, (3, 20)))
-        assert fused.fuse(Projection(window, stack), quanta) == 60
+        assert fused.fuse(view, quanta) == 60
         log_posterior += weight * np.log(np.maximum(quanta, 0.25) / 255.0)
         log_posterior -= np.logaddexp.reduce(log_posterior, axis=-1, keepdims=True)
         log_posterior = np.log(np.maximum(np.exp(log_posterior), floor))
@@ -304,20 +317,22 @@ def test_log_probability_matches_a_float64_reference_over_ten_thousand_updates()
 def test_log_probability_refuses_missing_or_bad_probabilities() -> None:
     fused = FusedMap(AREA, 'log_probability', COSTS)
     projection, probabilities = posterior_frame([25, 25, 205])
-    with pytest.raises(FusionError, match='needs H×W×3 uint8 class probabilities per frame'):
+    with pytest.raises(FusionError, match='needs 2×2×3 uint8 class probabilities per frame'):
         fused.fuse(projection)
     with pytest.raises(FusionError, match=r'got \(2, 2, 2\) uint8'):
         fused.fuse(projection, probabilities[..., :2])
-    with pytest.raises(FusionError, match=r'2×2×2 float32 stack \(source pixel, seen\)'):
+    with pytest.raises(FusionError, match=r'got \(2, 3, 3\) uint8'):
+        fused.fuse(projection, np.zeros((2, 3, 3), np.uint8))
+    with pytest.raises(FusionError, match='log_probability fusion needs a ground view'):
         fused.fuse(frame(0, 1.0), probabilities)
+    with pytest.raises(FusionError, match='bayesian fusion needs a projection of labels'):
+        FusedMap(AREA, 'bayesian', COSTS).fuse(projection)
     for bad in (math.nan, math.inf, -0.5, 1.5):
         with pytest.raises(FusionError, match='1 class probabilities are NaN or outside'):
             quantise_probabilities(np.array([0.2, 0.8, bad]))
     with pytest.raises(FusionError, match=r'view_weight must be in \(0, 1\], got 0.0'):
         FusedMap(AREA, 'log_probability', COSTS, view_weight=0.0)
-    projection.stack[0, 0, 0] = 4.0  # a source pixel outside the frame: the cell is skipped
-    projection.stack[0, 1, 0] = math.nan
-    assert fused.fuse(projection, probabilities) == 2 and fused.nbytes == 16 * (9 + 4 * 16)
+    assert fused.fuse(projection, probabilities) == 4 and fused.nbytes == 16 * (9 + 4 * 4)
 
 
 def test_quantised_probabilities_are_within_half_a_level() -> None:
@@ -337,3 +352,67 @@ def test_log_probability_reads_probabilities_quantised_to_fewer_levels() -> None
     assert coarse.uncertainty[0, 0] == pytest.approx(fine.uncertainty[0, 0], rel=1e-5)
     with pytest.raises(FusionError, match=r'probability levels must be in 1\.\.255, got 0'):
         coarse.fuse(projection, quanta, 0)
+
+
+def centre_cell_uncertainty(height: float, pitch: float, *, geometry: bool, tau: float) -> float:
+    """V̂ of the cell under the image centre after one view of p = (0.9, 0.1) everywhere."""
+    area = MapGeometry(200, 200, 1.0, -100.0, -100.0)
+    camera = CameraModel(20.0, 20.0, 10.0, 10.0, 21, 21)
+    rotation = quaternion_of(look_rotation(math.pi / 2, pitch))
+    x, y = image_to_ground(camera, camera_pose([0.0, 0.0, height], rotation), 10.0, 10.0)
+    pose = camera_pose([0.5 - x, 0.5 - y, height], rotation)  # the centre ray hits (0.5, 0.5)
+    fused = FusedMap(area, 'log_probability', COSTS[:2], view_weight=tau, view_geometry=geometry)
+    probabilities = np.tile(np.uint8([230, 25]), (21, 21, 1))
+    assert fused.fuse(view_ground(camera, pose, area, max_range=1e3), probabilities) > 0
+    return float(fused.uncertainty[99, 100])
+
+
+@pytest.mark.parametrize(
+    ('height', 'pitch', 'level'),
+    [
+        (10.0, 0.0, 16),  # nadir, pixels of 0.5 m finer than the 1 m cells: w = 1
+        (10.0, math.radians(40), 12),  # oblique: w = cos 40° = 0.766 (GSD 0.75 m, still fine)
+        (40.0, 0.0, 8),  # farther: pixels of 2 m over 1 m cells, w = 1/2
+    ],
+)
+def test_view_geometry_weighs_a_view_by_the_documented_formula(
+    height: float, pitch: float, level: int
+) -> None:
+    weighted = centre_cell_uncertainty(height, pitch, geometry=True, tau=0.8)
+    reference = centre_cell_uncertainty(height, pitch, geometry=False, tau=0.8 * level / 16)
+    assert weighted == pytest.approx(reference, rel=1e-6)
+
+
+def test_a_more_oblique_or_farther_view_counts_less_and_weights_are_off_by_default() -> None:
+    nadir = centre_cell_uncertainty(10.0, 0.0, geometry=True, tau=1.0)
+    assert nadir == pytest.approx(centre_cell_uncertainty(10.0, 0.0, geometry=False, tau=1.0))
+    oblique = [
+        centre_cell_uncertainty(10.0, math.radians(a), geometry=True, tau=1.0)
+        for a in (20, 40, 60)
+    ]
+    farther = [centre_cell_uncertainty(h, 0.0, geometry=True, tau=1.0) for h in (30.0, 40.0, 80.0)]
+    for spreads in (oblique, farther):  # less weight: a flatter posterior, a larger V̂
+        assert nadir < spreads[0] < spreads[1] < spreads[2]
+    assert FusedMap(AREA, 'log_probability', COSTS).view_geometry is False
+
+
+def test_log_probability_sees_the_cells_a_warped_projection_sees_with_their_pixels() -> None:
+    area = MapGeometry(400, 400, 0.5, -100.0, -100.0)
+    camera = CameraModel(100.0, 100.0, 79.5, 59.5, 120, 160)
+    tilted = camera_pose([0.0, 0.0, 50.0], quaternion_of(look_rotation(0.3, math.radians(30))))
+    pixel = np.arange(120 * 160).reshape(120, 160)
+    warped = project_layers(camera, tilted, area, [pixel // 160, pixel % 160], max_range=40.0)
+    fused = FusedMap(area, 'log_probability', COSTS[:2])
+    view = view_ground(camera, tilted, area, max_range=40.0)
+    assert view.window == warped.window
+    # Class 0's quantum tells which pixel (row mod 2, col mod 3) a cell read: V̂ shows it.
+    row, col = np.mgrid[0:120, 0:160]
+    probabilities = np.stack([40 * (row % 2) + 60 * (col % 3) + 5, np.full((120, 160), 5)], -1)
+    assert fused.fuse(view, probabilities.astype(np.uint8)) == np.count_nonzero(warped.valid)
+    r0, c0, rows, cols = view.window
+    np.testing.assert_array_equal(fused.known()[r0 : r0 + rows, c0 : c0 + cols], warped.valid)
+    rows_read, cols_read = (layer[warped.valid].astype(int) for layer in warped.layers)
+    posterior = 40 * (rows_read % 2) + 60 * (cols_read % 3) + 5
+    spread = fused.uncertainty[r0 : r0 + rows, c0 : c0 + cols][warped.valid]
+    p = posterior / (posterior + 5.0)
+    np.testing.assert_allclose(spread, 15.0 * np.sqrt(p * (1 - p)), rtol=1e-5)
