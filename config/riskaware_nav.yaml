@@ -40,6 +40,9 @@ segmentation_node:
     compact_compression: zlib    # zlib | none: the layers of /risk_costmap/compact (run-time)
     class_probabilities: false   # true: /risk_costmap/full carries the mean softmax (uint8 per
                                  # class), which mapping_node's log_probability fusion needs
+    compact_class_probabilities: false  # true: /risk_costmap/compact carries it too, 4 bits per
+                                 # class (within 1/30), for mapping_node on the far side of a
+                                 # link (map_source: compact): 18 -> 45 KB at 120x160 (run-time)
     diagnostics_window: 10.0     # s, 2..86400: a bad input or error keeps /diagnostics WARN this
                                  # long (the counts in it stay cumulative)
     autostart: true              # configure and activate at start-up; false: stay unconfigured
@@ -73,6 +76,14 @@ planner_node:
 # Plan on it with the planner remapped: -r risk_costmap/full:=fused/risk_costmap/full
 mapping_node:
   ros__parameters:
+    map_source: full             # full: risk_costmap/full (one host) | compact:
+                                 # risk_costmap/compact (the link-sized map: run it on the UGV;
+                                 # log_probability needs segmentation_node's
+                                 # compact_class_probabilities) (start-up)
+    sources: []                  # namespaces of several UAVs fused into one map, e.g. [uav1, uav2]:
+                                 # uav1/risk_costmap/<map_source>, uav1/uav/camera/pose (or
+                                 # uav1/uav/odom), uav1/uav/camera/camera_info, each UAV its own
+                                 # poses and camera; [] = the node's own topics (start-up, <= 16)
     fusion: bayesian             # latest | min_uncertainty (lowest V wins) | bayesian |
                                  # log_probability (class posterior from the frames' class
                                  # probabilities; README "Fusion") (start-up)

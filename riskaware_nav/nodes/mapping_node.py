@@ -7,17 +7,11 @@ from __future__ import annotations
 import contextlib
 import math
 import time
-from collections import deque
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import numpy.typing as npt
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseStamped
-from nav_msgs.msg import OccupancyGrid, Odometry
-from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import CameraInfo
+from nav_msgs.msg import OccupancyGrid
 from std_msgs.msg import Header
 
 from riskaware_nav.maps.fusion import FusedMap, FusionError, check_frame, source_pixels
@@ -30,7 +24,6 @@ from riskaware_nav.maps.poses import (
     check_stamp,
 )
 from riskaware_nav.maps.projection import (
-    CameraModel,
     OutsideAreaError,
     PoseError,
     ProjectionError,
@@ -41,17 +34,26 @@ from riskaware_nav.maps.projection import (
 )
 from riskaware_nav.msg import RiskCostMap  # type: ignore[attr-defined]  # generated, no __all__
 from riskaware_nav.nodes._main import run_node
-from riskaware_nav.nodes.cdr import occupancy_grid_cdr, read_risk_costmap, risk_costmap_cdr
+from riskaware_nav.nodes.cdr import occupancy_grid_cdr, risk_costmap_cdr
 from riskaware_nav.nodes.counts import RecentWindow
 from riskaware_nav.nodes.lifecycle import ManagedNode
+from riskaware_nav.nodes.mapping_sources import (
+    PENDING,
+    POSE_WAIT,
+    Source,
+    Waiting,
+    class_probabilities,
+    read_frame,
+)
 from riskaware_nav.nodes.mapping_table import MAPPING_PARAMETERS, area_problem
-from riskaware_nav.nodes.messages import MAP_QOS, SensorSubscription, costmap_layer, stamp_ns
+from riskaware_nav.nodes.messages import MAP_QOS, stamp_ns
 from riskaware_nav.nodes.tables import MAX_COST
 
-PENDING = 8
-"""Frames that may wait for a pose newer than their stamp (poses can arrive after the map)."""
-POSE_WAIT = 1.0
-"""Seconds a frame waits for such a pose before it is skipped (no_pose)."""
+if TYPE_CHECKING:
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import CameraInfo
 SKIP_REASONS = (
     'malformed',
     'bad_values',
@@ -69,21 +71,16 @@ POSE_REASONS = ('bad_stamp', 'wrong_frame', 'bad_pose', 'pose_jump')
 """Why a pose (or odometry message) is refused: counted as ``refused_pose_<reason>``."""
 
 
-class Waiting(NamedTuple):
-    """A per-frame map waiting for its pose."""
-
-    msg: Any
-    layers: list[npt.NDArray[Any]]
-    arrived: float
-    probabilities: npt.NDArray[np.uint8] | None = None
-    """H×W×classes quanta, for log_probability fusion."""
-
-
 class MappingNode(ManagedNode):
-    """Fuses risk_costmap/full frames placed by uav/camera/pose into fused/risk_costmap(/full)."""
+    """Fuses per-frame maps placed by their camera poses into fused/risk_costmap(/full).
+
+    Each source (:mod:`.mapping_sources`) sends risk_costmap/full or /compact (``map_source``),
+    uav/camera/pose (or uav/odom) and uav/camera/camera_info under its namespace.
+    """
 
     def __init__(self) -> None:
         super().__init__('mapping_node')
+        self._sources: list[Source] = []  # made on configure
         self.declare_table(MAPPING_PARAMETERS, self._invalid)
 
     def configure(self) -> None:
@@ -92,9 +89,10 @@ class MappingNode(ManagedNode):
         res = self._value('resolution')
         self._area = MapGeometry(round(height_m / res), round(width_m / res), res, x0, y0)
         self._fused: FusedMap | None = None  # made from the first frame's class costs
-        self._poses = PoseBuffer(self._value('pose_tolerance'), self._value('max_speed'))
-        self._camera: CameraModel | None = None
-        self._camera_error: str | None = None
+        self._sources = [
+            Source(name, PoseBuffer(self._value('pose_tolerance'), self._value('max_speed')))
+            for name in self._value('sources') or ['']
+        ]
         self._meta: dict[str, Any] = {}
         self._stamp: Any = None
         self._dirty = False
@@ -109,11 +107,9 @@ class MappingNode(ManagedNode):
         self._skipped = dict.fromkeys(SKIP_REASONS, 0)
         self._recent_skips = RecentWindow(self._value('diagnostics_window'))
         self._refused_poses = dict.fromkeys(POSE_REASONS, 0)
-        self._newest_frame: int | None = None  # stamp (ns) of the newest frame received
         self._last_reason = ''
         self._last_logged: dict[str, float] = {}
         self._fuse_ms = 0.0
-        self._pending: deque[Waiting] = deque()
 
         self._grid_pub = self.create_lifecycle_publisher(
             OccupancyGrid, 'fused/risk_costmap', MAP_QOS
@@ -127,34 +123,36 @@ class MappingNode(ManagedNode):
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.get_logger().info(
             f'ready: {self._value("fusion")} fusion of a {width_m:g} × {height_m:g} m area at '
-            f'({x0:g}, {y0:g}), {self._area.width} × {self._area.height} cells of {res:g} m'
+            f'({x0:g}, {y0:g}), {self._area.width} × {self._area.height} cells of {res:g} m, '
+            f'from {self._source_names()}'
         )
 
     def activate(self) -> None:
         """Subscribe to the per-frame maps, the poses and CameraInfo; send the kept map again."""
         self._dirty = self._fused is not None
-        # Reliable and transient local, like the maps it reads: a frame published before the
-        # subscription matched (start-up) still arrives; depth 10 while a frame is fused.
-        frames = QoSProfile(
-            depth=10,
-            reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL,
-        )
-        self.create_subscription(
-            RiskCostMap, 'risk_costmap/full', self._on_frame, frames, raw=True
-        )
-        if self._value('pose_source') == 'pose':
-            SensorSubscription(self, PoseStamped, 'uav/camera/pose', self._on_pose, 100)
-        else:
-            SensorSubscription(self, Odometry, 'uav/odom', self._on_odometry, 100)
-        SensorSubscription(self, CameraInfo, 'uav/camera/camera_info', self._on_camera_info)
+        pose_source = self._value('pose_source')
+        for source in self._sources:
+            source.subscribe(
+                self,
+                self._value('map_source'),
+                pose_source,
+                self._on_frame,
+                self._on_pose if pose_source == 'pose' else self._on_odometry,
+                self._on_camera_info,
+            )
+
+    def _source_names(self) -> str:
+        """The sources' map topics, for the log."""
+        topic = f'risk_costmap/{self._value("map_source")}'
+        return ', '.join(self.resolve_topic_name(s.topic(topic)) for s in self._sources)
 
     def release(self) -> None:
         """Drop the fused map and the frames waiting for their poses."""
         with contextlib.suppress(ValueError):  # not added before the first configure
             self.remove_post_set_parameters_callback(self._apply_parameters)
         self._fused = None
-        self._pending = deque()
+        for source in self._sources:
+            source.pending.clear()
 
     # -- parameters -------------------------------------------------------------------------
 
@@ -171,22 +169,27 @@ class MappingNode(ManagedNode):
         """Apply accepted run-time changes that the node holds outside its parameters."""
         for p in params:
             if p.name == 'pose_tolerance':
-                self._poses.tolerance = p.value
+                for source in self._sources:
+                    source.poses.tolerance = p.value
             elif p.name == 'max_speed':
-                self._poses.max_speed = p.value
+                for source in self._sources:
+                    source.poses.max_speed = p.value
             elif p.name == 'publish_rate':
                 self._publish_timer.timer_period_ns = round(1e9 / p.value)
                 self._publish_timer.reset()
 
     # -- input ------------------------------------------------------------------------------
 
-    def _on_pose(self, msg: PoseStamped) -> None:
+    def _on_pose(self, source: Source, msg: PoseStamped) -> None:
         p, q = msg.pose.position, msg.pose.orientation
-        self._add_pose(msg.header, lambda: camera_pose([p.x, p.y, p.z], [q.x, q.y, q.z, q.w]))
+        self._add_pose(
+            source, msg.header, lambda: camera_pose([p.x, p.y, p.z], [q.x, q.y, q.z, q.w])
+        )
 
-    def _on_odometry(self, msg: Odometry) -> None:
+    def _on_odometry(self, source: Source, msg: Odometry) -> None:
         p, q = msg.pose.pose.position, msg.pose.pose.orientation
         self._add_pose(
+            source,
             msg.header,
             lambda: mounted_pose(
                 [p.x, p.y, p.z],
@@ -201,7 +204,7 @@ class MappingNode(ManagedNode):
         now = self.get_clock().now().nanoseconds
         return int(now) or None
 
-    def _add_pose(self, header: Header, make: Any) -> None:
+    def _add_pose(self, source: Source, header: Header, make: Any) -> None:
         """Add a pose (its stamp and frame checked), or count and log why it is refused."""
         self._counts['poses'] += 1
         frame_id = self._value('frame_id')
@@ -214,17 +217,17 @@ class MappingNode(ManagedNode):
             return
         try:
             stamp = check_stamp(
-                header.stamp.sec, header.stamp.nanosec, self._now_ns(), self._newest_frame
+                header.stamp.sec, header.stamp.nanosec, self._now_ns(), source.newest_frame
             )
         except StampError as exc:
             self._refuse_pose('bad_stamp', f'{at}: {exc}')
             return
-        error = self._poses.add(stamp, make)
+        error = source.poses.add(stamp, make)
         if error is not None:
             self._refuse_pose(
                 'pose_jump' if isinstance(error, PoseJumpError) else 'bad_pose', f'{at}: {error}'
             )
-        self._retry_waiting()
+        self._retry_waiting(source)
 
     def _refuse_pose(self, kind: str, text: str) -> None:
         """Count a refused pose by reason; log it unless that reason was logged in 2 s."""
@@ -232,34 +235,33 @@ class MappingNode(ManagedNode):
         self._refused_poses[kind] += 1
         self._log(f'pose_{kind}', f'rejecting the pose at {text}')
 
-    def _retry_waiting(self) -> None:
-        """Place the frames that wait for a pose again (each waits or is placed or skipped)."""
-        waiting, self._pending = self._pending, deque()
+    def _retry_waiting(self, source: Source) -> None:
+        """Place again the frames of a source that wait for a pose (waiting, fused or skipped)."""
+        waiting = list(source.pending)
+        source.pending.clear()
         for frame in waiting:
-            self._place(frame)
+            self._place(source, frame)
 
-    def _on_camera_info(self, msg: CameraInfo) -> None:
+    def _on_camera_info(self, source: Source, msg: CameraInfo) -> None:
         self._counts['camera_infos'] += 1
         try:
-            self._camera = camera_model(msg.k, msg.height, msg.width)
-            self._camera_error = None
+            source.camera = camera_model(msg.k, msg.height, msg.width)
+            source.camera_error = None
         except ProjectionError as exc:
             self._counts['bad_camera_infos'] += 1
-            self._camera, self._camera_error = None, f'bad CameraInfo: {exc}'
-            self._log('camera_info', f'{self._camera_error}; frames wait for a good one')
+            source.camera, source.camera_error = None, f'bad CameraInfo: {exc}'
+            self._log('camera_info', f'{source.camera_error}; frames wait for a good one')
 
-    def _on_frame(self, data: bytes) -> None:
+    def _on_frame(self, source: Source, data: bytes) -> None:
         self._counts['received'] += 1
+        kind = 'RiskCostMap' if self._value('map_source') == 'full' else 'CompactRiskCostMap'
         try:
-            msg = read_risk_costmap(data)
-            layers = [
-                costmap_layer(msg, 'labels', np.uint8),
-                costmap_layer(msg, 'class_cost'),
-                costmap_layer(msg, 'uncertainty'),
-            ]
+            frame = read_frame(data, self._value('map_source'))
         except ValueError as exc:
-            self._skip('malformed', f'unreadable RiskCostMap: {exc}')
+            where = f' from {source.name}' if source.name else ''
+            self._skip('malformed', f'unreadable {kind}{where}: {exc}')
             return
+        msg, layers = frame.msg, frame.layers
         sec, nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
         try:
             stamp = check_stamp(sec, nanosec, self._now_ns())
@@ -271,55 +273,38 @@ class MappingNode(ManagedNode):
         except FusionError as exc:
             self._skip('bad_values', f'frame at {stamp / 1e9:.3f} s: {exc}')
             return
-        probabilities = None
         if self._value('fusion') == 'log_probability':
             try:
-                probabilities = self._class_probabilities(msg, layers[0].shape)
+                frame = frame._replace(probabilities=class_probabilities(frame))
             except ValueError as exc:
                 self._skip('bad_values', f'frame at {stamp / 1e9:.3f} s: {exc}')
                 return
-        self._newest_frame = max(stamp, self._newest_frame or stamp)
-        if self._camera is None:
-            reason = self._camera_error or 'no CameraInfo on uav/camera/camera_info yet'
+        source.newest_frame = max(stamp, source.newest_frame or stamp)
+        if source.camera is None:
+            info = source.topic('uav/camera/camera_info')
+            reason = source.camera_error or f'no CameraInfo on {info} yet'
             self._skip(
-                'bad_camera_info' if self._camera_error else 'no_camera_info',
+                'bad_camera_info' if source.camera_error else 'no_camera_info',
                 f'frame at {stamp / 1e9:.3f} s: {reason}',
             )
             return
-        self._place(Waiting(msg, layers, time.monotonic(), probabilities))
+        self._place(source, frame._replace(arrived=time.monotonic()))
 
-    @staticmethod
-    def _class_probabilities(msg: Any, shape: tuple[int, ...]) -> npt.NDArray[np.uint8]:
-        """A frame's class probabilities, image-shaped H×W×classes; ValueError if it has none."""
-        classes = len(msg.class_costs)
-        quanta = np.asarray(msg.class_probabilities, np.uint8)
-        if quanta.size != shape[0] * shape[1] * classes:
-            text = (
-                f'{quanta.size} class_probabilities, log_probability fusion needs one per cell '
-                f'and class ({shape[0]} × {shape[1]} × {classes}; segmentation_node sends them '
-                'with class_probabilities:=true)'
-            )
-            raise ValueError(text)
-        if shape[0] * shape[1] >= 1 << 24:  # source_pixels' float32 index
-            text = f'a {shape[0]} × {shape[1]} frame is too large for log_probability (< 2^24)'
-            raise ValueError(text)
-        return np.ascontiguousarray(quanta.reshape(shape[0], shape[1], classes)[::-1])
-
-    def _place(self, frame: Waiting) -> None:
+    def _place(self, source: Source, frame: Waiting) -> None:
         """Match the frame to its pose, project and fuse it; or let it wait, or skip it."""
         msg, layers = frame.msg, frame.layers
         stamp = stamp_ns(msg.header.stamp)
         at = f'frame at {stamp / 1e9:.3f} s'
-        assert self._camera is not None
+        assert source.camera is not None
         try:
-            pose = self._poses.match(stamp)
+            pose = source.poses.match(stamp)
         except NoPoseError as exc:
-            newest = self._poses.newest_stamp
+            newest = source.poses.newest_stamp
             later = newest is None or newest < stamp
             if later and time.monotonic() - frame.arrived < POSE_WAIT:
-                self._pending.append(frame)  # a later pose may still come
-                while len(self._pending) > PENDING:
-                    oldest = stamp_ns(self._pending.popleft().msg.header.stamp)
+                source.pending.append(frame)  # a later pose may still come
+                while len(source.pending) > PENDING:
+                    oldest = stamp_ns(source.pending.popleft().msg.header.stamp)
                     self._skip(
                         'no_pose', f'frame at {oldest / 1e9:.3f} s: too many frames wait for poses'
                     )
@@ -336,7 +321,7 @@ class MappingNode(ManagedNode):
         started = time.perf_counter()
         try:
             projection = project_layers(
-                self._camera.scaled(height, width),
+                source.camera.scaled(height, width),
                 pose,
                 self._area,
                 layers if frame.probabilities is None else [source_pixels(height, width)],
@@ -362,7 +347,7 @@ class MappingNode(ManagedNode):
                     f'{len(class_costs)} class costs, the map has {len(self._fused.class_costs)}'
                 )
             self._fused.class_costs = class_costs
-            fused_cells = self._fused.fuse(projection, frame.probabilities)
+            fused_cells = self._fused.fuse(projection, frame.probabilities, frame.levels)
         except FusionError as exc:
             self._skip('malformed', f'{at}: {exc}')
             return
@@ -382,6 +367,7 @@ class MappingNode(ManagedNode):
         }
         self._stamp = msg.header.stamp
         self._counts['fused'] += 1
+        source.fused += 1
         self._dirty = True
 
     def _skip(self, kind: str, text: str) -> None:
@@ -433,7 +419,8 @@ class MappingNode(ManagedNode):
 
         The level is WARN after a skipped frame in the last ``diagnostics_window`` seconds.
         """
-        self._retry_waiting()  # frames whose pose never came are skipped here
+        for source in self._sources:  # frames whose pose never came are skipped here
+            self._retry_waiting(source)
         skipped = sum(self._skipped.values())
         window = self._recent_skips.window = float(self._value('diagnostics_window'))
         recent = self._recent_skips.count()
@@ -452,7 +439,11 @@ class MappingNode(ManagedNode):
         status.values += [
             KeyValue(key=f'refused_pose_{k}', value=str(v)) for k, v in self._refused_poses.items()
         ]
-        status.values.append(KeyValue(key='waiting_for_pose', value=str(len(self._pending))))
+        status.values += [
+            KeyValue(key=f'fused_{s.name}', value=str(s.fused)) for s in self._sources if s.name
+        ]
+        waiting = sum(len(s.pending) for s in self._sources)
+        status.values.append(KeyValue(key='waiting_for_pose', value=str(waiting)))
         status.values.append(KeyValue(key='coverage', value=f'{coverage:.4f}'))
         status.values.append(KeyValue(key='fuse_ms', value=f'{self._fuse_ms:.2f}'))
         status.values.append(KeyValue(key='last_skip_reason', value=self._last_reason))

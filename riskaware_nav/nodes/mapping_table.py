@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from typing import TYPE_CHECKING
 
 from riskaware_nav.maps.fusion import FUSION_RULES, bytes_per_cell
@@ -36,6 +37,17 @@ def area_problem(area_size: Sequence[float], resolution: float, fusion: str) -> 
         f'{width} × {height} cells, must be 1..{MAX_FUSED_CELLS} cells ({per_cell} bytes a '
         f'cell with {fusion} fusion: at most {MAX_FUSED_CELLS * per_cell / 1e6:.0f} MB)'
     )
+
+
+def _sources_rule(value: Value) -> str | None:
+    names = [str(name) for name in value]  # type: ignore[union-attr]  # a str_array
+    for name in names:
+        if not re.fullmatch(r'[A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*', name):
+            return f'{name!r} is not a namespace (letters, digits, _ and /, a letter first)'
+    twice = [name for name in names if names.count(name) > 1]
+    if twice:
+        return f'{twice[0]!r} is named twice'
+    return None
 
 
 def _unit_quaternion_rule(value: Value) -> str | None:
@@ -89,6 +101,24 @@ MAPPING_PARAMETERS: tuple[Spec, ...] = (
         high=1e3,
         read_only=True,
         rule_text=f'at most {MAX_FUSED_CELLS} cells over area_size',
+    ),
+    Spec(
+        'map_source',
+        'str',
+        'full',
+        'per-frame maps read: risk_costmap/full or /compact (the link-sized one)',
+        choices=('full', 'compact'),
+        read_only=True,
+    ),
+    Spec(
+        'sources',
+        'str_array',
+        [],
+        'namespaces of the UAVs fused into one map; [] = the topics of the node itself',
+        max_length=16,
+        read_only=True,
+        rule=_sources_rule,
+        rule_text='distinct namespaces',
     ),
     Spec('frame_id', 'str', 'map', 'frame of the poses and the fused maps', rule=not_empty),
     Spec(

@@ -278,7 +278,12 @@ class SegmentationNode(ManagedNode):
             class_costs=class_costs,
             output_size=(map_h, map_w),
             cvar_alpha=p['cvar_alpha'],
-            class_probabilities=p['class_probabilities'],
+            class_probabilities=p['class_probabilities'] or p['compact_class_probabilities'],
+        )
+        # For log_probability fusion: the mean softmax in the full map, the compact map or both.
+        full_probabilities = seg.class_probabilities if p['class_probabilities'] else None
+        compact_probabilities = (
+            seg.class_probabilities if p['compact_class_probabilities'] else None
         )
         non_traversable = [AEROSCAPES_CLASSES.index(n) for n in p['non_traversable'] if n]
         cost = risk_aware_cost(
@@ -312,7 +317,11 @@ class SegmentationNode(ManagedNode):
                 'compact',
                 self._compact_pub,
                 compact_risk_costmap_cdr(
-                    header, geometry, compression=p['compact_compression'], **about
+                    header,
+                    geometry,
+                    compression=p['compact_compression'],
+                    class_probabilities=compact_probabilities,
+                    **about,
                 ),
             ),
             lambda: self._send(
@@ -333,7 +342,7 @@ class SegmentationNode(ManagedNode):
                     geometry,
                     class_cost=seg.class_cost,
                     cost=cost,
-                    class_probabilities=seg.class_probabilities,  # log_probability fusion
+                    class_probabilities=full_probabilities,
                     **about,
                 ),
             )

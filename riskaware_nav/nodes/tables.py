@@ -197,6 +197,13 @@ SEGMENTATION_PARAMETERS: tuple[Spec, ...] = (
         'reads it; 2.2 to 4.3 MB a map at 360 × 480)',
     ),
     Spec(
+        'compact_class_probabilities',
+        'bool',
+        False,
+        "send 4-bit class probabilities in /risk_costmap/compact (mapping_node's "
+        'log_probability fusion over a link; 18 to 45 KB a map at 120 × 160)',
+    ),
+    Spec(
         'link_pacing',
         'bool',
         False,

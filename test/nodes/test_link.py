@@ -13,19 +13,25 @@ and the assertions leave room for that.
 
 from __future__ import annotations
 
+import os
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
+import yaml
 
+from ros_harness import resolve_executable
 from two_hosts import (
     REPO,
+    TOOLS,
     Phase,
     PhaseResult,
     TwoHosts,
     netns_unavailable,
     paced_frames,
     paced_profile,
+    read_lines,
     run_phases,
     start_graph,
     stop_by_pid,
@@ -120,3 +126,88 @@ def test_no_map_starves_when_frames_come_faster_than_the_link_carries(tmp_path: 
     # 0.6 Mbit/s of maps for 0.4: without pacing the grid starved (0 % in bench_link)
     assert r.processed >= 10 and grid >= 0.2 and plan >= 0.2, summary
     assert paced_frames(tmp_path) > 0, f'the pacer dropped no frame: {summary}'
+
+
+class UgvMappingHosts(TwoHosts):
+    """Two hosts whose namespace and veth names are this test's own (rn22a-, r22a...)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        tag = f'{os.getpid() % 100000}'
+        self.names = (f'rn22a-{tag}', f'rn22b-{tag}')
+        self.links = (f'r22a{tag}', f'r22b{tag}')
+
+
+#: Start and goal of the UGV (map frame, m): both under the first leg of bags/flight_synth
+#: (80 m x 80 m world, legs at y = 18, 40, 62 m, a frame covers about 49 m x 37 m).
+UGV_START, UGV_GOAL = (25.0, 25.0), (50.0, 30.0)
+
+
+@pytest.mark.usefixtures('namespaces_allowed')
+def test_the_ugv_fuses_the_uavs_compact_maps_and_plans_on_them_over_a_2_mbit_link(
+    tmp_path: Path,
+) -> None:
+    """The UAV: segmentation_node and a replayed flight; the UGV: mapping_node on
+    /risk_costmap/compact (+ the pose and CameraInfo from the link), the planner on its map."""
+    config = REPO / 'config'
+    ugv = tmp_path / 'ugv.yaml'
+    ugv.write_text(
+        yaml.safe_dump(
+            {
+                'mapping_node': {
+                    'ros__parameters': {
+                        'map_source': 'compact',
+                        'fusion': 'log_probability',
+                        'view_weight': 0.5,
+                        'area_size': [80.0, 80.0],
+                        'resolution': 0.5,
+                        'publish_rate': 2.0,
+                    }
+                },
+                'planner_node': {
+                    'ros__parameters': {'map_source': 'full', 'start': list(UGV_START)}
+                },
+            }
+        )
+    )
+    shipped = [config / 'riskaware_nav.yaml', config / 'link.yaml']
+    uav = ['--ros-args', *(arg for path in shipped for arg in ('--params-file', str(path)))]
+    ugv_args = [*uav, '--params-file', str(ugv)]
+    fused = ['-r', 'risk_costmap/full:=fused/risk_costmap/full']
+    profile = config / 'fastdds_link.xml'
+    python = sys.executable
+    with UgvMappingHosts() as hosts:
+        hosts.set_link(2.0)
+        processes = (
+            hosts.start(0, 'segmentation_node',
+                        [str(resolve_executable('segmentation_node')), *uav], profile),
+            hosts.start(1, 'mapping_node',
+                        [str(resolve_executable('mapping_node')), *ugv_args], profile),
+            hosts.start(1, 'planner_node',
+                        [str(resolve_executable('planner_node')), *ugv_args, *fused], profile),
+            hosts.start(1, 'link_ugv', [python, str(TOOLS / 'link_ugv.py'), '--out',
+                                        str(tmp_path / 'ugv.jsonl'), '--goal', *map(str, UGV_GOAL),
+                                        '--ros-args', '-r', 'risk_costmap:=fused/risk_costmap'],
+                        profile),
+            hosts.start(0, 'replay_flight', [python, str(TOOLS / 'replay_flight.py'), '--bag',
+                                             str(REPO / 'bags' / 'flight_synth'), '--out',
+                                             str(tmp_path / 'uav.jsonl'), '--rate', '1.0'],
+                        profile),
+        )  # fmt: skip
+        wait_until_planning(tmp_path, processes, timeout=120.0)
+        codes = stop_by_pid(processes)
+    logs = '\n'.join(f'--- {p.executable} ---\n{p.output[-2000:]}' for p in processes)
+    assert codes == [0] * len(processes) and 'Traceback' not in logs, logs
+    sent = {r['sent'] for r in read_lines(tmp_path / 'uav.jsonl') if 'sent' in r}
+    ugv_records = read_lines(tmp_path / 'ugv.jsonl')
+    grids = [r for r in ugv_records if r['topic'] == 'grid']
+    # the fused grid, made on host B: stamped like a frame of the flight, the area's 160 x 160
+    # cells (the per-frame grids are 120 x 160 and are not subscribed to on B)
+    assert grids and all(r['stamp'] in sent and r['bytes'] > 160 * 160 for r in grids), (
+        grids,
+        sorted(sent),
+        logs,
+    )
+    assert 'from /risk_costmap/compact' in processes[1].output, logs
+    plans = [r for r in ugv_records if r['topic'] == 'plan']  # stamped like the map planned on
+    assert plans and plans[0]['stamp'] in {r['stamp'] for r in grids}, (plans, logs)

@@ -282,6 +282,9 @@ def test_bad_parameters_are_refused_at_start_up_as_at_run_time_and_the_node_goes
         'area_origin:=[1e300, 1e300]': (
             'area_origin must be 2 values, each a finite number in [-1e+07, 1e+07] m, got'
         ),
+        'map_source:=grid': "map_source must be one of full, compact, got 'grid'",
+        'sources:=[uav1, uav1]': "sources: 'uav1' is named twice, got ['uav1', 'uav1']",
+        "sources:=['uav 1']": "sources: 'uav 1' is not a namespace (letters, digits, _ and /",
     }
     with ThreadPoolExecutor(len(start_up)) as pool:  # each refusal starts a process
         lines = dict(
