@@ -48,7 +48,8 @@ uint8[] class_probabilities     # round(15 * p(c)) per cell and class, 4 bits ea
                                 # of the mean softmax p(c)): one plane per class, each in cell
                                 # order, two quanta a byte (the first in the low nibble),
                                 # compressed as `compression` says (riskaware_nav/maps/compact.py);
-                                # empty: not sent (segmentation_node sends none yet: 45 KB
-                                # instead of 18 KB at 120x160, and nothing reads them yet)
+                                # empty: not sent (segmentation_node sends them with
+                                # compact_class_probabilities: 45 KB instead of 18 KB at
+                                # 120x160; mapping_node's log_probability fusion reads them)
 
 float32 inference_ms            # network and statistics time for this frame

@@ -202,7 +202,8 @@ def test_the_ugv_fuses_the_uavs_compact_maps_and_plans_on_them_over_a_2_mbit_lin
     ugv_records = read_lines(tmp_path / 'ugv.jsonl')
     grids = [r for r in ugv_records if r['topic'] == 'grid']
     # the fused grid, made on host B: stamped like a frame of the flight, the area's 160 x 160
-    # cells (the per-frame grids are 120 x 160 and are not subscribed to on B)
+    # cells (the per-frame grids are 120 x 160 and are not subscribed to on B); log_probability
+    # fuses no frame without the compact map's class probabilities (link.yaml sends them)
     assert grids and all(r['stamp'] in sent and r['bytes'] > 160 * 160 for r in grids), (
         grids,
         sorted(sent),
