@@ -25,12 +25,13 @@ from test_mapping_node import (
     publish_counted,
     publish_handled,
 )
+from test_segmentation_node import Graph, image_msg, scene, start
 
 from riskaware_nav.io.bags import read_frames
-from riskaware_nav.maps.compact import PROBABILITY_LEVELS
+from riskaware_nav.maps.compact import PROBABILITY_LEVELS, decode_probabilities
 from riskaware_nav.maps.fusion import quantise_probabilities
 from riskaware_nav.maps.grid import MapGeometry, grid_to_image
-from riskaware_nav.nodes.cdr import compact_risk_costmap_cdr
+from riskaware_nav.nodes.cdr import compact_risk_costmap_cdr, read_compact_risk_costmap
 from riskaware_nav.nodes.messages import MAP_QOS
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
 from riskaware_nav.synthesis.flight import (
@@ -243,3 +244,35 @@ def sure(labels: np.ndarray) -> np.ndarray:
     p[valid, labels[valid]] = 0.9
     p[~valid] = 1.0 / CLASSES
     return p
+
+
+def test_segmentation_node_sends_4_bit_class_probabilities_in_the_compact_map_when_asked(
+    probe: Probe, processes: Processes, segmentation_params: Path
+) -> None:
+    graph = Graph(probe, start(processes, segmentation_params))
+    assert graph.set_parameters(compact_class_probabilities=True)[0].successful
+
+    def compact_of(sec: int) -> Any:
+        full = graph.result(lambda: graph.images.publish(image_msg(scene(), 'rgb8', sec)), sec)
+        probe.spin_until(
+            lambda: any(
+                read_compact_risk_costmap(c).header.stamp.sec == sec for c in graph.compacts
+            ),
+            10,
+            f'the compact map of frame {sec}',
+            graph.node,
+        )
+        maps = [read_compact_risk_costmap(c) for c in graph.compacts]
+        return full, next(m for m in maps if m.header.stamp.sec == sec)
+
+    full, compact = compact_of(1)
+    assert len(full.class_probabilities) == 0  # the full map only with class_probabilities
+    quanta = decode_probabilities(
+        compact.class_probabilities, compact.layers.compression, 48, 64, CLASSES
+    )
+    # each p within 1/30 of the mean softmax: the 12 quanta of a cell sum to 15 ± 6
+    sums = quanta.sum(axis=-1, dtype=np.int64)
+    assert quanta.shape == (48, 64, CLASSES) and (abs(sums - PROBABILITY_LEVELS) <= 6).all()
+    assert graph.set_parameters(compact_class_probabilities=False)[0].successful
+    _, compact = compact_of(2)
+    assert compact.class_probabilities == b''
