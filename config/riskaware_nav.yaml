@@ -80,10 +80,10 @@ mapping_node:
                                  # risk_costmap/compact (the link-sized map: run it on the UGV;
                                  # log_probability needs segmentation_node's
                                  # compact_class_probabilities) (start-up)
-    # sources: [uav1, uav2]      # namespaces of several UAVs fused into one map: uav1/risk_costmap/
-                                 # <map_source>, uav1/uav/camera/pose (or uav1/uav/odom),
-                                 # uav1/uav/camera/camera_info, each UAV its own poses and camera;
-                                 # unset (the default, []): the node's own topics (start-up, <= 16)
+    sources: ['']                # namespaces of the UAVs fused into one map, e.g. [uav1, uav2]:
+                                 # uav1/risk_costmap/<map_source>, uav1/uav/camera/pose (or
+                                 # uav1/uav/odom), uav1/uav/camera/camera_info, each UAV its own
+                                 # poses and camera; '' = the node's own topics (start-up, 1..16)
     fusion: bayesian             # latest | min_uncertainty (lowest V wins) | bayesian |
                                  # log_probability (class posterior from the frames' class
                                  # probabilities; README "Fusion") (start-up)

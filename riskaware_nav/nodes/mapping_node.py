@@ -91,7 +91,7 @@ class MappingNode(ManagedNode):
         self._fused: FusedMap | None = None  # made from the first frame's class costs
         self._sources = [
             Source(name, PoseBuffer(self._value('pose_tolerance'), self._value('max_speed')))
-            for name in self._value('sources') or ['']
+            for name in self._value('sources')
         ]
         self._meta: dict[str, Any] = {}
         self._stamp: Any = None

@@ -4,9 +4,9 @@
 
 A source named ``uav1`` reads ``uav1/risk_costmap/full`` (or ``/compact``),
 ``uav1/uav/camera/pose`` (or ``uav1/uav/odom``) and ``uav1/uav/camera/camera_info``: the topics
-of a segmentation node and a flight started in namespace ``uav1``. The unnamed source ``''``
-reads them in the node's own namespace. Each source keeps its own pose buffer, camera and
-frames waiting for a pose; all of them fuse into the node's one map.
+of a segmentation node and a flight started in namespace ``uav1``. The source ``''`` (the
+default, alone) reads them in the node's own namespace. Each source keeps its own pose
+buffer, camera and frames waiting for a pose; all of them fuse into the node's one map.
 """
 
 from __future__ import annotations

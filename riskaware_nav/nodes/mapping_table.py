@@ -41,8 +41,10 @@ def area_problem(area_size: Sequence[float], resolution: float, fusion: str) -> 
 
 def _sources_rule(value: Value) -> str | None:
     names = [str(name) for name in value]  # type: ignore[union-attr]  # a str_array
+    if not names:
+        return "name at least one source ('' = the node's own topics)"
     for name in names:
-        if not re.fullmatch(r'[A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*', name):
+        if name and not re.fullmatch(r'[A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*', name):
             return f'{name!r} is not a namespace (letters, digits, _ and /, a letter first)'
     twice = [name for name in names if names.count(name) > 1]
     if twice:
@@ -113,12 +115,12 @@ MAPPING_PARAMETERS: tuple[Spec, ...] = (
     Spec(
         'sources',
         'str_array',
-        [],
-        'namespaces of the UAVs fused into one map; [] = the topics of the node itself',
+        [''],
+        "namespaces of the UAVs fused into one map; '' = the node's own topics",
         max_length=16,
         read_only=True,
         rule=_sources_rule,
-        rule_text='distinct namespaces',
+        rule_text="distinct namespaces ('' = the node's own)",
     ),
     Spec('frame_id', 'str', 'map', 'frame of the poses and the fused maps', rule=not_empty),
     Spec(
