@@ -118,9 +118,9 @@ def test_compact_frames_fuse_their_4_bit_probabilities_and_bad_ones_are_skipped_
         fused_labels = grid_to_image(np.asarray(fused[-1].labels), 80, 80)
         assert (fused_labels[10:70, 10:70] == 10).all()  # the probabilities' class
         spreads.append(float(grid_to_image(np.asarray(fused[-1].uncertainty), 80, 80)[40, 40]))
-    # V̂ under the posterior ∝ q^(τ n), q the 4-bit quanta (round(15 p)) of 0.7 and 0.3, the
-    # other classes' 0 a quarter quantum: the 15 levels of the compact map, not the 255 of
-    # the full one (there 0.25/255 would leave vegetation a far smaller share).
+    # V̂ under the posterior ∝ q^(τ n), q the 4-bit quanta decoded from the compact map:
+    # round(15 p) = 10 and 4 for 0.7 and 0.3 (uint8 would be 178 and 76), the other classes'
+    # 0 a quarter quantum.
     q = np.maximum(quantise_probabilities(probabilities[0, 0], PROBABILITY_LEVELS), 0.25)
     costs = DEFAULT_CLASS_COSTS.astype(np.float64)
     for n, spread in enumerate(spreads, 1):
