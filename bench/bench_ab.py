@@ -12,8 +12,18 @@ all of them, and the others are left out of the table). Where a side's bench_gra
 ``Segmenter.segment`` in its own process, the table gives that side's node inference over it
 (median over rounds of each round's median ratio).
 
+``--also REV ...`` adds revisions C, D, … to the turns (each round in the order A B C …, the
+next one reversed). ``--slow-above MS`` then reports, instead of the paired table, how many of
+each side's node processes were in the slow mode of issue 26 (a run whose median deterministic
+inference is over MS ms), with every run's inference: the mode is chosen per process, so a
+count of processes is what separates revisions, not their medians. ``--boost NICE`` writes NICE
+into ``/proc/PID/autogroup`` of this process and of every process under it while it runs (each
+node is a session of its own, so without it each gets one session's share of the CPUs whatever
+the other sessions' load; needs root), the same for every side.
+
 Run: scripts/with_env.sh python bench/bench_ab.py REV_A [--b REV_B] [--rounds 6] [--frames 20]
-     [--methods deterministic dropout bootstrap] [--keep]
+     [--methods deterministic dropout bootstrap] [--also REV ...] [--slow-above MS]
+     [--boost NICE] [--keep]
 """
 
 from __future__ import annotations
@@ -27,6 +37,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -88,6 +99,25 @@ def own_environment() -> dict[str, str]:
     return env
 
 
+def boost(nice: int, stop: threading.Event) -> None:
+    """Until ``stop``: ``nice`` into the autogroup of this process and of every one under it."""
+    while not stop.wait(0.1):
+        parents: dict[int, int] = {}
+        for stat in Path('/proc').glob('[0-9]*/stat'):
+            try:  # the parent is the second field after the command's closing parenthesis
+                parents[int(stat.parent.name)] = int(stat.read_text().rsplit(')', 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+        mine = {os.getpid()}
+        while grown := {p for p, parent in parents.items() if parent in mine} - mine:
+            mine |= grown
+        for pid in mine:
+            try:
+                Path(f'/proc/{pid}/autogroup').write_text(str(nice))
+            except OSError:
+                continue  # ended meanwhile
+
+
 def interval(differences: list[float]) -> tuple[float, float, float]:
     """Mean and 95 % t interval of paired differences."""
     mean = statistics.fmean(differences)
@@ -112,25 +142,37 @@ def main() -> int:
         choices=('deterministic', 'dropout', 'bootstrap'),
         default=['deterministic', 'dropout', 'bootstrap'],
     )
+    parser.add_argument('--also', nargs='+', default=[], help='revisions C, D, … in the turns')
+    parser.add_argument('--slow-above', type=float, help='count runs over this inference (ms)')
+    parser.add_argument('--boost', type=int, help='autogroup nice of the bench (-20..19)')
     parser.add_argument('--keep', action='store_true', help='keep the worktrees')
     args = parser.parse_args()
     if args.rounds < 2 or args.frames < 1:
         parser.error('need --rounds ≥ 2 and --frames ≥ 1')
+    if args.slow_above is not None and 'deterministic' not in args.methods:
+        parser.error('--slow-above classifies the deterministic setting: keep it in --methods')
     parent = Path(tempfile.mkdtemp(prefix='bench_ab-', dir=ROOT.parent))
     made: list[Path] = []
+    stop = threading.Event()
+    if args.boost is not None:
+        threading.Thread(target=boost, args=(args.boost, stop), daemon=True).start()
     try:
-        made.append(worktree(args.a, parent))
-        if args.b:
-            made.append(worktree(args.b, parent))
-        sides = {'A': made[0], 'B': made[1] if args.b else ROOT}
-        runs: Runs = {'A': [], 'B': []}
+        for revision in [args.a, *([args.b] if args.b else []), *args.also]:
+            made.append(worktree(revision, parent))
+        trees = [made[0], made[1] if args.b else ROOT, *made[2 if args.b else 1 :]]
+        sides = {chr(ord('A') + k): tree for k, tree in enumerate(trees)}
+        runs: Runs = {side: [] for side in sides}
         for k in range(args.rounds):
-            for side in ('A', 'B') if k % 2 == 0 else ('B', 'A'):
+            for side in list(sides) if k % 2 == 0 else list(reversed(sides)):
                 runs[side].append(run_bench(sides[side], args.frames, args.methods))
                 load = os.getloadavg()[0]
                 print(f'round {k + 1} {side}: {runs[side][-1]} (load {load:.2f})', flush=True)
-        report(args, runs)
+        if args.slow_above is None:
+            report(args, runs)
+        else:
+            report_slow(args, runs)
     finally:
+        stop.set()
         for folder in made if not args.keep else []:
             subprocess.run(['git', 'worktree', 'remove', '--force', str(folder)], cwd=ROOT)
         if not args.keep:
@@ -159,6 +201,18 @@ def report(args: argparse.Namespace, runs: Runs) -> None:
                 f'{setting:<16}{"node/segment":<12}{a_ratio:>8.2f}{b_ratio:>8.2f}'
                 f'   (rounds: A {spread["A"]}, B {spread["B"]})'
             )
+
+
+def report_slow(args: argparse.Namespace, runs: Runs) -> None:
+    """Per side: its revision, how many runs were in the slow mode, and every run's inference."""
+    revisions = [args.a, args.b or 'working tree', *args.also]
+    print(f'\nslow mode: deterministic node inference > {args.slow_above:g} ms (median of a run)')
+    print(f'{"side":<6}{"revision":<14}{"slow":>6}{"runs":>6}   inference per run (ms)')
+    for (side, side_runs), revision in zip(runs.items(), revisions, strict=True):
+        inference = [run['deterministic'][1] for run in side_runs]
+        slow = sum(ms > args.slow_above for ms in inference)
+        listed = ' '.join(f'{ms:.1f}' for ms in inference)
+        print(f'{side:<6}{revision:<14}{slow:>6}{len(inference):>6}   {listed}')
 
 
 if __name__ == '__main__':
