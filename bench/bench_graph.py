@@ -17,18 +17,24 @@ well under 1 ms.
 
 Run: scripts/with_env.sh python bench/bench_graph.py [--frames 10] [--one-process]
      [--map-source auto|full|compact|grid] [--compression zlib|none]
-     [--methods deterministic dropout bootstrap]
+     [--methods deterministic dropout bootstrap] [--stages]
 
 ``--one-process`` runs both nodes in one ``riskaware-nav graph`` process instead.
 ``--map-source`` is the planner's (default ``full``: the RiskCostMap, as before the compact
 map existed); ``--compression`` the compact map's (``compact_compression``).
+``--stages`` has the nodes write their stage timestamps (``riskaware_nav.nodes.stages``, one
+monotonic clock with the bench's) and prints, per setting, the median of each stage of the
+planner's map from image to plan, and when the other maps were sent after the frame's maps
+were handed to their threads.
 """
 
 from __future__ import annotations
 
 import argparse
 import concurrent.futures
+import itertools
 import json
+import os
 import shutil
 import statistics
 import sys
@@ -71,6 +77,23 @@ from riskaware_nav.perception.sampler import Segmenter  # noqa: E402
 from riskaware_nav.perception.threads import pin_thread_pool  # noqa: E402
 
 START = (1.0, 1.0)
+CHAIN = (
+    'sent',
+    'image_callback',
+    'inference_start',
+    'inference_end',
+    'maps_queued',
+    '{map}_serialized',
+    '{map}_published',
+    '{map}_callback',
+    'map_read',
+    'planned',
+    'plan_published',
+    'plan_received',
+)
+"""A frame's stages on the planner's map, in order ('{map}': the planner's map_source)."""
+SIDE = ('full', 'compact', 'grid')
+"""The maps whose serialization and publishing are timed from ``maps_queued``."""
 SETTINGS = {
     'deterministic': {'method': 'deterministic'},
     'dropout T=5': {'method': 'dropout', 'num_samples': 5},
@@ -88,6 +111,33 @@ def planning_ms(msg: RiskCostMapFields, goal: PoseStamped) -> float:
     return 1000 * (time.perf_counter() - began)
 
 
+def stage_table(path: Path, frames: list[int], map_source: str) -> list[str]:
+    """Median ms between consecutive stages of ``frames`` (bench and node stamps in ``path``)."""
+    times: dict[tuple[str, int], float] = {}
+    for line in path.read_text().splitlines():
+        stage, sec, seconds = line.split()
+        times.setdefault((stage, int(sec)), float(seconds))  # a frame's first time there
+    chain = [stage.format(map='full' if map_source == 'auto' else map_source) for stage in CHAIN]
+    rows = []
+
+    def row(label: str, first: str, then: str) -> None:
+        spans = [
+            1000 * (times[then, sec] - times[first, sec])
+            for sec in frames
+            if (first, sec) in times and (then, sec) in times
+        ]
+        if spans:
+            rows.append(f'  {label:<44}{statistics.median(spans):>8.2f}  ({len(spans)} frames)')
+
+    for first, then in itertools.pairwise(chain):
+        row(f'{first} → {then}', first, then)
+    row('sum: sent → plan_received', 'sent', 'plan_received')
+    for name in SIDE:
+        for step in ('serialized', 'published'):
+            row(f'(maps_queued → {name}_{step})', 'maps_queued', f'{name}_{step}')
+    return rows
+
+
 def ros_params(values: dict[str, object]) -> list[str]:
     """``-p name:=value`` arguments."""
     return [arg for k, v in values.items() for arg in ('-p', f'{k}:={json.dumps(v)}')]
@@ -101,6 +151,7 @@ def main() -> None:
         '--map-source', choices=('auto', 'full', 'compact', 'grid'), default='full'
     )
     parser.add_argument('--compression', choices=('zlib', 'none'), default='zlib')
+    parser.add_argument('--stages', action='store_true', help='time each stage (module doc)')
     parser.add_argument(
         '--methods',
         nargs='+',
@@ -115,6 +166,10 @@ def main() -> None:
     segmenter = here_thread.submit(Segmenter.default).result()
     seg_params = {'image_reliability': 'reliable', 'compact_compression': args.compression}
     planner_params = {'start': list(START), 'map_source': args.map_source}
+    stages = Path(tempfile.mkdtemp(prefix='bench_graph-')) / 'stages.txt'
+    if args.stages:  # the nodes' environment is this process's (ros_harness.ros_env)
+        os.environ['RISKAWARE_NAV_STAGES'] = str(stages)
+        stages.touch()
     rclpy.init()
     probe = Probe('bench_graph')
     if args.one_process:
@@ -138,12 +193,13 @@ def main() -> None:
         goal = probe.node.create_publisher(PoseStamped, '/goal_pose', 10)
         arrivals: dict[str, dict[int, float]] = {'grid': {}, 'plan': {}, 'full': {}}
         maps: dict[int, RiskCostMapFields] = {}
+        sent_at: dict[int, float] = {}
         raw_maps: list[bytes] = []
 
         def arrival(kind: str) -> Callable[[bytes], None]:
             def record(raw: bytes) -> None:
                 sec = CdrReader(raw).scalar('<i')  # header.stamp.sec, the first field
-                arrivals[kind].setdefault(sec, time.perf_counter())
+                arrivals[kind].setdefault(sec, time.monotonic())  # the nodes' stage clock
 
             return record
 
@@ -190,12 +246,13 @@ def main() -> None:
             )
             probe.call(client, request, seg)
             to_map, to_plan, infer, astar, here = [], [], [], [], []
+            timed: list[int] = []  # the stamps of the timed frames
             for k in range(args.frames + 1):  # the first frame warms up
                 sec += 1
                 msg = image_msg(Header(), scenes[k % 3], 'rgb8')
                 msg.header.stamp.sec = sec
                 frame = serialize_message(msg)
-                sent = time.perf_counter()
+                sent = sent_at[sec] = time.monotonic()
                 images.publish(frame)
                 probe.spin_until(
                     lambda s=sec: all(s in arrivals[k] for k in ('plan', 'grid', 'full')),
@@ -208,6 +265,7 @@ def main() -> None:
                 done = here_thread.submit(segmenter.segment, scenes[k % 3], **values)
                 here.append(done.result().inference_ms)
                 if k:
+                    timed.append(sec)
                     to_map.append(1000 * (arrivals['grid'][sec] - sent))
                     to_plan.append(1000 * (arrivals['plan'][sec] - sent))
                     infer.append(map_of(sec).inference_ms)
@@ -225,6 +283,12 @@ def main() -> None:
                 f'{median(here[1:]):>9.1f}'
                 f'{median(i / h for i, h in zip(infer, here[1:], strict=True)):>14.2f}'
             )
+            if args.stages:
+                with stages.open('a') as file:  # the bench's own stages, on the same clock
+                    for sec in timed:
+                        file.write(f'sent {sec} {sent_at[sec]:.6f}\n')
+                        file.write(f'plan_received {sec} {arrivals["plan"][sec]:.6f}\n')
+                print('\n'.join(stage_table(stages, timed, args.map_source)))
     finally:
         for process in {seg, planner}:
             process.stop()
@@ -233,6 +297,7 @@ def main() -> None:
         probe.node.destroy_node()
         rclpy.try_shutdown()
         here_thread.shutdown()
+        shutil.rmtree(stages.parent, ignore_errors=True)
 
 
 if __name__ == '__main__':

@@ -37,6 +37,7 @@ from riskaware_nav.nodes.messages import (
     stamp_ns,
 )
 from riskaware_nav.nodes.plan_action import PlanAction
+from riskaware_nav.nodes.stages import mark, mark_message
 from riskaware_nav.nodes.tables import PLANNER_PARAMETERS
 from riskaware_nav.planning import (
     NoPathError,
@@ -128,6 +129,7 @@ class PlannerNode(ManagedNode):
         self._subscribe_start()
 
     def _on_full_map(self, data: bytes) -> None:
+        mark_message('full_callback', data)
         try:
             msg = read_risk_costmap(data)
             geometry, cost = geometry_of(msg.info), costmap_layer(msg, 'cost')
@@ -137,6 +139,7 @@ class PlannerNode(ManagedNode):
         self._set_map(CostMap(msg.header, geometry, cost, 'full'))
 
     def _on_compact_map(self, data: bytes) -> None:
+        mark_message('compact_callback', data)
         try:
             msg = read_compact_risk_costmap(data)
             geometry, cost = geometry_of(msg.info), compact_costmap_cost(msg)
@@ -146,6 +149,7 @@ class PlannerNode(ManagedNode):
         self._set_map(CostMap(msg.header, geometry, cost, 'compact'))
 
     def _on_grid_map(self, msg: OccupancyGrid) -> None:
+        mark('grid_callback', msg.header.stamp.sec)
         try:
             geometry, values = occupancy_grid_values(msg)
             cost = occupancy_to_cost(
@@ -163,6 +167,7 @@ class PlannerNode(ManagedNode):
 
         An unusable map is refused with its reason, and the last good map kept.
         """
+        mark('map_read', costmap.header.stamp.sec)
         try:
             check_cost_map(costmap.cost)
         except PlanningError as exc:
@@ -215,7 +220,9 @@ class PlannerNode(ManagedNode):
         planned = self._plan(start, goal, (self._start_frame, self._goal.header.frame_id), 0.0)
         if planned is not None and planned.path is not None:
             costmap = planned.costmap
+            mark('planned', costmap.header.stamp.sec)
             self._path_pub.publish(path_cdr(costmap.header, costmap.geometry, planned.path))
+            mark('plan_published', costmap.header.stamp.sec)
 
     def _on_plan_request(
         self, request: GetPlan.Request, response: GetPlan.Response

@@ -41,6 +41,7 @@ from riskaware_nav.nodes.latest_slot import LatestSlot
 from riskaware_nav.nodes.lifecycle import ManagedNode
 from riskaware_nav.nodes.messages import MAP_QOS, SensorSubscription, image_msg, image_qos
 from riskaware_nav.nodes.parameter_spec import ParameterError
+from riskaware_nav.nodes.stages import mark, mark_message
 from riskaware_nav.nodes.tables import SEGMENTATION_PARAMETERS
 from riskaware_nav.perception.checkpoint import (
     DROPOUT_CHECKPOINT,
@@ -202,6 +203,7 @@ class SegmentationNode(ManagedNode):
     # -- input ------------------------------------------------------------------------------
 
     def _on_image(self, data: bytes) -> None:
+        mark_message('image_callback', data)
         try:
             msg = read_image(data)
         except ValueError as exc:
@@ -264,6 +266,7 @@ class SegmentationNode(ManagedNode):
                 self.get_logger().error(line)
 
     def _process(self, frame: Frame) -> None:
+        mark('inference_start', frame.header.stamp.sec)
         p = {name: self._value(name) for name in NAMES}
         height, width = frame.image.shape[:2]
         map_h, map_w = p['map_size'] if min(p['map_size']) > 0 else (height, width)
@@ -280,6 +283,7 @@ class SegmentationNode(ManagedNode):
             cvar_alpha=p['cvar_alpha'],
             class_probabilities=p['class_probabilities'],
         )
+        mark('inference_end', frame.header.stamp.sec)
         non_traversable = [AEROSCAPES_CLASSES.index(n) for n in p['non_traversable'] if n]
         cost = risk_aware_cost(
             seg.class_cost,
@@ -343,6 +347,7 @@ class SegmentationNode(ManagedNode):
                 header, frame.image, seg.labels, seg.uncertainty, seg.confidence
             )
         )
+        mark('maps_queued', frame.header.stamp.sec)
         self.counts.add('processed')
         self._last_inference_ms = seg.inference_ms
 
@@ -360,7 +365,9 @@ class SegmentationNode(ManagedNode):
                 self._map_threads[name].put(job)
 
     def _send(self, name: str, publisher: Publisher, data: bytes) -> None:
+        mark_message(f'{name}_serialized', data)
         publisher.publish(data)
+        mark_message(f'{name}_published', data)
         self._map_bytes[name] = len(data)
 
     def _publish_failed(self, topic: str, _job: Callable[[], None], exc: BaseException) -> None:
