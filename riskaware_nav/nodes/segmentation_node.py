@@ -42,6 +42,7 @@ from riskaware_nav.nodes.lifecycle import ManagedNode
 from riskaware_nav.nodes.messages import MAP_QOS, SensorSubscription, image_msg, image_qos
 from riskaware_nav.nodes.parameter_spec import ParameterError
 from riskaware_nav.nodes.stages import mark, mark_message
+from riskaware_nav.nodes.subscribed_maps import SubscribedMaps
 from riskaware_nav.nodes.tables import SEGMENTATION_PARAMETERS
 from riskaware_nav.perception.checkpoint import (
     DROPOUT_CHECKPOINT,
@@ -59,6 +60,8 @@ MIN_FOCAL_PX, MAX_FOCAL_PX = 1.0, 1e7
 """CameraInfo focal lengths outside these bounds (or NaN) are ignored: no camera has them."""
 LINK_POLL_S = 0.05
 """How often held link maps look for the acknowledgement of the last ones (s)."""
+KEPT_POLL_S = 0.2
+"""How often a map kept while nobody subscribed looks for a subscriber (s)."""
 
 
 class LoadingCancelledError(Exception):
@@ -126,6 +129,10 @@ class SegmentationNode(ManagedNode):
             for name in ('compact', 'grid', 'full', 'debug')
         }
         self._threads += [(thread, 1.0) for thread in self._map_threads.values()]
+        # A map nobody subscribes to is kept unserialized, for a subscriber that comes later.
+        pubs = {'compact': self._compact_pub, 'grid': self._grid_pub, 'full': self._full_pub}
+        self._subscribed = SubscribedMaps(self._map_threads, pubs)
+        self.create_timer(KEPT_POLL_S, self._subscribed.send_kept)
         self._map_bytes = dict.fromkeys(('compact', 'grid', 'full'), 0)  # of the last map sent
         # The compact map and the grid (the maps of a radio link): with link_pacing, one
         # frame's in flight; without, every frame's at once.
@@ -328,7 +335,8 @@ class SegmentationNode(ManagedNode):
             ),
         ))  # fmt: skip
         self._release_link_maps()
-        self._map_threads['full'].put(
+        self._subscribed.put(
+            'full',
             lambda: self._send(
                 'full',
                 self._full_pub,
@@ -340,7 +348,7 @@ class SegmentationNode(ManagedNode):
                     class_probabilities=seg.class_probabilities,  # log_probability fusion
                     **about,
                 ),
-            )
+            ),
         )
         self._map_threads['debug'].put(
             lambda: self._publish_debug(
@@ -362,7 +370,7 @@ class SegmentationNode(ManagedNode):
         jobs = self._link_pacer.release(acknowledged, time.monotonic())
         if jobs is not None:
             for name, job in zip(('compact', 'grid'), jobs, strict=True):
-                self._map_threads[name].put(job)
+                self._subscribed.put(name, job)
 
     def _send(self, name: str, publisher: Publisher, data: bytes) -> None:
         mark_message(f'{name}_serialized', data)

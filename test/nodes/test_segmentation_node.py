@@ -432,3 +432,32 @@ def test_resolution_from_camera_info_and_altitude_and_remapped_topics(
     assert (m.info.height, m.info.width) == (24, 32)
     # ground sample distance 20 m / 100 px = 0.2 m per image pixel; a map cell is 2 pixels
     assert m.info.resolution == pytest.approx(0.4)
+
+
+def test_a_map_nobody_subscribes_to_waits_unsent_for_its_first_subscriber(
+    probe: Probe, processes: Processes, segmentation_params: Path
+) -> None:
+    node = start(processes, segmentation_params)
+    images = probe.node.create_publisher(Image, '/uav/camera/image_raw', image_qos('reliable'))
+    maps = probe.collect(RiskCostMap, '/risk_costmap/full', MAP_QOS)  # no grid, no compact
+    diagnostics = probe.collect(DiagnosticArray, '/diagnostics')
+    probe.wait_for_node('segmentation_node', node, timeout=60)
+    probe.wait_for_subscriber(images, node)
+    for sec in (1, 2):  # a map is sent to the subscribers matched by then: until one is back
+        images.publish(image_msg(scene(), 'rgb8', sec))
+        probe.spin_until(lambda s=sec: any(m.header.stamp.sec == s for m in maps), 30, '', node)
+    probe.spin_until(
+        lambda: segmentation_counts(diagnostics).get('processed') == 2, 10, 'both counted', node
+    )
+    counts = segmentation_counts(diagnostics)
+    assert counts['bytes_full'] > 0, counts
+    assert counts['bytes_compact'] == counts['bytes_grid'] == 0, counts  # never serialized
+    # A subscriber that comes later gets the last frame's maps, no new frame needed.
+    compacts: list[bytes] = []
+    probe.node.create_subscription(
+        CompactRiskCostMap, '/risk_costmap/compact', compacts.append, MAP_QOS, raw=True
+    )
+    grids = probe.collect(OccupancyGrid, '/risk_costmap', MAP_QOS)
+    probe.spin_until(lambda: bool(compacts and grids), 20, 'the kept compact map and grid', node)
+    assert read_compact_risk_costmap(compacts[-1]).header.stamp.sec == 2
+    assert grids[-1].header.stamp.sec == 2
