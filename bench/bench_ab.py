@@ -38,6 +38,7 @@ import subprocess
 import sys
 import tempfile
 import threading
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -45,6 +46,8 @@ ROW = re.compile(
     r'^(?P<setting>\S+(?: [TK]=\d+)?)\s+(?P<map>[\d.]+)\s+(?P<plan>[\d.]+)\s+(?P<inference>[\d.]+)'
     r'(?:.*%\s+(?P<segment>[\d.]+)\s+(?P<ratio>[\d.]+))?'
 )
+ATTEMPTS = 3
+"""Runs of a side's bench before giving up (an older bench_graph could miss a map: KeyError)."""
 T_975 = {1: 12.71, 2: 4.30, 3: 3.18, 4: 2.78, 5: 2.57, 6: 2.45, 7: 2.36, 8: 2.31, 9: 2.26}
 """Student's t, 97.5 % quantile, by degrees of freedom (10 and more: 2.23 down to 1.96)."""
 
@@ -71,15 +74,20 @@ def run_bench(tree: Path, frames: int, methods: list[str]) -> dict[str, Figures]
     command = ['scripts/with_env.sh', 'python', 'bench/bench_graph.py', '--frames', str(frames)]
     if '--methods' in (tree / 'bench' / 'bench_graph.py').read_text():
         command += ['--methods', *methods]
-    result = subprocess.run(
-        command,
-        cwd=tree,
-        env=own_environment(),
-        capture_output=True,
-        text=True,
-        timeout=1800,
-    )
-    if result.returncode != 0:
+    for attempt in range(1, ATTEMPTS + 1):
+        result = subprocess.run(
+            command,
+            cwd=tree,
+            env=own_environment(),
+            capture_output=True,
+            text=True,
+            timeout=1800,
+        )
+        if result.returncode == 0:
+            break
+        last = (result.stderr.strip().splitlines() or ['no output'])[-1]
+        print(f'bench_graph failed in {tree} (attempt {attempt}): {last}', flush=True)
+    else:
         raise RuntimeError(f'bench_graph failed in {tree}:\n{result.stdout}{result.stderr}')
     rows = (ROW.match(line) for line in result.stdout.splitlines())
     return {
@@ -164,9 +172,10 @@ def main() -> int:
         runs: Runs = {side: [] for side in sides}
         for k in range(args.rounds):
             for side in list(sides) if k % 2 == 0 else list(reversed(sides)):
+                began = time.monotonic()
                 runs[side].append(run_bench(sides[side], args.frames, args.methods))
-                load = os.getloadavg()[0]
-                print(f'round {k + 1} {side}: {runs[side][-1]} (load {load:.2f})', flush=True)
+                took, load = time.monotonic() - began, os.getloadavg()[0]
+                print(f'round {k + 1} {side}: {runs[side][-1]} ({took:.0f} s, load {load:.2f})')
         if args.slow_above is None:
             report(args, runs)
         else:
