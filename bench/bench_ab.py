@@ -4,8 +4,9 @@ Builds each revision in a temporary git worktree beside this one (its own colcon
 checkout's .venv), then runs each side's own ``bench/bench_graph.py`` in turns — A B, B A, A B, …
 (the order alternates so that a drift of the machine's load falls on both sides alike), the
 same frames, the same machine, the same minutes — and prints, per setting, both sides' medians
-over the rounds and the paired difference B − A of image → plan and of the node's inference,
-with a 95 % t interval over the rounds. Each side's bench is its own revision's, so revisions
+over the rounds and the paired difference B − A of image → plan, of the node's inference, of
+the rest (image → plan − inference − A*) and of the rest's share (%, the others ms), with a 95 %
+t interval over the rounds. Each side's bench is its own revision's, so revisions
 from before and after a change of layout compare; only the table bench_graph prints must be
 the same. ``--methods`` picks the settings (a side whose bench_graph has no such option runs
 all of them, and the others are left out of the table). Where a side's bench_graph also times
@@ -44,7 +45,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 ROW = re.compile(
     r'^(?P<setting>\S+(?: [TK]=\d+)?)\s+(?P<map>[\d.]+)\s+(?P<plan>[\d.]+)\s+(?P<inference>[\d.]+)'
-    r'(?:.*%\s+(?P<segment>[\d.]+)\s+(?P<ratio>[\d.]+))?'
+    r'\s+(?P<astar>[\d.]+)\s+(?P<rest>[\d.]+)\s+\d+%\s+(?P<share>\d+)%'
+    r'(?:\s+(?P<segment>[\d.]+)\s+(?P<ratio>[\d.]+))?'
 )
 ATTEMPTS = 3
 """Runs of a side's bench before giving up (an older bench_graph could miss a map: KeyError)."""
@@ -52,8 +54,9 @@ T_975 = {1: 12.71, 2: 4.30, 3: 3.18, 4: 2.78, 5: 2.57, 6: 2.45, 7: 2.36, 8: 2.31
 """Student's t, 97.5 % quantile, by degrees of freedom (10 and more: 2.23 down to 1.96)."""
 
 
-Figures = tuple[float, float, float]
-"""One run's medians of a setting: image → plan ms, inference ms, inference / segment (or NaN)."""
+Figures = tuple[float, float, float, float, float]
+"""One run's medians of a setting: image → plan ms, inference ms, inference / segment (or NaN),
+rest ms and rest share %."""
 Runs = dict[str, list[dict[str, Figures]]]
 """Each side's bench results, round by round, by setting."""
 
@@ -91,7 +94,13 @@ def run_bench(tree: Path, frames: int, methods: list[str]) -> dict[str, Figures]
         raise RuntimeError(f'bench_graph failed in {tree}:\n{result.stdout}{result.stderr}')
     rows = (ROW.match(line) for line in result.stdout.splitlines())
     return {
-        m['setting']: (float(m['plan']), float(m['inference']), float(m['ratio'] or 'nan'))
+        m['setting']: (
+            float(m['plan']),
+            float(m['inference']),
+            float(m['ratio'] or 'nan'),
+            float(m['rest']),
+            float(m['share']),
+        )
         for m in rows
         if m and m['setting'].split()[0] in methods
     }
@@ -194,7 +203,7 @@ def report(args: argparse.Namespace, runs: Runs) -> None:
     print(f'\nA = {args.a}, B = {args.b or "working tree"}; {args.rounds} rounds of each side')
     print(f'{"setting":<16}{"figure":<12}{"A":>8}{"B":>8}{"B − A [95% CI]":>28}   (ms)')
     for setting in runs['A'][0]:
-        for index, figure in enumerate(('image→plan', 'inference')):
+        for index, figure in ((0, 'image→plan'), (1, 'inference'), (3, 'rest'), (4, 'rest %')):
             a = [run[setting][index] for run in runs['A']]
             b = [run[setting][index] for run in runs['B']]
             mean, low, high = interval([y - x for x, y in zip(a, b, strict=True)])
