@@ -24,7 +24,7 @@ the other sessions' load; needs root), the same for every side.
 
 Run: scripts/with_env.sh python bench/bench_ab.py REV_A [--b REV_B] [--rounds 6] [--frames 20]
      [--methods deterministic dropout bootstrap] [--also REV ...] [--slow-above MS]
-     [--boost NICE] [--keep]
+     [--boost NICE] [--keep] [--trees DIR]
 """
 
 from __future__ import annotations
@@ -64,6 +64,8 @@ Runs = dict[str, list[dict[str, Figures]]]
 def worktree(revision: str, parent: Path) -> Path:
     """A built checkout of ``revision`` under ``parent``, sharing this checkout's venv."""
     folder = parent / re.sub(r'[^A-Za-z0-9_.-]', '_', revision)
+    if (folder / 'install').is_dir():  # built by an earlier run with --keep
+        return folder
     subprocess.run(
         ['git', 'worktree', 'add', '--detach', str(folder), revision], cwd=ROOT, check=True
     )
@@ -163,12 +165,17 @@ def main() -> int:
     parser.add_argument('--slow-above', type=float, help='count runs over this inference (ms)')
     parser.add_argument('--boost', type=int, help='autogroup nice of the bench (-20..19)')
     parser.add_argument('--keep', action='store_true', help='keep the worktrees')
+    parser.add_argument(
+        '--trees', type=Path, help='folder of kept worktrees to reuse (implies --keep)'
+    )
     args = parser.parse_args()
     if args.rounds < 2 or args.frames < 1:
         parser.error('need --rounds ≥ 2 and --frames ≥ 1')
     if args.slow_above is not None and 'deterministic' not in args.methods:
         parser.error('--slow-above classifies the deterministic setting: keep it in --methods')
-    parent = Path(tempfile.mkdtemp(prefix='bench_ab-', dir=ROOT.parent))
+    args.keep = args.keep or args.trees is not None
+    parent = args.trees or Path(tempfile.mkdtemp(prefix='bench_ab-', dir=ROOT.parent))
+    parent.mkdir(exist_ok=True)
     made: list[Path] = []
     stop = threading.Event()
     if args.boost is not None:
