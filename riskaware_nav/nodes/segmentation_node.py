@@ -131,7 +131,7 @@ class SegmentationNode(ManagedNode):
         self._threads += [(thread, 1.0) for thread in self._map_threads.values()]
         # A map nobody subscribes to is kept unserialized, for a subscriber that comes later.
         pubs = {'compact': self._compact_pub, 'grid': self._grid_pub, 'full': self._full_pub}
-        self._subscribed = SubscribedMaps(self._map_threads, pubs)
+        self._subscribed = SubscribedMaps(self._map_threads, pubs, self.context.ok)
         self.create_timer(KEPT_POLL_S, self._subscribed.send_kept)
         self._map_bytes = dict.fromkeys(('compact', 'grid', 'full'), 0)  # of the last map sent
         # The compact map and the grid (the maps of a radio link): with link_pacing, one
