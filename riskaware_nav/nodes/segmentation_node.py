@@ -41,6 +41,8 @@ from riskaware_nav.nodes.latest_slot import LatestSlot
 from riskaware_nav.nodes.lifecycle import ManagedNode
 from riskaware_nav.nodes.messages import MAP_QOS, SensorSubscription, image_msg, image_qos
 from riskaware_nav.nodes.parameter_spec import ParameterError
+from riskaware_nav.nodes.stages import mark, mark_message
+from riskaware_nav.nodes.subscribed_maps import SubscribedMaps
 from riskaware_nav.nodes.tables import SEGMENTATION_PARAMETERS
 from riskaware_nav.perception.checkpoint import (
     DROPOUT_CHECKPOINT,
@@ -58,6 +60,8 @@ MIN_FOCAL_PX, MAX_FOCAL_PX = 1.0, 1e7
 """CameraInfo focal lengths outside these bounds (or NaN) are ignored: no camera has them."""
 LINK_POLL_S = 0.05
 """How often held link maps look for the acknowledgement of the last ones (s)."""
+KEPT_POLL_S = 0.2
+"""How often a map kept while nobody subscribed looks for a subscriber (s)."""
 
 
 class LoadingCancelledError(Exception):
@@ -125,6 +129,10 @@ class SegmentationNode(ManagedNode):
             for name in ('compact', 'grid', 'full', 'debug')
         }
         self._threads += [(thread, 1.0) for thread in self._map_threads.values()]
+        # A map nobody subscribes to is kept unserialized, for a subscriber that comes later.
+        pubs = {'compact': self._compact_pub, 'grid': self._grid_pub, 'full': self._full_pub}
+        self._subscribed = SubscribedMaps(self._map_threads, pubs, self.context.ok)
+        self.create_timer(KEPT_POLL_S, self._subscribed.send_kept)
         self._map_bytes = dict.fromkeys(('compact', 'grid', 'full'), 0)  # of the last map sent
         # The compact map and the grid (the maps of a radio link): with link_pacing, one
         # frame's in flight; without, every frame's at once.
@@ -202,6 +210,7 @@ class SegmentationNode(ManagedNode):
     # -- input ------------------------------------------------------------------------------
 
     def _on_image(self, data: bytes) -> None:
+        mark_message('image_callback', data)
         try:
             msg = read_image(data)
         except ValueError as exc:
@@ -264,6 +273,7 @@ class SegmentationNode(ManagedNode):
                 self.get_logger().error(line)
 
     def _process(self, frame: Frame) -> None:
+        mark('inference_start', frame.header.stamp.sec)
         p = {name: self._value(name) for name in NAMES}
         height, width = frame.image.shape[:2]
         map_h, map_w = p['map_size'] if min(p['map_size']) > 0 else (height, width)
@@ -285,6 +295,7 @@ class SegmentationNode(ManagedNode):
         compact_probabilities = (
             seg.class_probabilities if p['compact_class_probabilities'] else None
         )
+        mark('inference_end', frame.header.stamp.sec)
         non_traversable = [AEROSCAPES_CLASSES.index(n) for n in p['non_traversable'] if n]
         cost = risk_aware_cost(
             seg.class_cost,
@@ -333,7 +344,8 @@ class SegmentationNode(ManagedNode):
             ),
         ))  # fmt: skip
         self._release_link_maps()
-        self._map_threads['full'].put(
+        self._subscribed.put(
+            'full',
             lambda: self._send(
                 'full',
                 self._full_pub,
@@ -345,13 +357,14 @@ class SegmentationNode(ManagedNode):
                     class_probabilities=full_probabilities,
                     **about,
                 ),
-            )
+            ),
         )
         self._map_threads['debug'].put(
             lambda: self._publish_debug(
                 header, frame.image, seg.labels, seg.uncertainty, seg.confidence
             )
         )
+        mark('maps_queued', frame.header.stamp.sec)
         self.counts.add('processed')
         self._last_inference_ms = seg.inference_ms
 
@@ -366,10 +379,12 @@ class SegmentationNode(ManagedNode):
         jobs = self._link_pacer.release(acknowledged, time.monotonic())
         if jobs is not None:
             for name, job in zip(('compact', 'grid'), jobs, strict=True):
-                self._map_threads[name].put(job)
+                self._subscribed.put(name, job)
 
     def _send(self, name: str, publisher: Publisher, data: bytes) -> None:
+        mark_message(f'{name}_serialized', data)
         publisher.publish(data)
+        mark_message(f'{name}_published', data)
         self._map_bytes[name] = len(data)
 
     def _publish_failed(self, topic: str, _job: Callable[[], None], exc: BaseException) -> None:
