@@ -359,11 +359,8 @@ class SegmentationNode(ManagedNode):
                 ),
             ),
         )
-        self._map_threads['debug'].put(
-            lambda: self._publish_debug(
-                header, frame.image, seg.labels, seg.uncertainty, seg.confidence
-            )
-        )
+        debug = (header, frame.image, seg.labels, seg.uncertainty, seg.confidence)
+        self._map_threads['debug'].put(lambda: self._publish_debug(*debug))
         mark('maps_queued', frame.header.stamp.sec)
         self.counts.add('processed')
         self._last_inference_ms = seg.inference_ms
