@@ -11,8 +11,20 @@ import pytest
 
 from riskaware_nav.cli import main
 from riskaware_nav.evaluation import Setting, evaluate_flight
+from riskaware_nav.evaluation.flight_set import (
+    RISK_WEIGHTS,
+    VARIANTS,
+    VIEW_WEIGHTS,
+    FlightRecipe,
+    hierarchical_ci,
+    run_flight_set,
+)
 from riskaware_nav.io.bags import LabelledImage, write_bag
+from riskaware_nav.maps.fusion import FusedMap, FusionError, source_pixels
+from riskaware_nav.maps.grid import MapGeometry
+from riskaware_nav.maps.projection import Projection, Window
 from riskaware_nav.report import flight_report_markdown
+from riskaware_nav.report.flight_set import flight_set_json, flight_set_markdown
 
 FLIGHT = [
     '--world', '40x40', '--resolution', '0.25', '--altitude', '20', '--size', '48x64',
@@ -108,3 +120,81 @@ def test_a_bag_without_poses_is_refused_in_one_line(tmp_path: Path, capsys) -> N
         == 2
     )
     assert 'not a flight bag' in capsys.readouterr().err
+
+
+def test_fewer_pairs_than_asked_are_counted_and_warned_about(
+    bag: Path, tmp_path: Path, capsys
+) -> None:
+    truth = Setting('ground_truth', 0.0, 0, 0)
+    evaluation = evaluate_flight(bag, None, truth, pairs=6, min_distance=180)
+    assert evaluation.requested_pairs == 6 and 0 < evaluation.pairs < 6
+    args = ['evaluate-flight', str(bag), '--out', str(tmp_path / 'r'), '--method', 'ground_truth']
+    assert main([*args, '--pairs', '6', '--min-distance', '180']) == 0
+    assert f'warning: only {evaluation.pairs} of 6 pairs are 180 cells apart' in (
+        capsys.readouterr().err
+    )
+    assert main([*args, '--min-distance', 'nan']) == 2
+    assert 'a distance must be a finite number of cells' in capsys.readouterr().err
+
+
+def test_the_expected_cost_is_the_posterior_mean_of_the_class_cost() -> None:
+    area = MapGeometry(4, 4, 1.0, 0.0, 0.0)
+    window = Window(0, 0, 2, 2)
+    stack = np.stack([source_pixels(2, 2), np.ones((2, 2))], -1).astype(np.float32)
+    fused = FusedMap(area, 'log_probability', np.array([20.0, 5.0], np.float32))
+    fused.fuse(Projection(window, stack), np.tile(np.uint8([51, 204]), (2, 2, 1)))  # 0.2, 0.8
+    expected = fused.expected_cost()
+    assert expected[0, 0] == pytest.approx(0.2 * 20 + 0.8 * 5, rel=1e-5)
+    assert fused.class_cost[0, 0] == 5.0  # the argmax's cost: below the posterior mean
+    assert np.isnan(expected[3, 3]) and np.isposinf(fused.cost(0.0, expected=True)[3, 3])
+    planned = fused.cost(2.0, expected=True)[0, 0]
+    assert planned == pytest.approx(expected[0, 0] + 2 * fused.uncertainty[0, 0], rel=1e-5)
+    with pytest.raises(FusionError, match='latest rule keeps no class posterior'):
+        FusedMap(area, 'latest', np.array([20.0, 5.0], np.float32)).expected_cost()
+
+
+def test_the_hierarchical_interval_resamples_whole_flights() -> None:
+    apart = hierarchical_ci([[0.0] * 50, [10.0] * 5], seed=1)
+    assert apart[0] == pytest.approx(5.0)  # each flight counts once, whatever its paths
+    assert apart[1] <= 0.5 and apart[2] >= 9.5  # two flights that disagree: no certainty
+    alike = hierarchical_ci([[4.0, 6.0] * 10, [4.0, 6.0] * 10], seed=1)
+    assert alike[0] == pytest.approx(5.0) and 4.4 < alike[1] < alike[2] < 5.6
+
+
+def test_the_flight_set_chooses_on_held_out_flights_and_scores_the_others(
+    tmp_path: Path,
+) -> None:
+    small = {'world': 40.0, 'size': (48, 64)}
+    result = run_flight_set(
+        None,
+        Setting('ground_truth', 0.0, 0, 0),
+        tmp_path,
+        held_out=[FlightRecipe('held', 5, 'lawnmower', **small)],
+        scored=[
+            FlightRecipe('a', 6, 'lawnmower', **small),
+            FlightRecipe('b', 7, 'freeform', **small),
+        ],
+        pairs=3,
+    )
+    assert all((tmp_path / name / 'metadata.yaml').exists() for name in ('held', 'a', 'b'))
+    assert set(result.choices) == {v.name for v in VARIANTS}
+    for name, (tau, risk_weight, score) in result.choices.items():
+        assert risk_weight in RISK_WEIGHTS and tau in VIEW_WEIGHTS and score >= 1.0 - 1e-9
+        tried = [r for v, _, _, r in result.search if v == name]
+        assert score == min(tried)
+    assert [(r.flight, r.variant) for r in result.rows] == [
+        (f, v) for f in 'ab' for v in [*(v.name for v in VARIANTS), 'frames_truth']
+    ]
+    for row in result.rows:
+        assert row.accuracy > 0.9, row
+        warned = any(w.startswith(f'{row.flight}:') for w in result.warnings)
+        assert (row.pairs < row.requested_pairs) == warned
+        assert row.to_optimal >= 1.0 - 1e-9  # never cheaper than the optimum
+        assert row.to_covered <= row.to_optimal + 1e-9  # the covered optimum costs more
+    assert [p.variant for p in result.pooled] == [v.name for v in VARIANTS]
+    latest = next(p for p in result.pooled if p.variant == 'latest')
+    assert latest.delta[0] == 0.0 and latest.accuracy_gain[0] == 0.0
+    data = flight_set_json(result)
+    assert data['chosen_on_held_out']['latest']['risk_weight'] == result.choices['latest'][1]
+    assert len(data['flights']) == len(result.rows)
+    assert '| a | log_probability E_post[L] |' in flight_set_markdown(result)

@@ -41,6 +41,9 @@ COMMANDS: dict[str, Command] = {
     'evaluate-flight': Command(
         'riskaware_nav.cli.evaluate_flight', 'fused-map accuracy and surprise of a flight bag'
     ),
+    'flight-experiments': Command(
+        'riskaware_nav.cli.flight_experiments', 'the fused-map table over a set of flights'
+    ),
     'graph': Command(
         'riskaware_nav.nodes.graph', 'run the three nodes in one process', needs_ros=True
     ),

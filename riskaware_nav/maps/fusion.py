@@ -354,12 +354,37 @@ class FusedMap:
         """The fused layers (views of the map's own arrays)."""
         return FusedLayers(self.labels, self.class_cost, self.uncertainty)
 
-    def cost(self, risk_weight: float, *, unknown_cost: float = math.inf) -> NDArray[np.float32]:
-        """C = L + λ·V̂ of the fused map (float32), ``unknown_cost`` in cells never seen."""
+    def expected_cost(self) -> NDArray[np.float32]:
+        """E_post[L] = Σₖ pₖ Lₖ under each cell's fused class posterior (``log_probability``).
+
+        The posterior mean of the class cost, not the cost of its argmax: planning on the
+        argmax's L makes the planner seek cells whose unsure posterior came out cheap (a
+        winner's curse), which then cost more than expected. A class that is not traversable
+        (+inf) counts at the largest finite class cost, like V̂; NaN in cells never seen.
+        FusionError for the rules without a posterior.
+        """
+        if self.rule != 'log_probability':
+            msg = f'the {self.rule} rule keeps no class posterior: no expected cost'
+            raise FusionError(msg)
+        table = np.asarray(self.class_costs, np.float64)
+        finite = table[np.isfinite(table)]
+        spread = np.where(np.isfinite(table), table, finite.max() if finite.size else 0)
+        expected = (self._state[..., : self.num_classes] @ spread).astype(np.float32)
+        expected[~self.known()] = np.nan
+        return expected
+
+    def cost(
+        self, risk_weight: float, *, unknown_cost: float = math.inf, expected: bool = False
+    ) -> NDArray[np.float32]:
+        """C = L + λ·V̂ of the fused map (float32), ``unknown_cost`` in cells never seen.
+
+        ``expected``: C = E_post[L] + λ·V̂ (:meth:`expected_cost`, ``log_probability`` only).
+        """
         if not (risk_weight >= 0 and math.isfinite(risk_weight)):
             msg = f'risk weight must be finite and non-negative, got {risk_weight}'
             raise FusionError(msg)
-        cost = self.class_cost + np.float32(risk_weight) * self.uncertainty
+        mean = self.expected_cost() if expected else self.class_cost
+        cost = mean + np.float32(risk_weight) * self.uncertainty
         table = np.append(self.class_costs, np.float32(0))  # IGNORE_LABEL: the last entry
         cost[np.isposinf(table[np.minimum(self.labels, len(table) - 1)])] = np.inf
         cost[~self.known()] = unknown_cost

@@ -1,0 +1,147 @@
+"""The fused-map table over a set of flights (``riskaware-nav flight-experiments``)."""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from pathlib import Path
+
+    from riskaware_nav.evaluation.flight_set import FlightSetResult
+
+__all__ = ['flight_set_json', 'flight_set_markdown', 'write_flight_set_report']
+
+
+def _number(value: float) -> float | None:
+    """JSON has no NaN: None instead."""
+    return None if math.isnan(value) else value
+
+
+def flight_set_json(result: FlightSetResult) -> dict[str, Any]:
+    """The choices, per-flight rows and pooled rows as JSON-ready data."""
+    s = result.setting
+    return {
+        'settings': {
+            'method': s.method,
+            'num_samples': s.num_samples,
+            'num_bootstraps': s.num_bootstraps,
+            'pairs': result.pairs,
+            'seed': result.seed,
+            'ci': 'two-level bootstrap: flights, then paths within a flight',
+        },
+        'chosen_on_held_out': {
+            name: {'view_weight': tau, 'risk_weight': lam, 'held_out_actual_to_optimal': score}
+            for name, (tau, lam, score) in result.choices.items()
+        },
+        'held_out_search': [
+            {'variant': v, 'view_weight': t, 'risk_weight': w, 'actual_to_optimal': _number(r)}
+            for v, t, w, r in result.search
+        ],
+        'warnings': result.warnings,
+        'flights': [
+            {k: _number(v) if isinstance(v, float) else v for k, v in r._asdict().items()}
+            for r in result.rows
+        ],
+        'pooled': [
+            {
+                'variant': p.variant,
+                **{
+                    key: dict(
+                        zip(('mean', 'low', 'high'), map(_number, getattr(p, key)), strict=True)
+                    )
+                    for key in ('accuracy_gain', 'to_optimal', 'underestimated', 'delta')
+                },
+            }
+            for p in result.pooled
+        ],
+    }
+
+
+def _f(value: float, digits: int = 3) -> str:
+    return '–' if math.isnan(value) else f'{value:.{digits}f}'
+
+
+def _ci(triple: tuple[float, float, float], digits: int = 2, sign: str = '') -> str:
+    mean, low, high = triple
+    if math.isnan(mean):
+        return '–'
+    return f'{mean:{sign}.{digits}f} [{low:{sign}.{digits}f}, {high:{sign}.{digits}f}]'
+
+
+def flight_set_markdown(result: FlightSetResult) -> str:
+    """``report.md``: the held-out choices, the per-flight table and the pooled rows."""
+    s = result.setting
+    choices = '; '.join(
+        f'{name}: τ = {tau:g}, λ = {lam:g} (held-out actual ÷ optimum {score:.2f})'
+        for name, (tau, lam, score) in result.choices.items()
+    )
+    lines = [
+        f'# Fused maps over {len({r.flight for r in result.rows})} scored flights: {s.label()}',
+        '',
+        f'{result.pairs} long start/goal pairs per flight (seed {result.seed}), the same for '
+        'every variant of a flight, planned on its fused C (unknown cells impassable); '
+        'expected E = Σ the planned-on mean cost (L, or E_post[L]), actual A = Σ the '
+        "world's ground-truth class cost. τ and λ chosen on held-out flights only (least mean "
+        'actual ÷ optimum): '
+        f'{choices}.',
+        '',
+    ]
+    if result.warnings:
+        lines += [f'**Warning: fewer pairs than asked on {len(result.warnings)} flights.**', '']
+        lines += [f'- {w}' for w in result.warnings] + ['']
+    lines += [
+        '| flight | variant | per-frame acc. (projected) | fused acc. | coverage | pairs | '
+        'actual | expected | actual ÷ optimum | ÷ covered optimum | underestimated | '
+        'path bias | map bias | Δ actual vs latest [95 % CI over paths] |',
+        '|---|---|---|---|---|---|---|---|---|---|---|---|---|---|',
+    ]
+    for r in result.rows:
+        delta = (
+            '–'
+            if r.variant in ('latest', 'frames_truth')
+            else f'{r.delta:+.0f} [{r.delta_low:+.0f}, {r.delta_high:+.0f}]'
+        )
+        pairs = f'{r.pairs}' + (
+            '' if r.pairs == r.requested_pairs else f' of {r.requested_pairs} ⚠'
+        )
+        lines.append(
+            f'| {r.flight} | {r.variant} | {_f(r.frame_accuracy)} '
+            f'({_f(r.projected_frame_accuracy)}) | {_f(r.accuracy)} | {_f(r.coverage, 2)} | '
+            f'{pairs} | {r.actual:.0f} | '
+            f'{r.expected:.0f} | {_f(r.to_optimal, 2)} | {_f(r.to_covered, 2)} | '
+            f'{100 * r.underestimated:.0f} % | {r.path_bias:+.2f} | {r.map_bias:+.2f} | {delta} |'
+        )
+    lines += [
+        '',
+        'Pooled over the scored flights (each flight counts once; 95 % CI: a two-level bootstrap, '
+        'flights then paths within a flight; the accuracy gain over flights only):',
+        '',
+        '| variant | fused acc. − latest | actual ÷ optimum | underestimated paths | '
+        'Δ actual vs latest |',
+        '|---|---|---|---|---|',
+    ]
+    for p in result.pooled:
+        lines.append(
+            f'| {p.variant} | {_ci(p.accuracy_gain, 3, "+")} | {_ci(p.to_optimal)} | '
+            f'{_ci(p.underestimated)} | {_ci(p.delta, 0, "+")} |'
+        )
+    lines += [
+        '',
+        "`frames_truth`: the frames' own ground-truth labels fused (`latest`, λ = 0): what "
+        'projection and resampling alone cost. ÷ covered optimum: over the optimal path that '
+        'stays inside the covered cells. Path bias Σ(E − A)/ΣA along the paths; map bias the '
+        'same over all covered cells: a path bias far below the map bias is the planner '
+        "choosing the cells whose cost the map underestimates (the optimizer's curse).",
+    ]
+    return '\n'.join(lines) + '\n'
+
+
+def write_flight_set_report(result: FlightSetResult, out: Path) -> tuple[Path, Path]:
+    """Write ``flight_set.json`` and ``flight_set.md`` into ``out``; return their paths."""
+    out.mkdir(parents=True, exist_ok=True)
+    data, text = out / 'flight_set.json', out / 'flight_set.md'
+    data.write_text(json.dumps(flight_set_json(result), indent=2) + '\n')
+    text.write_text(flight_set_markdown(result))
+    return data, text
