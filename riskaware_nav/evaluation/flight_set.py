@@ -27,14 +27,12 @@ import numpy as np
 
 from riskaware_nav.evaluation.flight import (
     FlightViews,
-    References,
     fuse_views,
     labelled_accuracy,
     observe_flight,
     planning_maps,
-    references,
-    score_paths,
 )
+from riskaware_nav.evaluation.flight_paths import References, references, score_paths
 from riskaware_nav.evaluation.metrics import paired_difference
 from riskaware_nav.evaluation.settings import EvaluationError, Setting
 from riskaware_nav.semantics.classes import IGNORE_LABEL
