@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 from riskaware_nav.cli import add_option
@@ -36,6 +37,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Make the flights, choose τ and λ on the held-out ones, score the rest, write the report."""
     from riskaware_nav.cli.evaluate_flight import setting_of
+    from riskaware_nav.evaluation import machine
     from riskaware_nav.evaluation.flight_set import run_flight_set
     from riskaware_nav.perception.loading import load_segmenter
     from riskaware_nav.report.flight_set import write_flight_set_report
@@ -46,6 +48,7 @@ def run(args: argparse.Namespace) -> int:
         segmenter = load_segmenter(args.checkpoints, args.device, calibrated=not args.uncalibrated)
     folder = args.flights or args.out / 'flights'
     folder.mkdir(parents=True, exist_ok=True)
+    start = time.monotonic()
     result = run_flight_set(
         segmenter,
         setting,
@@ -56,6 +59,7 @@ def run(args: argparse.Namespace) -> int:
     )
     for warning in result.warnings:
         print(f'warning: {warning}', file=sys.stderr)
-    written = write_flight_set_report(result, args.out)
+    run = {**machine(), 'minutes': f'{(time.monotonic() - start) / 60:.1f}'}
+    written = write_flight_set_report(result, args.out, run)
     print(written[1].read_text(), end='')
     return 0

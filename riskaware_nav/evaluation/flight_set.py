@@ -148,10 +148,11 @@ FRAMES_TRUTH = Variant('frames_truth', 'latest', 'class_cost')
 class FlightRow(NamedTuple):
     """One variant on one scored flight.
 
-    ``to_optimal``: mean actual cost ÷ the ground-truth optimum's (whole world);
-    ``to_covered``: ÷ the optimum inside the covered cells; ``path_bias``: Σ(E − A)/ΣA along
-    the paths; ``map_bias``: the same over every covered cell (the map's own bias, before the
-    planner chooses cells); ``delta``: mean paired actual-cost difference to ``latest``.
+    ``to_optimal``: the mean over paths of actual cost ÷ the ground-truth optimal path's
+    (whole world); ``to_covered``: ÷ the optimal path inside the covered cells;
+    ``path_bias``: Σ(E − A)/ΣA along the paths; ``map_bias``: the same over every covered
+    cell (the map's own bias, before the planner chooses cells); ``delta``: the mean paired
+    actual-cost difference to ``latest``.
     """
 
     flight: str
@@ -181,6 +182,8 @@ class Pooled(NamedTuple):
     variant: str
     accuracy_gain: tuple[float, float, float]
     """Fused accuracy − latest's, per flight: mean, low, high (a bootstrap over flights)."""
+    frame_gain: tuple[float, float, float]
+    """Fused accuracy − the projected per-frame accuracy, the same way."""
     to_optimal: tuple[float, float, float]
     underestimated: tuple[float, float, float]
     delta: tuple[float, float, float]
@@ -334,7 +337,7 @@ def _choose(
                     ratios.append(float(np.mean(found)) if found else math.nan)
                 score = float(np.mean(ratios))
                 search.append((variant.name, tau, risk_weight, score))
-                tries.append((score, risk_weight, tau))
+                tries.append((score if math.isfinite(score) else math.inf, risk_weight, tau))
         score, risk_weight, tau = min(tries)
         choices[variant.name] = (tau, risk_weight, score)
     return choices, search, tables
@@ -460,7 +463,9 @@ def run_flight_set(
                 )
             if variant.name in per_path:
                 for group, values in zip(
-                    per_path[variant.name], (ratios, under, deltas, [row.accuracy]), strict=True
+                    per_path[variant.name],
+                    (ratios, under, deltas, [row.accuracy, row.projected_frame_accuracy]),
+                    strict=True,
                 ):
                     group.append(values)
     latest_accuracy = per_path['latest'][3]
@@ -470,6 +475,7 @@ def run_flight_set(
             hierarchical_ci(
                 [[a[0] - b[0]] for a, b in zip(accuracy, latest_accuracy, strict=True)], seed=seed
             ),
+            hierarchical_ci([[a[0] - a[1]] for a in accuracy], seed=seed),
             hierarchical_ci(ratio_groups, seed=seed),
             hierarchical_ci(under_groups, seed=seed),
             hierarchical_ci(delta_groups, seed=seed),

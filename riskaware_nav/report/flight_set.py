@@ -19,10 +19,11 @@ def _number(value: float) -> float | None:
     return None if math.isnan(value) else value
 
 
-def flight_set_json(result: FlightSetResult) -> dict[str, Any]:
-    """The choices, per-flight rows and pooled rows as JSON-ready data."""
+def flight_set_json(result: FlightSetResult, run: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The choices, per-flight rows and pooled rows as JSON-ready data; ``run``: the machine."""
     s = result.setting
     return {
+        'run': run or {},
         'settings': {
             'method': s.method,
             'num_samples': s.num_samples,
@@ -51,7 +52,13 @@ def flight_set_json(result: FlightSetResult) -> dict[str, Any]:
                     key: dict(
                         zip(('mean', 'low', 'high'), map(_number, getattr(p, key)), strict=True)
                     )
-                    for key in ('accuracy_gain', 'to_optimal', 'underestimated', 'delta')
+                    for key in (
+                        'accuracy_gain',
+                        'frame_gain',
+                        'to_optimal',
+                        'underestimated',
+                        'delta',
+                    )
                 },
             }
             for p in result.pooled
@@ -118,13 +125,14 @@ def flight_set_markdown(result: FlightSetResult) -> str:
         'Pooled over the scored flights (each flight counts once; 95 % CI: a two-level bootstrap, '
         'flights then paths within a flight; the accuracy gain over flights only):',
         '',
-        '| variant | fused acc. − latest | actual ÷ optimum | underestimated paths | '
-        'Δ actual vs latest |',
-        '|---|---|---|---|---|',
+        '| variant | fused acc. − latest | fused − per-frame acc. (projected) | '
+        'actual ÷ optimum | underestimated paths | Δ actual vs latest |',
+        '|---|---|---|---|---|---|',
     ]
     for p in result.pooled:
         lines.append(
-            f'| {p.variant} | {_ci(p.accuracy_gain, 3, "+")} | {_ci(p.to_optimal)} | '
+            f'| {p.variant} | {_ci(p.accuracy_gain, 3, "+")} | {_ci(p.frame_gain, 3, "+")} | '
+            f'{_ci(p.to_optimal)} | '
             f'{_ci(p.underestimated)} | {_ci(p.delta, 0, "+")} |'
         )
     lines += [
@@ -138,10 +146,19 @@ def flight_set_markdown(result: FlightSetResult) -> str:
     return '\n'.join(lines) + '\n'
 
 
-def write_flight_set_report(result: FlightSetResult, out: Path) -> tuple[Path, Path]:
-    """Write ``flight_set.json`` and ``flight_set.md`` into ``out``; return their paths."""
+def write_flight_set_report(
+    result: FlightSetResult, out: Path, run: dict[str, Any] | None = None
+) -> tuple[Path, Path]:
+    """Write ``flight_set.json`` and ``flight_set.md`` into ``out``; return their paths.
+
+    ``run``: how it ran (machine, minutes), in the JSON and at the end of the markdown.
+    """
     out.mkdir(parents=True, exist_ok=True)
     data, text = out / 'flight_set.json', out / 'flight_set.md'
-    data.write_text(json.dumps(flight_set_json(result), indent=2) + '\n')
-    text.write_text(flight_set_markdown(result))
+    data.write_text(json.dumps(flight_set_json(result, run), indent=2) + '\n')
+    machine = [f'- {key}: {value}' for key, value in (run or {}).items()]
+    text.write_text(
+        flight_set_markdown(result)
+        + ('\n## Run\n\n' + '\n'.join(machine) + '\n' if machine else '')
+    )
     return data, text
