@@ -110,12 +110,18 @@ def score_paths(
     reference: References,
     setting: Setting,
     planning: tuple[NDArray[np.float32], NDArray[np.float32]],
+    *,
+    keep_paths: bool = False,
 ) -> list[PathRecord]:
-    """Plan the reference pairs on ``planning``'s cost, expected: its mean cost (planning_maps)."""
+    """Plan the reference pairs on ``planning``'s cost, expected: its mean cost (planning_maps).
+
+    Pair 0 keeps its path (for the plots); every pair with ``keep_paths``.
+    """
     cost, expected = planning
     results = evaluate_paths(
         reference.pairs, functools.partial(_plan_on, cost), expected, observed.world_cost
     )
     return [
-        PathRecord(setting, 0, 0, r if r.pair == 0 else r._replace(path=None)) for r in results
+        PathRecord(setting, 0, 0, r if keep_paths or r.pair == 0 else r._replace(path=None))
+        for r in results
     ]

@@ -35,7 +35,7 @@ from riskaware_nav.evaluation.flight import (
 from riskaware_nav.evaluation.flight_paths import References, references, score_paths
 from riskaware_nav.evaluation.metrics import paired_difference
 from riskaware_nav.evaluation.settings import EvaluationError, Setting
-from riskaware_nav.semantics.classes import IGNORE_LABEL
+from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, IGNORE_LABEL
 from riskaware_nav.synthesis.flight import (
     freeform,
     lawnmower,
@@ -174,6 +174,35 @@ class FlightRow(NamedTuple):
     delta: float
     delta_low: float
     delta_high: float
+    surprises: str
+    """Where the paths' actual cost exceeds the expected: the two largest shares of Σ(A − E)
+    over path cells, by world class → fused class (e.g. ``Background→Road 56 %``)."""
+
+
+def _surprises(
+    records: Sequence[PathRecord],
+    labels: NDArray[np.uint8],
+    mean_map: NDArray[np.float32],
+    world_labels: NDArray[np.uint8],
+    world_cost: NDArray[np.float32],
+) -> str:
+    """The two (world class → fused class) pairs holding most of the paths' Σ(A − E)."""
+    cells = [r.result.path for r in records if r.result.path is not None]
+    if not cells:
+        return ''
+    rows, cols = np.concatenate(cells).T
+    excess = (world_cost[rows, cols] - mean_map[rows, cols]).astype(np.float64)
+    key = world_labels[rows, cols].astype(np.int64) * 256 + labels[rows, cols]
+    kinds, where = np.unique(key, return_inverse=True)
+    by_kind = np.bincount(where, weights=excess)
+    total = excess.sum()
+    if not total > 0:
+        return ''
+    names = (*AEROSCAPES_CLASSES, *('?',) * (256 - len(AEROSCAPES_CLASSES)))
+    return ', '.join(
+        f'{names[kinds[k] // 256]}→{names[kinds[k] % 256]} {100 * by_kind[k] / total:.0f} %'
+        for k in np.argsort(by_kind)[::-1][:2]
+    )
 
 
 class Pooled(NamedTuple):
@@ -293,7 +322,8 @@ def _plans(
     else:
         planning = planning_maps(item.fused, risk_weight, variant.measure)
     setting = item.observed.setting._replace(risk_weight=risk_weight)
-    return score_paths(item.observed, item.reference, setting, planning), planning[1]
+    records = score_paths(item.observed, item.reference, setting, planning, keep_paths=True)
+    return records, planning[1]
 
 
 def _to_optimal(records: Sequence[PathRecord], optimal: Sequence[PathRecord]) -> list[float]:
@@ -401,6 +431,13 @@ def _row(
         delta.mean if delta else nan,
         delta.low if delta else nan,
         delta.high if delta else nan,
+        _surprises(
+            records,
+            fused.labels,
+            mean_map,
+            observed.flight.world_labels,
+            observed.world_cost,
+        ),
     )
     return row, ratios, [float(e < a) for e, a in zip(expected, actual, strict=True)], deltas
 

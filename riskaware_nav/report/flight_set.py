@@ -101,8 +101,8 @@ def flight_set_markdown(result: FlightSetResult) -> str:
     lines += [
         '| flight | variant | per-frame acc. (projected) | fused acc. | coverage | pairs | '
         'actual | expected | actual ÷ optimum | ÷ covered optimum | underestimated | '
-        'path bias | map bias | Δ actual vs latest [95 % CI over paths] |',
-        '|---|---|---|---|---|---|---|---|---|---|---|---|---|---|',
+        'path bias | map bias | Δ actual vs latest [95 % CI over paths] | A − E from |',
+        '|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|',
     ]
     for r in result.rows:
         delta = (
@@ -118,7 +118,8 @@ def flight_set_markdown(result: FlightSetResult) -> str:
             f'({_f(r.projected_frame_accuracy)}) | {_f(r.accuracy)} | {_f(r.coverage, 2)} | '
             f'{pairs} | {r.actual:.0f} | '
             f'{r.expected:.0f} | {_f(r.to_optimal, 2)} | {_f(r.to_covered, 2)} | '
-            f'{100 * r.underestimated:.0f} % | {r.path_bias:+.2f} | {r.map_bias:+.2f} | {delta} |'
+            f'{100 * r.underestimated:.0f} % | {r.path_bias:+.2f} | {r.map_bias:+.2f} | {delta} | '
+            f'{r.surprises} |'
         )
     lines += [
         '',
@@ -141,7 +142,9 @@ def flight_set_markdown(result: FlightSetResult) -> str:
         'projection and resampling alone cost. ÷ covered optimum: over the optimal path that '
         'stays inside the covered cells. Path bias Σ(E − A)/ΣA along the paths; map bias the '
         'same over all covered cells: a path bias far below the map bias is the planner '
-        "choosing the cells whose cost the map underestimates (the optimizer's curse).",
+        "choosing the cells whose cost the map underestimates (the optimizer's curse). A − E "
+        'from: the two world class → fused class pairs of the path cells holding most of '
+        'Σ(A − E) along the paths.',
     ]
     return '\n'.join(lines) + '\n'
 
