@@ -16,7 +16,14 @@ instead (V̂ = 0), which measures what projection and resampling alone lose. Per
   C = L + λ·V̂ (unknown cells impassable), expected = Σ fused L, actual = Σ the world's
   ground-truth class cost (:func:`riskaware_nav.evaluation.pairs.evaluate_paths`, summarised
   by :func:`riskaware_nav.evaluation.summaries.summarize`, paired with the ``latest`` rule's
-  paths and with the ground-truth optimal paths of the same pairs, planned on the world's cost).
+  paths and with the ground-truth optimal paths of the same pairs, planned on the world's cost);
+  ``measure='expected_cost'`` plans ``log_probability`` on C = E_post[L] + λ·V̂ and expects
+  Σ E_post[L] (:func:`planning_maps`).
+
+The work is split so a set of flights can try many τ and λ cheaply: :func:`observe_flight`
+segments and projects a flight once, :func:`fuse_views` fuses it under a rule and τ,
+:mod:`riskaware_nav.evaluation.flight_paths` draws the pairs once per flight and plans them;
+:func:`evaluate_flight` does all three.
 """
 
 from __future__ import annotations

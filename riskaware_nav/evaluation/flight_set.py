@@ -32,10 +32,11 @@ from riskaware_nav.evaluation.flight import (
     observe_flight,
     planning_maps,
 )
+from riskaware_nav.evaluation.flight_calibration import calibrated_planning, fit_calibration
 from riskaware_nav.evaluation.flight_paths import References, references, score_paths
 from riskaware_nav.evaluation.metrics import paired_difference
 from riskaware_nav.evaluation.settings import EvaluationError, Setting
-from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, IGNORE_LABEL
+from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES
 from riskaware_nav.synthesis.flight import (
     freeform,
     lawnmower,
@@ -175,8 +176,9 @@ class FlightRow(NamedTuple):
     delta_low: float
     delta_high: float
     surprises: str
-    """Where the paths' actual cost exceeds the expected: the two largest shares of Σ(A − E)
-    over path cells, by world class → fused class (e.g. ``Background→Road 56 %``)."""
+    """Where the paths' actual cost exceeds the expected: the two largest shares of the net
+    Σ(A − E) over path cells, by world class → fused class (e.g. ``Car→Road 65 %``; above
+    100 % where other path cells are overestimated; empty where the paths overestimate)."""
 
 
 def _surprises(
@@ -259,44 +261,6 @@ def hierarchical_ci(
         )
     low, high = np.quantile(draws, [0.025, 0.975])
     return stat(arrays), float(low), float(high)
-
-
-UNCERTAINTY_EDGES = (1.0, 5.0, 20.0)
-"""V̂ bins (cost units) of the calibrated variant: P(true class | fused class, V̂ bin)."""
-
-
-def fit_calibration(
-    maps: Sequence[tuple[FusedMap, NDArray[np.uint8]]], num_classes: int
-) -> NDArray[np.float64]:
-    """P(world class | fused class, V̂ bin), classes × bins × classes, from fused maps and truth.
-
-    Counted over the covered labelled cells of held-out flights; one pseudo-count on the fused
-    class itself, so a (class, bin) never seen keeps its own class.
-    """
-    bins = len(UNCERTAINTY_EDGES) + 1
-    counts = np.zeros((num_classes, bins, num_classes), np.float64)
-    counts[np.arange(num_classes), :, np.arange(num_classes)] = 1.0
-    for fused, truth in maps:
-        cells = fused.known() & (truth != IGNORE_LABEL)
-        b = np.digitize(fused.uncertainty[cells], UNCERTAINTY_EDGES)
-        np.add.at(counts, (fused.labels[cells], b, truth[cells]), 1.0)
-    table: NDArray[np.float64] = counts / counts.sum(axis=2, keepdims=True)
-    return table
-
-
-def calibrated_planning(
-    fused: FusedMap, table: NDArray[np.float64], risk_weight: float
-) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
-    """C = E[L] + λ·std[L] under P(world class | fused class, V̂ bin); and E[L] (expected)."""
-    costs = np.asarray(fused.class_costs, np.float64)
-    mean = table @ costs
-    std = np.sqrt(np.maximum(table @ costs**2 - mean**2, 0.0))
-    known = fused.known()
-    labels = np.where(known, fused.labels, 0)
-    b = np.digitize(np.nan_to_num(fused.uncertainty), UNCERTAINTY_EDGES)
-    expected = np.where(known, mean[labels, b], np.nan).astype(np.float32)
-    cost = np.where(known, mean[labels, b] + risk_weight * std[labels, b], np.inf)
-    return cost.astype(np.float32), expected
 
 
 class _Fused(NamedTuple):
