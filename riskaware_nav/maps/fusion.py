@@ -54,14 +54,13 @@ are dropped, those that enter are unknown, and the memory stays the same.
 
 from __future__ import annotations
 
-import ctypes
 import math
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
+from riskaware_nav.maps.fusion_core import CORE as _CORE
 from riskaware_nav.maps.projection import GroundView
-from riskaware_nav.native import load_library
 from riskaware_nav.semantics.classes import IGNORE_LABEL
 
 if TYPE_CHECKING:
@@ -127,56 +126,6 @@ def quantise_probabilities(
         msg = f'{bad.size} class probabilities are NaN or outside [0, 1] (e.g. {bad[0]})'
         raise FusionError(msg)
     return np.rint(np.clip(p, 0, 1) * levels).astype(np.uint8)
-
-
-def _load_core() -> ctypes.CDLL:
-    """Load the compiled core (``_fusion.c``) and declare its function."""
-    core = load_library('maps', '_fusion', 'the fusion core')
-    core.ra_fuse.restype = ctypes.c_int64
-    core.ra_fuse.argtypes = [
-        ctypes.c_int32,  # rule
-        ctypes.c_int32,  # rows
-        ctypes.c_int32,  # cols
-        ctypes.c_int64,  # stride: the map's width
-        ctypes.c_int32,  # classes
-        ctypes.c_void_p,  # frame: float32 label, cost, uncertainty, seen (> 0) per cell
-        ctypes.c_int64,  # frame row stride (floats)
-        ctypes.c_int64,  # frame pixel stride (floats)
-        ctypes.c_void_p,  # class_costs
-        *(ctypes.c_void_p,) * 3,  # map: labels, cost, uncertainty (window's first cell)
-        ctypes.c_void_p,  # the per-cell state (bayesian; or NULL)
-        ctypes.c_int64,  # floats per cell of that state
-    ]
-    core.ra_fuse_view.restype = ctypes.c_int64
-    core.ra_fuse_view.argtypes = [
-        ctypes.c_int32,  # rows
-        ctypes.c_int32,  # cols
-        ctypes.c_int64,  # stride: the map's width
-        ctypes.c_int32,  # classes
-        ctypes.c_void_p,  # the view's geometry: GroundView.geometry, 23 doubles
-        ctypes.c_int32,  # image rows
-        ctypes.c_int32,  # image cols
-        ctypes.c_void_p,  # the frame's uint8 class probabilities, pixels × classes
-        ctypes.c_void_p,  # tempered likelihoods: 256 per quantum, per weight level
-        ctypes.c_int32,  # weight levels (0: no view_geometry weights)
-        ctypes.c_void_p,  # with them: a byte per pixel, for its weight level
-        ctypes.c_void_p,  # class_costs
-        ctypes.c_void_p,  # class costs for V̂ (+inf: the largest finite one)
-        *(ctypes.c_void_p,) * 3,  # map: labels, cost, uncertainty (window's first cell)
-        ctypes.c_void_p,  # the class posteriors
-        ctypes.c_int64,  # floats per cell of them
-    ]
-    core.ra_shift.restype = None
-    core.ra_shift.argtypes = [
-        ctypes.c_void_p,  # the cells
-        *(ctypes.c_int64,) * 3,  # rows, cols, bytes a cell
-        *(ctypes.c_int64,) * 2,  # the move: rows down, columns right
-        ctypes.c_void_p,  # what an entering cell holds (bytes a cell)
-    ]
-    return core
-
-
-_CORE = _load_core()
 
 
 class FusionError(ValueError):
@@ -478,12 +427,37 @@ class FusedMap:
         """The fused layers (views of the map's own arrays)."""
         return FusedLayers(self.labels, self.class_cost, self.uncertainty)
 
-    def cost(self, risk_weight: float, *, unknown_cost: float = math.inf) -> NDArray[np.float32]:
-        """C = L + λ·V̂ of the fused map (float32), ``unknown_cost`` in cells never seen."""
+    def expected_cost(self) -> NDArray[np.float32]:
+        """E_post[L] = Σₖ pₖ Lₖ under each cell's fused class posterior (``log_probability``).
+
+        The posterior mean of the class cost, not the cost of its argmax: planning on the
+        argmax's L makes the planner seek cells whose unsure posterior came out cheap (a
+        winner's curse), which then cost more than expected. A class that is not traversable
+        (+inf) counts at the largest finite class cost, like V̂; NaN in cells never seen.
+        FusionError for the rules without a posterior.
+        """
+        if self.rule != 'log_probability':
+            msg = f'the {self.rule} rule keeps no class posterior: no expected cost'
+            raise FusionError(msg)
+        table = np.asarray(self.class_costs, np.float64)
+        finite = table[np.isfinite(table)]
+        spread = np.where(np.isfinite(table), table, finite.max() if finite.size else 0)
+        expected = (self._state[..., : self.num_classes] @ spread).astype(np.float32)
+        expected[~self.known()] = np.nan
+        return expected
+
+    def cost(
+        self, risk_weight: float, *, unknown_cost: float = math.inf, expected: bool = False
+    ) -> NDArray[np.float32]:
+        """C = L + λ·V̂ of the fused map (float32), ``unknown_cost`` in cells never seen.
+
+        ``expected``: C = E_post[L] + λ·V̂ (:meth:`expected_cost`, ``log_probability`` only).
+        """
         if not (risk_weight >= 0 and math.isfinite(risk_weight)):
             msg = f'risk weight must be finite and non-negative, got {risk_weight}'
             raise FusionError(msg)
-        cost = self.class_cost + np.float32(risk_weight) * self.uncertainty
+        mean = self.expected_cost() if expected else self.class_cost
+        cost = mean + np.float32(risk_weight) * self.uncertainty
         table = np.append(self.class_costs, np.float32(0))  # IGNORE_LABEL: the last entry
         cost[np.isposinf(table[np.minimum(self.labels, len(table) - 1)])] = np.inf
         cost[~self.known()] = unknown_cost
