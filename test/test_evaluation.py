@@ -214,7 +214,7 @@ def test_controls_and_the_one_pass_baseline_expand_from_the_risk_aware_settings(
         Setting('oracle', 8.0, 5, 0, base='dropout'),
     ]
     assert got[4].request == got[2] and got[4].samples == 5
-    assert got[1].segmentation_key == ('deterministic', 0, 0, 'max_prob')
+    assert got[1].segmentation_key == ('deterministic', 0, 0, 'max_prob', 0.0)
     with pytest.raises(EvaluationError, match=r"unknown controls \['sham'\]"):
         settings(['dropout'], [8], [5], [5], controls=['sham'])
 
@@ -261,12 +261,20 @@ def test_risk_measures_keep_the_argmax_baseline_and_add_the_one_pass_risk_map() 
     )
     assert tail == [
         Setting('deterministic', 0.0, 0, 0),
-        Setting('deterministic', 1.0, 0, 0, 'cvar'),
-        Setting('dropout', 1.0, 5, 0, 'cvar'),
-        Setting('placebo', 1.0, 5, 0, 'cvar', base='dropout'),
+        Setting('deterministic', 1.0, 0, 0, 'cvar', cvar_alpha=0.1),
+        Setting('dropout', 1.0, 5, 0, 'cvar', cvar_alpha=0.1),
+        Setting('placebo', 1.0, 5, 0, 'cvar', base='dropout', cvar_alpha=0.1),
     ]
+    assert tail[2].label() == 'dropout λ=1 T=5 cvar α=0.1'
     with pytest.raises(EvaluationError, match=r'cvar_alpha must be in \(0, 1\]'):
         EvaluationConfig(settings=tuple(tail), cvar_alpha=0.0)
+    with pytest.raises(EvaluationError, match=r'cvar_alpha must be in \(0, 1\], got 0'):
+        EvaluationConfig(settings=(tail[1]._replace(cvar_alpha=0.0),))
+    with pytest.raises(EvaluationError, match=r'cvar_alpha must be in \(0, 1\], got 2'):
+        settings(['dropout'], [1], [5], [3], measure='cvar', cvar_alpha=2.0)
+    other = tail[2]._replace(cvar_alpha=0.25)  # another α: its own segmentation and map
+    assert other.segmentation_key != tail[2].segmentation_key
+    assert tail[3].request == tail[2]
 
 
 # A whole bag
@@ -442,8 +450,10 @@ def test_the_risk_measures_are_evaluated_and_the_temperatures_reported(
     write_bag(bag, [scene(k) for k in range(2)])
     segmenter = load_segmenter(checkpoints, 'cpu')
     for measure, weight in (('expected_cost', 0.0), ('cvar', 1.0)):
-        sweep = settings(['deterministic', 'dropout'], [weight], [2], [2], measure=measure)
-        config = EvaluationConfig(settings=tuple(sweep), pairs=2, seed=5, cvar_alpha=0.2)
+        sweep = settings(
+            ['deterministic', 'dropout'], [weight], [2], [2], measure=measure, cvar_alpha=0.2
+        )
+        config = EvaluationConfig(settings=tuple(sweep), pairs=2, seed=5)
         evaluation = evaluate_bag(bag, segmenter, config, progress=False)
         assert [s.setting for s in evaluation.summaries] == sweep
         assert all(s.paths == 4 for s in evaluation.summaries)
@@ -451,7 +461,27 @@ def test_the_risk_measures_are_evaluated_and_the_temperatures_reported(
         assert evaluation.models['temperature'] == '1, 1, 1'  # uncalibrated checkpoints
         shown = headline(evaluation)  # Table I's columns: the argmax baseline, then dropout
         assert [s.setting for s in shown] == [sweep[0], sweep[2]]
-        assert title(evaluation.summaries[1]) == f'Deterministic (λ={weight:g} {measure})'
+        alpha = ' α=0.2' if measure == 'cvar' else ''
+        assert title(evaluation.summaries[1]) == f'Deterministic (λ={weight:g} {measure}{alpha})'
+
+
+def test_cvar_settings_of_another_alpha_get_their_own_maps(
+    tmp_path: Path, checkpoints: list[Path]
+) -> None:
+    torch.set_num_threads(1)
+    bag = tmp_path / 'bag'
+    write_bag(bag, [scene(k) for k in range(2)])
+    segmenter = load_segmenter(checkpoints, 'cpu')
+    tails = [Setting('dropout', 4.0, 2, 0, 'cvar', cvar_alpha=a) for a in (0.05, 1.0)]
+    both = EvaluationConfig(settings=(Setting('deterministic', 0.0, 0, 0), *tails), pairs=6)
+    together = evaluate_bag(bag, segmenter, both, progress=False)
+    for tail in tails:  # each α alone gives the paths it gave beside the other
+        alone = EvaluationConfig(settings=(Setting('deterministic', 0.0, 0, 0), tail), pairs=6)
+        single = evaluate_bag(bag, segmenter, alone, progress=False)
+        ours = [r.result for r in together.records if r.setting == tail]
+        assert ours == [r.result for r in single.records if r.setting == tail]
+    tight, flat = ([r.result for r in together.records if r.setting == t] for t in tails)
+    assert tight != flat  # α = 1: CVaR = E, no tail penalty
 
 
 def test_evaluate_cli_with_checkpoints_prints_table_one(

@@ -16,10 +16,9 @@ from riskaware_nav.evaluation import (
     SAMPLES,
     EvaluationConfig,
     Setting,
-    choose_risk_weights,
     experiment_settings,
+    families,
     pooled_summaries,
-    split_summaries,
 )
 from riskaware_nav.io.bags import check_bag, read_frames, write_bag
 from riskaware_nav.perception.loading import load_segmenter
@@ -46,7 +45,10 @@ def test_the_settings_cover_every_table_and_figure_of_the_paper() -> None:
         assert controls | {base._replace(risk_weight=0.0)} <= chosen  # κ = 0 too
     assert RISK_WEIGHTS[0] == 0 and RISK_WEIGHTS[-1] == 20
     for method, t, k in (('deterministic', 0, 0), ('dropout', 5, 0), ('bootstrap', 0, 5)):
-        risk = {Setting(method, 0.0, t, k, 'expected_cost'), Setting(method, 1.0, t, k, 'cvar')}
+        risk = {
+            Setting(method, 0.0, t, k, 'expected_cost'),
+            Setting(method, 1.0, t, k, 'cvar', cvar_alpha=0.1),
+        }
         assert risk <= chosen
     assert len(chosen) == len(experiment_settings())
 
@@ -63,16 +65,20 @@ def test_experiments_write_each_bags_report_and_the_summary(
 ) -> None:
     torch.set_num_threads(1)
     bags = []
-    for name, seed in (('in_domain', 0), ('shifted', 10)):
+    for name, seed in (('in_domain', 0), ('mild', 20), ('shifted', 10)):
         bags.append(tmp_path / name)
         write_bag(bags[-1], [scene(seed + k, 24, 32) for k in range(4)])
+    validation = tmp_path / 'validation'
+    write_bag(validation, [scene(30 + k, 24, 32) for k in range(2)])
     segmenter = load_segmenter(checkpoints, 'cpu')
     config = EvaluationConfig(
         settings=experiment_settings(segmenter.num_bootstrap_models), pairs=2
     )
     out = tmp_path / 'out'
-    evaluations = run_experiments(bags, segmenter, out, config, progress=False, in_domain=2)
-    assert [e.frames.evaluated for e in evaluations] == [4, 4]
+    evaluations = run_experiments(
+        bags, segmenter, out, config, progress=False, in_domain=1, validation=validation
+    )
+    assert [e.frames.evaluated for e in evaluations] == [4, 4, 4]
     twice = pooled_summaries([evaluations[0], evaluations[0]])  # two bags' worth of frames
     for pooled, single in zip(twice, evaluations[0].summaries, strict=True):
         assert (pooled.setting, pooled.paths, pooled.frames) == (
@@ -82,30 +88,40 @@ def test_experiments_write_each_bags_report_and_the_summary(
         )
         assert pooled.mean_actual_cost == pytest.approx(single.mean_actual_cost)
         assert pooled.median_surprise == pytest.approx(single.median_surprise)
-    choices = choose_risk_weights(evaluations[0])
-    assert [c.setting.method for c in choices] == ['max_prob', 'dropout', 'bootstrap']
-    validation = split_summaries(evaluations[0], validation=True)
-    for choice in choices:
-        costs = choice.validation_actual_cost
-        assert set(costs) == set(RISK_WEIGHTS)
-        assert costs[choice.setting.risk_weight] == min(costs.values())
-        chosen = next(s for s in validation if s.setting == choice.setting)
-        assert chosen.mean_actual_cost == min(costs.values())
-        assert chosen.frames == 2  # frames 0 and 2
+    answer = json.loads((out / 'report.json').read_text())
+    swept = families(segmenter.num_bootstrap_models)
+    assert [c['family'] for c in answer['validation_choices']] == list(swept)
+    scored = set(evaluations[0].config.settings)
+    for choice in answer['validation_choices']:  # the cheapest member, scored on every bag
+        costs = [m['mean_actual_cost'] for m in choice['validation_actual_cost']]
+        assert len(costs) == len(swept[choice['family']])
+        best = next(
+            m for m in choice['validation_actual_cost'] if m['mean_actual_cost'] == min(costs)
+        )
+        assert choice['risk_weight'] == best['risk_weight']
+        assert any(s.label() == choice['setting'] for s in scored)
+    assert [d['domain'] for d in answer['domains']] == ['in-domain (pooled)', 'mild', 'shifted']
+    for domain in answer['domains']:
+        costs = [c['mean_actual_cost'] for c in domain['candidates']]
+        assert costs == sorted(costs) and domain['choice'] == domain['candidates'][0]['setting']
+        dropout = next(c for c in domain['candidates'] if c['setting'].startswith('dropout λ='))
+        assert dropout['vs_max_prob']['pairs'] == 8  # 4 frames × 2 pairs, paired
+    assert {g['setting'] for g in answer['goal']} >= {'dropout λ=0 T=5 expected_cost'}
     for bag in bags:
         report = json.loads((out / bag.name / 'report.json').read_text())
-        assert len(report['results']) == len(config.settings)
+        assert len(report['results']) == len(evaluations[0].config.settings)
         assert (out / bag.name / 'surprise_vs_risk_weight.png').is_file()
         assert (out / bag.name / 'runtime_vs_samples.png').is_file()
     summary = (out / 'report.md').read_text()
     for heading in (
         '## Headline: are the risk-aware paths cheaper, and less surprising?',
-        '## λ chosen on a validation split (`in_domain`, even frames) by actual cost',
-        '| `shifted` (all) | dropout λ=',
+        '## The answer: which cost map to choose, per domain, by actual cost',
+        '### in-domain (pooled) (`in_domain`)',
+        '### mild (`mild`)',
+        "## Issue 25's goal",
+        '## λ and α chosen on validation frames only (`validation`)',
+        '| cvar dropout | dropout λ=',
         '## Table I: `in_domain`',
-        '## In-domain bags, each and pooled (`in_domain`, `shifted`)',
-        '| dropout λ=8 T=5 | **pooled** | ',
-        '| deterministic λ=1 cvar | `shifted` | ',
         '## Table I: `shifted`',
         '## Table II: surprise vs the number of bootstraps K (λ = 8)',
         '## Table III: surprise vs the number of dropout passes T (λ = 8)',
@@ -118,11 +134,32 @@ def test_experiments_write_each_bags_report_and_the_summary(
         assert heading in summary
 
 
+def test_the_pooled_rows_of_several_in_domain_bags(
+    tmp_path: Path,
+    checkpoints: list[Path],  # noqa: F811
+) -> None:
+    torch.set_num_threads(1)
+    bags = []
+    for name, seed in (('in_domain', 0), ('other_seed', 40)):
+        bags.append(tmp_path / name)
+        write_bag(bags[-1], [scene(seed + k, 24, 32) for k in range(2)])
+    segmenter = load_segmenter(checkpoints, 'cpu')
+    table = (Setting('deterministic', 0.0, 0, 0), Setting('dropout', 8.0, 5, 0))
+    config = EvaluationConfig(settings=table, pairs=2)
+    run_experiments(bags, segmenter, tmp_path / 'out', config, progress=False, in_domain=2)
+    summary = (tmp_path / 'out' / 'report.md').read_text()
+    assert '## In-domain bags, each and pooled (`in_domain`, `other_seed`)' in summary
+    assert '| dropout λ=8 T=5 | **pooled** | ' in summary
+
+
 def test_experiments_cli_errors_are_one_line_and_exit_status_2(tmp_path: Path) -> None:
     result = cli('experiments', '--out', tmp_path / 'out', '--bags', tmp_path / 'none')
     assert result.returncode == 2
     assert result.stderr.count('\n') == 1 and 'Traceback' not in result.stderr
     assert 'does not exist' in result.stderr
+    overlap = cli('experiments', '--out', tmp_path / 'out', '--validation-seed', '9001')
+    assert overlap.returncode == 2 and overlap.stderr.count('\n') == 1
+    assert '--validation-seed 9001 is an in-domain seed too' in overlap.stderr
 
 
 @pytest.mark.parametrize('bag', ['aeroscapes_synth_val', 'mild_shift_synth', 'shifted_synth'])

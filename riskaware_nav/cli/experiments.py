@@ -1,4 +1,9 @@
-"""``riskaware-nav experiments``: the paper's results section on the bundled bags."""
+"""``riskaware-nav experiments``: the paper's results section on the bundled bags.
+
+By default three in-domain bags (the bundled one and two generated of seeds
+:data:`IN_DOMAIN_SEEDS`), the mild-shift and the shifted bag are scored, after λ and α were
+chosen on a generated validation bag (seed :data:`~riskaware_nav.evaluation.VALIDATION_SEED`).
+"""
 
 from __future__ import annotations
 
@@ -13,9 +18,10 @@ from riskaware_nav.cli.make_bag import aeroscapes_frames
 from riskaware_nav.evaluation import (
     BUNDLED_BAGS,
     DEFAULT_PAIRS,
+    VALIDATION_FRAMES,
+    VALIDATION_SEED,
     EvaluationConfig,
     EvaluationError,
-    choose_risk_weights,
     experiment_settings,
 )
 from riskaware_nav.io.bags import check_bag, write_bag
@@ -23,6 +29,9 @@ from riskaware_nav.perception.loading import load_segmenter
 from riskaware_nav.report import summary_table
 from riskaware_nav.report.experiments import run_experiments
 from riskaware_nav.synthesis import write_dataset
+
+IN_DOMAIN_SEEDS = (9001, 9002)
+"""The seeds of the generated in-domain bags scored beside the bundled one."""
 
 
 def _default_bags() -> list[Path]:
@@ -64,12 +73,21 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         '--in-domain-seeds',
-        nargs='+',
+        nargs='*',
         type=int,
-        default=[],
+        default=list(IN_DOMAIN_SEEDS),
         metavar='SEED',
         help='also generate an in-domain bag of each seed (20 frames, in OUT/bags/), '
-        'evaluated after the first bag and pooled with it (sets --in-domain)',
+        'evaluated after the first bag and pooled with it (sets --in-domain; default '
+        f'{" ".join(map(str, IN_DOMAIN_SEEDS))}; none: give the option alone)',
+    )
+    parser.add_argument(
+        '--validation-seed',
+        type=int,
+        default=VALIDATION_SEED,
+        metavar='SEED',
+        help=f'the seed of the validation bag ({VALIDATION_FRAMES} frames, in OUT/bags/) '
+        f'on which λ and α are chosen; never scored (default {VALIDATION_SEED})',
     )
     add_model_arguments(parser)
 
@@ -77,6 +95,12 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the experiments and print the Table I of each bag."""
     bags = args.bags or _default_bags()
+    if args.validation_seed in args.in_domain_seeds:
+        msg = f'--validation-seed {args.validation_seed} is an in-domain seed too: it is scored'
+        raise EvaluationError(msg)
+    for bag in bags:  # the given bags and the weights first: generating takes a while
+        check_bag(bag)
+    segmenter = load_segmenter(args.checkpoints, args.device, calibrated=not args.uncalibrated)
     if args.in_domain_seeds:
         made = [in_domain_bag(seed, args.out / 'bags') for seed in args.in_domain_seeds]
         bags = [bags[0], *made, *bags[1:]]
@@ -84,22 +108,17 @@ def run(args: argparse.Namespace) -> int:
     if not 1 <= args.in_domain <= len(bags):
         msg = f'--in-domain must be in 1..{len(bags)} (the bags), got {args.in_domain}'
         raise EvaluationError(msg)
-    for bag in bags:
-        check_bag(bag)
-    segmenter = load_segmenter(args.checkpoints, args.device, calibrated=not args.uncalibrated)
+    validation = in_domain_bag(args.validation_seed, args.out / 'bags', VALIDATION_FRAMES)
     config = EvaluationConfig(
         settings=experiment_settings(segmenter.num_bootstrap_models),
         pairs=args.pairs,
         seed=args.seed,
     )
-    evaluations = run_experiments(bags, segmenter, args.out, config, in_domain=args.in_domain)
+    evaluations = run_experiments(
+        bags, segmenter, args.out, config, in_domain=args.in_domain, validation=validation
+    )
     for evaluation in evaluations:
         print(f'{evaluation.bag.name}:')
         print(summary_table(evaluation))
-    for choice in choose_risk_weights(evaluations[0]):
-        print(
-            f'λ chosen on the validation frames of {evaluations[0].bag.name} by actual cost: '
-            f'{choice.setting.label()}'
-        )
-    print(f'report: {args.out / "report.md"}')
+    print(f'report: {args.out / "report.md"}, the answer per domain: {args.out / "report.json"}')
     return 0

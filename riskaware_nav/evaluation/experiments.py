@@ -4,30 +4,29 @@ Table I (ground truth / deterministic / dropout / bootstraps at λ = 8, T = K = 
 one-pass ``max_prob`` baseline and the controls (placebo, constant, oracle, κ = 0), surprise and
 actual cost vs λ (0 … 20), Table II (K = 2 … 10), Table III (T = 2, 3, 4, 5, 10), runtime vs T
 and K, perception quality; :mod:`riskaware_nav.report.experiments` runs them and writes each
-bag's report and the summary beside the paper's figures. λ is also chosen per method on a
-validation split of the first bag (its even frames) by mean actual cost, and that choice is
-scored on the held-out odd frames and on the other bags. The risk measures (issue 25) plan on
-E_Ô[L] (``expected_cost``) and CVaR_α (``cvar`` at λ = 1, α the config's ``cvar_alpha``) of the
-deterministic pass, T = 5 dropout passes and K = 5 members.
+bag's report and the summary beside the paper's figures. The risk measures (issue 25) plan on
+E_Ô[L] (``expected_cost``) and CVaR_α (``cvar`` at λ = 1, α = :data:`CVAR_ALPHA`) of the
+deterministic pass, T = 5 dropout passes and K = 5 members. λ and α chosen on validation frames
+are :mod:`riskaware_nav.evaluation.validation`'s.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING
 
 from riskaware_nav.evaluation.settings import Setting
 from riskaware_nav.evaluation.summaries import summarize_all
-from riskaware_nav.semantics.names import RISK_MEASURES
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
     from riskaware_nav.evaluation.frames import Evaluation
-    from riskaware_nav.evaluation.summaries import MethodSummary
+    from riskaware_nav.evaluation.summaries import MethodSummary, PathRecord
 
 __all__ = [
     'BOOTSTRAPS',
     'BUNDLED_BAGS',
+    'CVAR_ALPHA',
     'DEFAULT_PAIRS',
     'PAPER_RISK_WEIGHT',
     'PAPER_TABLE_1',
@@ -35,11 +34,9 @@ __all__ = [
     'PAPER_TABLE_3',
     'RISK_WEIGHTS',
     'SAMPLES',
-    'Choice',
-    'choose_risk_weights',
     'experiment_settings',
+    'pooled_records',
     'pooled_summaries',
-    'split_summaries',
 ]
 
 BUNDLED_BAGS = ('aeroscapes_synth_val', 'mild_shift_synth', 'shifted_synth')
@@ -58,6 +55,8 @@ SAMPLES = (2, 3, 4, 5, 10)
 """The T of Table III."""
 PAPER_RISK_WEIGHT = 8.0
 """The paper's λ."""
+CVAR_ALPHA = 0.1
+"""α of the fixed ``cvar`` rows (λ = 1: CVaR_0.1); the chosen α is the validation's."""
 
 PAPER_TABLE_1: dict[str, float] = {
     'ground_truth': 0.000,
@@ -103,65 +102,27 @@ def experiment_settings(max_bootstraps: int = max(BOOTSTRAPS)) -> tuple[Setting,
     passes = [('deterministic', 0, 0), ('dropout', 5, 0)]
     passes += [('bootstrap', 0, k5)] if max_bootstraps > 0 else []
     for method, t, k in passes:  # the risk measures, one-pass and sampled
-        out += [Setting(method, 0.0, t, k, 'expected_cost'), Setting(method, 1.0, t, k, 'cvar')]
+        out += [
+            Setting(method, 0.0, t, k, 'expected_cost'),
+            Setting(method, 1.0, t, k, 'cvar', cvar_alpha=CVAR_ALPHA),
+        ]
     return tuple(dict.fromkeys(out))
 
 
-class Choice(NamedTuple):
-    """λ chosen for a method on the validation frames: the lowest mean actual cost."""
-
-    setting: Setting
-    validation_actual_cost: dict[float, float]
-    """Mean actual cost on the validation frames, by λ."""
-
-
-def split_summaries(evaluation: Evaluation, *, validation: bool) -> list[MethodSummary]:
-    """The summaries of the validation (even frame index) or test (odd) frames only."""
-    parity = 0 if validation else 1
-    records = [r for r in evaluation.records if r.frame_index % 2 == parity]
-    return summarize_all(evaluation.config, records, {})
-
-
-def pooled_summaries(evaluations: Sequence[Evaluation]) -> list[MethodSummary]:
-    """The summaries of the records of several bags (of one config) taken together.
+def pooled_records(evaluations: Sequence[Evaluation]) -> list[PathRecord]:
+    """The records of several bags taken together, frame f of bag b renumbered b·stride + f.
 
     A frame of bag b counts as cluster (b, frame): the CIs resample whole frames of every bag,
-    and pairs are matched to the baseline's within their bag.
+    and pairs are matched within their bag.
     """
     stride = 1 + max((r.frame_index for e in evaluations for r in e.records), default=0)
-    records = [
+    return [
         r._replace(frame_index=b * stride + r.frame_index)
         for b, evaluation in enumerate(evaluations)
         for r in evaluation.records
     ]
-    return summarize_all(evaluations[0].config, records, {})
 
 
-def choose_risk_weights(evaluation: Evaluation) -> list[Choice]:
-    """For each of :data:`SELECTED`: the λ of its sweep with the lowest validation actual cost.
-
-    The sweep is the method's settings at the T and K of its λ sweep (the most λ values); ties
-    go to the smaller λ.
-    """
-    summaries = split_summaries(evaluation, validation=True)
-    choices = []
-    for method in SELECTED:
-        own = [
-            s
-            for s in summaries
-            if s.method == method and not s.setting.base and s.setting.measure not in RISK_MEASURES
-        ]
-        if not own:
-            continue
-        counts: dict[tuple[int, int], int] = {}
-        for s in own:
-            key = (s.num_samples, s.num_bootstraps)
-            counts[key] = counts.get(key, 0) + 1
-        t, k = max(counts, key=lambda key: counts[key])
-        sweep = sorted(
-            (s for s in own if (s.num_samples, s.num_bootstraps) == (t, k)),
-            key=lambda s: s.risk_weight,
-        )
-        best = min(sweep, key=lambda s: (s.mean_actual_cost, s.risk_weight))
-        choices.append(Choice(best.setting, {s.risk_weight: s.mean_actual_cost for s in sweep}))
-    return choices
+def pooled_summaries(evaluations: Sequence[Evaluation]) -> list[MethodSummary]:
+    """The summaries of the records of several bags (of one config) taken together."""
+    return summarize_all(evaluations[0].config, pooled_records(evaluations), {})

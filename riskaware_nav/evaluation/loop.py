@@ -105,8 +105,7 @@ class SegmenterSource:
     def __init__(self, segmenter: Segmenter, config: EvaluationConfig) -> None:
         self._segmenter = segmenter
         self._costs = np.asarray(config.class_costs, dtype=np.float32)
-        self._cvar_alpha = config.cvar_alpha
-        self._cache: dict[tuple[int, tuple[str, int, int, str]], FrameSegmentation] = {}
+        self._cache: dict[tuple[int, tuple[str, int, int, str, float]], FrameSegmentation] = {}
 
     def segment(self, frame: PreparedFrame, request: Setting) -> MapAnswer | str:
         """Segment the frame (or reuse its segmentation for another λ)."""
@@ -123,7 +122,7 @@ class SegmenterSource:
                 measure=request.measure,
                 class_costs=self._costs,
                 output_size=(height, width),
-                cvar_alpha=self._cvar_alpha,
+                cvar_alpha=request.cvar_alpha,
             )
             self._cache[key] = FrameSegmentation(
                 seg.labels, seg.class_cost, seg.uncertainty, seg.confidence, seg.inference_ms
@@ -213,7 +212,7 @@ def run_evaluation(
     records: list[PathRecord] = []
     timings: dict[Setting, list[float]] = {s: [] for s in config.settings}
     failed: dict[int, SkippedFrame] = {}
-    perception: dict[tuple[str, int, int, str], PerceptionTally] = {}
+    perception: dict[tuple[str, int, int, str, float], PerceptionTally] = {}
     figure = (
         QualitativeFrame(frames[0].index, frames[0].image, frames[0].labels) if frames else None
     )

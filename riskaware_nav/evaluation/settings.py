@@ -9,8 +9,9 @@ Controls (:data:`CONTROLS`) reuse a stochastic method's segmentation with anothe
 ``max_prob`` is the one-pass baseline: the deterministic pass with V̂ = L·(1 − max softmax).
 
 The measures ``expected_cost`` and ``cvar`` (:data:`~riskaware_nav.semantics.names.RISK_MEASURES`)
-plan on E_Ô[cost] and E + λ·(CVaR_α − E) (λ = 1: CVaR_α; α is ``cvar_alpha``), in cost units,
-for the deterministic pass (one-pass, beside the argmax baseline) and the sampled methods alike.
+plan on E_Ô[cost] and E + λ·(CVaR_α − E) (λ = 1: CVaR_α; α is the setting's ``cvar_alpha``), in
+cost units, for the deterministic pass (one-pass, beside the argmax baseline) and the sampled
+methods alike.
 ``expected_cost`` has no λ (V̂ = 0): its settings have λ = 0 and no controls.
 """
 
@@ -87,6 +88,7 @@ class Setting(NamedTuple):
     ``num_samples`` and ``num_bootstraps`` are 0 where the method does not use them; the
     risk-neutral methods (ground_truth, deterministic) have λ = 0. A control (``placebo``,
     ``constant``, ``oracle``) names the stochastic method whose segmentation it uses in ``base``.
+    ``cvar_alpha``: α of the ``cvar`` measure (0 for every other measure).
     """
 
     method: str
@@ -95,6 +97,7 @@ class Setting(NamedTuple):
     num_bootstraps: int
     measure: str = 'cost_std'
     base: str = ''
+    cvar_alpha: float = 0.0
 
     @property
     def samples(self) -> int:
@@ -109,18 +112,22 @@ class Setting(NamedTuple):
         return 'deterministic' if self.method == 'max_prob' else self.base or self.method
 
     @property
-    def segmentation_key(self) -> tuple[str, int, int, str]:
+    def segmentation_key(self) -> tuple[str, int, int, str, float]:
         """The settings that share this key share one segmentation of a frame."""
-        return self.segmenter_method, self.num_samples, self.num_bootstraps, self.measure
+        return (
+            self.segmenter_method,
+            self.num_samples,
+            self.num_bootstraps,
+            self.measure,
+            self.cvar_alpha,
+        )
 
     @property
     def request(self) -> Setting:
         """The setting whose cost map the graph publishes for this one (a control's base)."""
         if not self.base:
             return self
-        return Setting(
-            self.base, self.risk_weight, self.num_samples, self.num_bootstraps, self.measure
-        )
+        return self._replace(method=self.base, base='')
 
     def label(self) -> str:
         """Short human-readable name, e.g. ``dropout λ=8 T=5`` or ``placebo/dropout λ=8 T=5``."""
@@ -136,6 +143,8 @@ class Setting(NamedTuple):
             parts.append(f'K={self.num_bootstraps}')
         if self.measure != 'cost_std' and self.method != 'max_prob':
             parts.append(self.measure)
+        if self.measure == 'cvar':
+            parts.append(f'α={self.cvar_alpha:g}')
         return ' '.join(parts)
 
 
@@ -151,10 +160,12 @@ def settings(
     *,
     measure: str = 'cost_std',
     controls: Iterable[str] = (),
+    cvar_alpha: float = 0.1,
 ) -> list[Setting]:
     """Return every setting of the sweep (the product of the values each method uses).
 
-    ``controls``: names from :data:`CONTROLS`, added for every stochastic setting with λ > 0.
+    ``controls``: names from :data:`CONTROLS`, added for every stochastic setting with λ > 0;
+    ``cvar_alpha``: the α of the ``cvar`` settings.
     """
     weights, ts, ks = list(risk_weights), list(samples), list(bootstraps)
     for name, values, low in (('risk weight', weights, 0), ('T', ts, 1), ('K', ks, 1)):
@@ -166,6 +177,10 @@ def settings(
         raise EvaluationError(msg)
     if measure == 'expected_cost':
         weights = [0.0]  # V̂ = 0: λ changes nothing
+    alpha = cvar_alpha if measure == 'cvar' else 0.0
+    if measure == 'cvar' and not 0 < alpha <= 1:
+        msg = f'cvar_alpha must be in (0, 1], got {alpha}'
+        raise EvaluationError(msg)
     wanted = list(controls)
     if unknown := sorted(set(wanted) - set(CONTROLS)):
         msg = f'unknown controls {unknown} (choose from {", ".join(CONTROLS)})'
@@ -183,7 +198,7 @@ def settings(
                 Setting(method, 0.0, 0, 0, 'cost_std' if measure in RISK_MEASURES else measure)
             )
             if measure in RISK_MEASURES:  # the one-pass risk map, beside the argmax baseline
-                out.extend(Setting(method, float(w), 0, 0, measure) for w in weights)
+                out.extend(Setting(method, float(w), 0, 0, measure, '', alpha) for w in weights)
             continue
         if method == 'max_prob':
             out.extend(Setting(method, float(w), 0, 0, 'max_prob') for w in weights)
@@ -194,7 +209,7 @@ def settings(
             combos = itertools.product(weights, [0], ks)
         else:
             combos = itertools.product(weights, ts, ks)
-        own = [Setting(method, float(w), t, k, measure) for w, t, k in combos]
+        own = [Setting(method, float(w), t, k, measure, '', alpha) for w, t, k in combos]
         out.extend(own)
         for s in own:
             if s.risk_weight <= 0:
@@ -224,7 +239,8 @@ class EvaluationConfig:
     surprise: str = 'actual'
     ci_unit: str = 'frame'
     cvar_alpha: float = 0.1
-    """α of the ``cvar`` measure: the costliest share of each cell's probability mass."""
+    """α of the ``cvar`` measure (the costliest share of each cell's probability mass) of the
+    settings made by :meth:`from_parameters`; each setting carries its own."""
 
     def __post_init__(self) -> None:
         """Reject what no frame could be evaluated with."""
@@ -242,8 +258,9 @@ class EvaluationConfig:
         if self.surprise not in SURPRISE_DEFINITIONS:
             msg = f'unknown surprise {self.surprise!r} (choose from {SURPRISE_DEFINITIONS})'
             raise EvaluationError(msg)
-        if not 0 < self.cvar_alpha <= 1:
-            msg = f'cvar_alpha must be in (0, 1], got {self.cvar_alpha}'
+        alphas = [self.cvar_alpha] + [s.cvar_alpha for s in self.settings if s.measure == 'cvar']
+        if bad := [a for a in alphas if not 0 < a <= 1]:
+            msg = f'cvar_alpha must be in (0, 1], got {bad[0]}'
             raise EvaluationError(msg)
         if self.ci_unit not in CI_UNITS:
             msg = f'unknown bootstrap unit {self.ci_unit!r} (choose from {CI_UNITS})'
@@ -265,6 +282,7 @@ class EvaluationConfig:
                     values['bootstraps'],
                     measure=values['measure'],
                     controls=values['controls'],
+                    cvar_alpha=float(values['cvar_alpha']),
                 )
             ),
             pairs=int(values['pairs']),

@@ -27,6 +27,7 @@ __all__ = [
     'Interval',
     'MethodSummary',
     'PathRecord',
+    'compare',
     'summarize',
     'summarize_all',
 ]
@@ -216,6 +217,21 @@ def _compare(
         for _, r, b in paired
     ]
     return Comparison(intervals[0], intervals[1], float(np.mean(wins)), len(paired))
+
+
+def compare(
+    records: Sequence[PathRecord],
+    other: Sequence[PathRecord],
+    *,
+    seed: int = 0,
+    ci_unit: str = 'frame',
+) -> Comparison | None:
+    """``records`` against ``other`` on the (frame, pair) both planned: paired differences.
+
+    None where no pair is in both.
+    """
+    ok = [r for r in records if r.result.error is None]
+    return _compare(ok, other, seed=seed, ci_unit=ci_unit)
 
 
 def summarize_all(

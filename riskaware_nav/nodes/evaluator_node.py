@@ -210,7 +210,7 @@ class EvaluatorNode(Node):
             'num_bootstraps': max(request.num_bootstraps, 1),
             'risk_weight': request.risk_weight,
             'uncertainty_measure': request.measure,
-            'cvar_alpha': self._config.cvar_alpha,
+            'cvar_alpha': request.cvar_alpha or self._config.cvar_alpha,  # 0: not cvar
             'class_costs': list(self._config.class_costs),
             'non_traversable': names or [''],  # [''] is a string array; [] has no type
         }
@@ -224,6 +224,8 @@ class EvaluatorNode(Node):
         rejected = [r.reason for r in response.results if not r.successful]
         if rejected:
             raise EvaluationAbortedError(f'segmentation node rejected {values}: {rejected}')
+        with self._arrived:
+            self._maps.clear()  # made before the change (RiskCostMap does not carry α)
         self._configured = request
 
     # -- the map source of the evaluation loop ----------------------------------------------

@@ -7,22 +7,29 @@ bag's report in its own folder and a summary ``report.md``.
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import os
 import time
 from typing import TYPE_CHECKING
 
 from riskaware_nav.evaluation import (
     BOOTSTRAPS,
+    CVAR_ALPHA,
     PAPER_RISK_WEIGHT,
     PAPER_TABLE_1,
     PAPER_TABLE_2,
     PAPER_TABLE_3,
     RISK_WEIGHTS,
     SAMPLES,
+    VALIDATION_PAIRS,
     Setting,
-    choose_risk_weights,
+    answer,
+    choose,
     evaluate_bag,
     pooled_summaries,
-    split_summaries,
+    scored_settings,
+    validation_settings,
 )
 from riskaware_nav.report import (
     TITLES,
@@ -33,12 +40,13 @@ from riskaware_nav.report import (
     title,
     write_report,
 )
+from riskaware_nav.report.answer import answer_json, answer_markdown, validation_markdown
 
 if TYPE_CHECKING:
     from collections.abc import Mapping, Sequence
     from pathlib import Path
 
-    from riskaware_nav.evaluation import Evaluation, EvaluationConfig, MethodSummary
+    from riskaware_nav.evaluation import Choice, Evaluation, EvaluationConfig, MethodSummary
     from riskaware_nav.perception.sampler import Segmenter
 
 __all__ = ['run_experiments', 'summary_markdown']
@@ -52,13 +60,26 @@ def run_experiments(
     *,
     progress: bool | None = None,
     in_domain: int = 1,
+    validation: Path | None = None,
 ) -> list[Evaluation]:
     """Evaluate ``config`` on every bag, write each report and the summary; return them.
 
     ``in_domain``: the first bags are of one domain (e.g. scenes of different seeds); with more
-    than one the summary has their per-bag and pooled rows.
+    than one the summary has their per-bag and pooled rows. ``validation``: a bag no table
+    scores; λ and α are chosen on it (:mod:`riskaware_nav.evaluation.validation`), the chosen
+    settings are added to ``config`` and the summary (``report.md``, ``report.json``) answers
+    which cost map to choose per domain.
     """
     started = time.perf_counter()
+    chosen: tuple[Evaluation, list[Choice]] | None = None
+    if validation is not None:
+        members = segmenter.num_bootstrap_models
+        sweep = dataclasses.replace(
+            config, settings=validation_settings(members), pairs=VALIDATION_PAIRS
+        )
+        swept = evaluate_bag(validation, segmenter, sweep, progress=progress)
+        chosen = (swept, choose(swept, members))
+        config = dataclasses.replace(config, settings=scored_settings(config.settings, chosen[1]))
     evaluations = []
     written = {}
     for bag in bags:
@@ -66,8 +87,19 @@ def run_experiments(
         written[bag.name] = write_report(evaluation, out_dir / bag.name)
         evaluations.append(evaluation)
     elapsed = time.perf_counter() - started
-    text = summary_markdown(evaluations, written, elapsed, in_domain=in_domain)
+    text = summary_markdown(evaluations, written, elapsed, in_domain=in_domain, validation=chosen)
     (out_dir / 'report.md').write_text(text)
+    if chosen is not None:
+        domains, goals = answer(evaluations, chosen[1], in_domain=in_domain)
+        data = {
+            'validation_bag': str(validation),
+            'bags': [str(b) for b in bags],
+            'in_domain': in_domain,
+            'wall_time_s': elapsed,
+            'load_average': list(os.getloadavg()),
+            **answer_json(chosen[1], domains, goals),
+        }
+        (out_dir / 'report.json').write_text(json.dumps(data, indent=1, allow_nan=False) + '\n')
     return evaluations
 
 
@@ -81,10 +113,12 @@ def summary_markdown(
     elapsed_s: float | None = None,
     *,
     in_domain: int = 1,
+    validation: tuple[Evaluation, Sequence[Choice]] | None = None,
 ) -> str:
-    """Return the summary report: each table beside the paper's, the controls, the λ choice.
+    """Return the summary report: each table beside the paper's, the controls, the answer.
 
     ``in_domain``: how many of the first bags are pooled (:func:`_pooled_section`).
+    ``validation``: the validation sweep and its choices: the answer per domain is stated.
     ``plots``: the files of each bag's report, by bag name (the plots are linked).
     ``elapsed_s``: the wall time of the whole run, stated with the machine.
     """
@@ -124,10 +158,13 @@ def summary_markdown(
                 if summary.method not in ('ground_truth', 'deterministic')
             ]
     lines.append('')
+    if validation is not None and evaluations:
+        swept, choices = validation
+        domains, goals = answer(evaluations, choices, in_domain=in_domain)
+        lines += answer_markdown(domains, goals)
+        lines += validation_markdown(swept, choices)
     if in_domain > 1:
         lines += _pooled_section(evaluations[:in_domain])
-    if evaluations:
-        lines += _selection_section(evaluations)
     for evaluation in evaluations:
         name = evaluation.bag.name
         lines += [f'## Table I: `{name}`', '', summary_table(evaluation), '']
@@ -186,11 +223,11 @@ POOLED = (
     Setting('placebo', PAPER_RISK_WEIGHT, 5, 0, base='dropout'),
     Setting('constant', PAPER_RISK_WEIGHT, 5, 0, base='dropout'),
     Setting('deterministic', 0.0, 0, 0, 'expected_cost'),
-    Setting('deterministic', 1.0, 0, 0, 'cvar'),
+    Setting('deterministic', 1.0, 0, 0, 'cvar', cvar_alpha=CVAR_ALPHA),
     Setting('dropout', 0.0, 5, 0, 'expected_cost'),
-    Setting('dropout', 1.0, 5, 0, 'cvar'),
+    Setting('dropout', 1.0, 5, 0, 'cvar', cvar_alpha=CVAR_ALPHA),
     Setting('bootstrap', 0.0, 0, 5, 'expected_cost'),
-    Setting('bootstrap', 1.0, 0, 5, 'cvar'),
+    Setting('bootstrap', 1.0, 0, 5, 'cvar', cvar_alpha=CVAR_ALPHA),
 )
 """The settings of the per-bag and pooled table (those the bags have)."""
 
@@ -225,50 +262,6 @@ def _pooled_section(evaluations: Sequence[Evaluation]) -> list[str]:
                 f'| {setting.label()} | {name} | {s.mean_actual_cost:.0f} | {actual} | '
                 f'{s.mean_surprise:.3f} | {s.median_surprise:.3f} | {s.trimmed_surprise:.3f} | '
                 f'{surprise} |'
-            )
-    return [*lines, '']
-
-
-def _selection_section(evaluations: Sequence[Evaluation]) -> list[str]:
-    """λ chosen on the first bag's even frames by actual cost, scored where it was not chosen."""
-    first = evaluations[0]
-    choices = choose_risk_weights(first)
-    if not choices:
-        return []
-    test = split_summaries(first, validation=False)
-    lines = [
-        f'## λ chosen on a validation split (`{first.bag.name}`, even frames) by actual cost',
-        '',
-        "Surprise cannot choose λ (it keeps falling as λ grows in-domain). Each method's λ "
-        'is the one of its sweep with the lowest mean actual cost on the even frames of '
-        f'`{first.bag.name}`; it is scored on the held-out odd frames and on the other bags '
-        '(all frames), against the deterministic paths of the same pairs.',
-        '',
-        '| Method | chosen λ | validation actual cost by λ |',
-        '|---|---|---|',
-    ]
-    for choice in choices:
-        curve = ', '.join(f'{w:g}: {c:.0f}' for w, c in choice.validation_actual_cost.items())
-        lines.append(f'| {choice.setting.label()} | {choice.setting.risk_weight:g} | {curve} |')
-    lines += [
-        '',
-        '| Bag (frames) | Setting | Actual cost | Δ actual vs deterministic [95% CI] | Win rate '
-        '| Surprise | Δ surprise [95% CI] |',
-        '|---|---|---|---|---|---|---|',
-    ]
-    scored = [(f'`{first.bag.name}` (odd)', test)]
-    scored += [(f'`{e.bag.name}` (all)', e.summaries) for e in evaluations[1:]]
-    for name, summaries in scored:
-        for choice in choices:
-            s = _at(summaries, choice.setting)
-            if s is None or s.vs_deterministic is None:
-                continue
-            c = s.vs_deterministic
-            lines.append(
-                f'| {name} | {choice.setting.label()} | {s.mean_actual_cost:.0f} | '
-                f'{c.actual_cost.mean:+.0f} [{c.actual_cost.low:+.0f}, {c.actual_cost.high:+.0f}] '
-                f'| {c.win_rate:.2f} | {s.mean_surprise:.3f} | '
-                f'{c.surprise.mean:+.3f} [{c.surprise.low:+.3f}, {c.surprise.high:+.3f}] |'
             )
     return [*lines, '']
 
