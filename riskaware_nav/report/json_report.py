@@ -58,6 +58,7 @@ def _result_json(summary: MethodSummary, baseline: str = 'deterministic') -> dic
         'base': setting.base or None,
         'measure': setting.measure if setting.method != 'ground_truth' else None,
         'risk_weight': setting.risk_weight,
+        'cvar_alpha': setting.cvar_alpha or None,
         'samples': summary.samples,
         'num_samples': setting.num_samples,
         'num_bootstraps': setting.num_bootstraps,
