@@ -14,11 +14,16 @@ from riskaware_nav.evaluation import (
     BOOTSTRAPS,
     RISK_WEIGHTS,
     SAMPLES,
+    VALIDATION_WEIGHTS,
+    Choice,
     EvaluationConfig,
+    Goal,
     Setting,
     experiment_settings,
     families,
     pooled_summaries,
+    scored_settings,
+    validation_settings,
 )
 from riskaware_nav.io.bags import check_bag, read_frames, write_bag
 from riskaware_nav.perception.loading import load_segmenter
@@ -57,6 +62,34 @@ def test_the_settings_use_only_the_bootstrap_members_there_are() -> None:
     few = experiment_settings(max_bootstraps=3)
     assert max(s.num_bootstraps for s in few) == 3
     assert not any(s.method in ('bootstrap', 'combined') for s in experiment_settings(0))
+
+
+def test_the_validation_sweep_and_the_goal_rule() -> None:
+    swept = families(5)
+    assert list(swept) == [
+        'max_prob',
+        'dropout',
+        'bootstrap',
+        'combined',
+        'cvar deterministic',
+        'cvar dropout',
+        'cvar bootstrap',
+    ]
+    assert set(VALIDATION_WEIGHTS) <= set(RISK_WEIGHTS)  # chosen λ: in the scored λ sweep too
+    assert {s.cvar_alpha for s in swept['cvar dropout']} == {0.05, 0.1, 0.25, 0.5}
+    assert 'bootstrap' not in families(0) and 'cvar bootstrap' not in families(0)
+    assert validation_settings(5)[0] == Setting('deterministic', 0.0, 0, 0)
+    dropout = Setting('dropout', 12.0, 5, 0)
+    tail = Setting('dropout', 2.0, 5, 0, 'cvar', cvar_alpha=0.25)
+    chosen = [Choice('dropout', dropout, ()), Choice('cvar dropout', tail, ())]
+    scored = scored_settings([Setting('deterministic', 0.0, 0, 0)], chosen)
+    assert scored[1:] == (dropout, dropout._replace(method='placebo', base='dropout'), tail)
+    s = Setting('bootstrap', 8.0, 0, 5)
+    assert Goal(s, 400.0, 150.0, beats_max_prob=True, mild_gain=True).reached
+    assert not Goal(s, 250.0, 150.0, beats_max_prob=True, mild_gain=True).reached  # < 2×
+    assert Goal(s, 10.0, -50.0, beats_max_prob=True, mild_gain=True).reached  # placebo hurts
+    assert not Goal(s, 400.0, 150.0, beats_max_prob=False, mild_gain=True).reached
+    assert not Goal(s, 400.0, 150.0, beats_max_prob=True, mild_gain=None).reached
 
 
 def test_experiments_write_each_bags_report_and_the_summary(
