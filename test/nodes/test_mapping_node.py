@@ -434,6 +434,30 @@ def fused_when(
     )
 
 
+def fuse_one(
+    probe: Probe,
+    node: NodeProcess,
+    inputs: tuple[Any, Any, list[DiagnosticArray]],
+    fused: list[Any],
+    pose: Any,
+    frame: bytes,
+    n: int,
+) -> Any:
+    """Send a pose (once counted) and its frame; the fused map once it is the ``n``-th fused."""
+    frames, poses, diagnostics = inputs
+    publish_counted(probe, node, diagnostics, poses, pose, 'poses')
+    frames.publish(frame)
+    fused_when(probe, node, diagnostics, n)
+    sec = pose.header.stamp.sec
+    probe.spin_until(
+        lambda: bool(fused) and fused[-1].header.stamp.sec == sec,
+        10,
+        f'the fused map of frame {n}',
+        node,
+    )
+    return fused[-1]
+
+
 def first_fused(probe: Probe, node: NodeProcess, inputs: tuple[Any, Any, Any]) -> dict[str, str]:
     """Send a good pose and (once it is counted) frame at 1 s; the /diagnostics once it is fused.
 
@@ -598,18 +622,11 @@ def test_log_probability_fusion_grows_sure_over_agreeing_frames_and_skips_a_fram
     spreads = []
     for sec in (1, 2, 3):
         pose = pose_msg(sec, (20.0, 20.0, 30.0), NORTH_UP)
-        publish_counted(probe, node, diagnostics, poses, pose, 'poses')
-        frames.publish(frame_cdr(sec, probabilities=probabilities))
-        fused_when(probe, node, diagnostics, sec)
-        probe.spin_until(
-            lambda sec=sec: bool(fused) and fused[-1].header.stamp.sec == sec,
-            10,
-            f'the fused map of {sec} frames',
-            node,
-        )
-        labels = grid_to_image(np.asarray(fused[-1].labels), 80, 80)
+        frame = frame_cdr(sec, probabilities=probabilities)
+        last = fuse_one(probe, node, (frames, poses, diagnostics), fused, pose, frame, sec)
+        labels = grid_to_image(np.asarray(last.labels), 80, 80)
         assert (labels[10:70, 10:70] == 10).all()  # the probabilities' class, not the labels'
-        spreads.append(float(grid_to_image(np.asarray(fused[-1].uncertainty), 80, 80)[40, 40]))
+        spreads.append(float(grid_to_image(np.asarray(last.uncertainty), 80, 80)[40, 40]))
     # V̂ = std of the class cost under the posterior ∝ q^(τ n): q the quanta of 0.7 and 0.3,
     # the other classes' 0 counting as a quarter quantum.
     q = np.maximum(quantise_probabilities(probabilities[0, 0]), 0.25)
@@ -644,18 +661,11 @@ def test_a_rolling_window_follows_the_uav_beyond_area_origin_and_keeps_its_size(
     probabilities[..., 10] = 1.0
     # Far outside the fixed area [0, 40] m: a fixed map would skip both as outside_area.
     for n, (sec, x, y) in enumerate([(1, 100.0, 100.0), (20, 300.0, -50.0)], 1):  # 13 m/s
-        publish_counted(
-            probe, node, diagnostics, poses, pose_msg(sec, (x, y, 30.0), NORTH_UP), 'poses'
+        pose, frame = (
+            pose_msg(sec, (x, y, 30.0), NORTH_UP),
+            frame_cdr(sec, probabilities=probabilities),
         )
-        frames.publish(frame_cdr(sec, probabilities=probabilities))
-        fused_when(probe, node, diagnostics, n)
-        probe.spin_until(
-            lambda sec=sec: bool(fused) and fused[-1].header.stamp.sec == sec,
-            10,
-            f'the fused map of frame {n}',
-            node,
-        )
-        info = fused[-1].info
+        info = fuse_one(probe, node, (frames, poses, diagnostics), fused, pose, frame, n).info
         assert (info.width, info.height, info.resolution) == (80, 80, 0.5)
         # Centred on the UAV: its cell is the window's centre cell.
         assert (info.origin.position.x, info.origin.position.y) == (x - 20.0, y - 20.0)

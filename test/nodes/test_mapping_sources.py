@@ -18,6 +18,7 @@ from test_mapping_node import (
     NORTH_UP,
     camera_info,
     count_of,
+    fuse_one,
     fused_when,
     header,
     mapping_params,
@@ -105,19 +106,14 @@ def test_compact_frames_fuse_their_4_bit_probabilities_and_bad_ones_are_skipped_
     labels = road_labels()
     spreads = []
     for sec in (1, 2):
-        pose = pose_msg(sec, (20.0, 20.0, 30.0), NORTH_UP)
-        publish_counted(probe, node, diagnostics, poses, pose, 'poses')
-        frames.publish(compact_cdr(labels, sec, probabilities))
-        fused_when(probe, node, diagnostics, sec)
-        probe.spin_until(
-            lambda sec=sec: bool(fused) and fused[-1].header.stamp.sec == sec,
-            10,
-            f'the fused map of {sec} frames',
-            node,
+        pose, frame = (
+            pose_msg(sec, (20.0, 20.0, 30.0), NORTH_UP),
+            compact_cdr(labels, sec, probabilities),
         )
-        fused_labels = grid_to_image(np.asarray(fused[-1].labels), 80, 80)
+        last = fuse_one(probe, node, (frames, poses, diagnostics), fused, pose, frame, sec)
+        fused_labels = grid_to_image(np.asarray(last.labels), 80, 80)
         assert (fused_labels[10:70, 10:70] == 10).all()  # the probabilities' class
-        spreads.append(float(grid_to_image(np.asarray(fused[-1].uncertainty), 80, 80)[40, 40]))
+        spreads.append(float(grid_to_image(np.asarray(last.uncertainty), 80, 80)[40, 40]))
     # V̂ under the posterior ∝ q^(τ n), q the 4-bit quanta decoded from the compact map:
     # round(15 p) = 10 and 4 for 0.7 and 0.3 (uint8 would be 178 and 76), the other classes'
     # 0 a quarter quantum.
