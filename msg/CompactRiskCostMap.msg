@@ -33,6 +33,8 @@ string uncertainty_measure      # a MEASURE_* value: the unit of V
 uint16 num_samples              # stochastic outputs used: T, K or T + K (combined); 1 for
                                 # deterministic
 float32 risk_weight             # lambda in C = L + lambda * V
+float32 cvar_alpha              # alpha of the cvar measure (the costliest alpha of p);
+                                # 0 for every other measure
 
 string[] class_names            # class index -> name
 float32[] class_costs           # class index -> traversal cost L (+inf = not traversable)

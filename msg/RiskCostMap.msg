@@ -46,6 +46,8 @@ string uncertainty_measure      # a MEASURE_* value: the unit of V (above)
 uint16 num_samples              # stochastic outputs used: T, K or T + K (combined); 1 for
                                 # deterministic, 0 for ground_truth
 float32 risk_weight             # lambda in C = L + lambda * V
+float32 cvar_alpha              # alpha of the cvar measure (the costliest alpha of p);
+                                # 0 for every other measure
 
 float32[] class_cost            # L(p): cost of the predicted class (cost units)
 float32[] uncertainty           # V(p): uncertainty of the cell's cost, in uncertainty_measure's unit

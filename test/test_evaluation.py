@@ -660,3 +660,16 @@ def test_a_map_made_with_other_settings_is_named_for_what_differs() -> None:
         )
         is None
     )
+    cvar = Setting('dropout', 1.0, 5, 0, 'cvar', cvar_alpha=0.25)
+    cvar_map = {
+        **good,
+        'method': 'dropout',
+        'measure': 'cvar',
+        'num_samples': 5,
+        'risk_weight': 1.0,
+    }
+    cvar_config = EvaluationConfig(settings=(cvar,), non_traversable=(CAR,))
+    assert map_mismatch(cvar, cvar_config, **cvar_map, cvar_alpha=0.25) is None
+    assert map_mismatch(cvar, cvar_config, **cvar_map, cvar_alpha=0.1) == (
+        'cvar_alpha 0.1 (wanted 0.25)'
+    )

@@ -142,11 +142,12 @@ def map_mismatch(
     num_samples: int,
     risk_weight: float,
     class_costs: Sequence[float],
+    cvar_alpha: float = 0.0,
 ) -> str | None:
     """Why a received cost map was not made with ``request``'s settings, or None.
 
-    Checks the method, the measure, T/K (``num_samples``: T, K or T + K), λ and the class costs
-    (+inf for the non-traversable ones). ``combined`` maps carry only T + K.
+    Checks the method, the measure, T/K (``num_samples``: T, K or T + K), λ, the class costs
+    (+inf for the non-traversable ones) and, for ``cvar``, α. ``combined`` maps carry only T + K.
     """
     wanted: list[tuple[str, object, object]] = [
         ('method', request.segmenter_method, method),
@@ -156,6 +157,10 @@ def map_mismatch(
     problems = [f'{name} {got!r} (wanted {want!r})' for name, want, got in wanted if want != got]
     if not math.isclose(risk_weight, request.risk_weight, rel_tol=1e-6, abs_tol=1e-6):
         problems.append(f'λ {risk_weight:g} (wanted {request.risk_weight:g})')
+    if request.measure == 'cvar' and not math.isclose(
+        cvar_alpha, request.cvar_alpha, rel_tol=1e-6
+    ):
+        problems.append(f'cvar_alpha {cvar_alpha:g} (wanted {request.cvar_alpha:g})')
     costs = np.asarray(class_costs, dtype=np.float64)
     expected = config.planned_class_costs.astype(np.float64)
     if costs.shape != expected.shape or not np.allclose(costs, expected, rtol=1e-6):

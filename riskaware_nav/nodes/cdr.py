@@ -138,6 +138,7 @@ def _costmap_fields(
     measure: str,
     num_samples: int,
     risk_weight: float,
+    cvar_alpha: float,
     class_names: Sequence[str],
     class_costs: npt.NDArray[np.float32],
     inference_ms: float,
@@ -150,6 +151,7 @@ def _costmap_fields(
         'uncertainty_measure': measure,
         'num_samples': num_samples,
         'risk_weight': risk_weight,
+        'cvar_alpha': cvar_alpha,
         'class_names': list(class_names),
         'class_costs': np.ascontiguousarray(class_costs, dtype=np.float32),
         'inference_ms': inference_ms,
@@ -184,6 +186,7 @@ def risk_costmap_cdr(
     class_costs: npt.NDArray[np.float32],
     inference_ms: float,
     class_probabilities: npt.NDArray[np.floating] | None = None,
+    cvar_alpha: float = 0.0,
 ) -> bytes:
     """A serialized riskaware_nav/RiskCostMap from image-shaped arrays.
 
@@ -212,6 +215,7 @@ def risk_costmap_cdr(
         measure,
         num_samples,
         risk_weight,
+        cvar_alpha,
         class_names,
         class_costs,
         inference_ms,
@@ -234,6 +238,7 @@ def compact_risk_costmap_cdr(
     compression: str,
     inference_ms: float,
     class_probabilities: npt.NDArray[np.floating] | None = None,
+    cvar_alpha: float = 0.0,
 ) -> bytes:
     """A serialized riskaware_nav/CompactRiskCostMap from image-shaped labels and V̂.
 
@@ -250,6 +255,7 @@ def compact_risk_costmap_cdr(
             measure,
             num_samples,
             risk_weight,
+            cvar_alpha,
             class_names,
             class_costs,
             inference_ms,
@@ -335,6 +341,7 @@ class RiskCostMapFields(NamedTuple):
     uncertainty_measure: str
     num_samples: int
     risk_weight: float
+    cvar_alpha: float
     class_cost: npt.NDArray[np.float32]
     uncertainty: npt.NDArray[np.float32]
     cost: npt.NDArray[np.float32]
@@ -355,6 +362,7 @@ def read_risk_costmap(data: bytes) -> RiskCostMapFields:
         uncertainty_measure=msg.uncertainty_measure,
         num_samples=msg.num_samples,
         risk_weight=msg.risk_weight,
+        cvar_alpha=msg.cvar_alpha,
         class_cost=msg.class_cost,
         uncertainty=msg.uncertainty,
         cost=msg.cost,
@@ -401,6 +409,7 @@ class CompactRiskCostMapFields(NamedTuple):
     uncertainty_measure: str
     num_samples: int
     risk_weight: float
+    cvar_alpha: float
     class_names: list[str]
     class_costs: npt.NDArray[np.float32]
     layers: CompactLayers
@@ -419,6 +428,7 @@ def read_compact_risk_costmap(data: bytes) -> CompactRiskCostMapFields:
         uncertainty_measure=msg.uncertainty_measure,
         num_samples=msg.num_samples,
         risk_weight=msg.risk_weight,
+        cvar_alpha=msg.cvar_alpha,
         class_names=msg.class_names,
         class_costs=msg.class_costs,
         layers=CompactLayers(

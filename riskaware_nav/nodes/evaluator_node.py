@@ -225,7 +225,7 @@ class EvaluatorNode(Node):
         if rejected:
             raise EvaluationAbortedError(f'segmentation node rejected {values}: {rejected}')
         with self._arrived:
-            self._maps.clear()  # made before the change (RiskCostMap does not carry α)
+            self._maps.clear()  # made before the change
         self._configured = request
 
     # -- the map source of the evaluation loop ----------------------------------------------
@@ -270,6 +270,7 @@ class EvaluatorNode(Node):
                         num_samples=msg.num_samples,
                         risk_weight=msg.risk_weight,
                         class_costs=msg.class_costs,
+                        cvar_alpha=msg.cvar_alpha,
                     )
                     if problem is None:
                         accepted = msg

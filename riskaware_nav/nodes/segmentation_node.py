@@ -316,6 +316,7 @@ class SegmentationNode(ManagedNode):
             'measure': p['uncertainty_measure'],
             'num_samples': seg.num_samples,
             'risk_weight': p['risk_weight'],
+            'cvar_alpha': p['cvar_alpha'] if p['uncertainty_measure'] == 'cvar' else 0.0,
             'labels': seg.labels,
             'uncertainty': seg.uncertainty,
             'class_names': AEROSCAPES_CLASSES,

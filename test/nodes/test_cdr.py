@@ -132,6 +132,7 @@ def _risk_costmap(frame_id, method, shape, names):
         class_names=names,
         class_costs=class_costs,
         inference_ms=12.5,
+        cvar_alpha=0.25,
         **layers,
     )
     return header, geometry, layers, class_costs, data
@@ -144,7 +145,7 @@ def test_risk_costmap_cdr_reads_back_as_its_fields(frame_id, method, shape, name
     assert msg.header == header
     assert msg.info == map_info(geometry, header.stamp)
     assert (msg.method, msg.uncertainty_measure, msg.num_samples) == (method, 'cost_std', 5)
-    assert (msg.risk_weight, msg.inference_ms) == (8.0, 12.5)
+    assert (msg.risk_weight, msg.cvar_alpha, msg.inference_ms) == (8.0, 0.25, 12.5)
     probabilities = layers.pop('class_probabilities')
     for name, layer in layers.items():
         cells = np.asarray(getattr(msg, name), dtype=layer.dtype)
@@ -238,11 +239,13 @@ def test_compact_risk_costmap_cdr_reads_back_with_rclpy_and_decodes(frame_id, co
         compression=compression,
         inference_ms=12.5,
         class_probabilities=(probabilities := rng.dirichlet(np.ones(12), shape)),
+        cvar_alpha=0.25,
     )
     msg = deserialize_message(data, CompactRiskCostMap)
     assert_encoding(msg, 'riskaware_nav/msg/CompactRiskCostMap', data)
     assert msg.header == header and msg.info == map_info(GEOMETRY, header.stamp)
     assert (msg.method, msg.num_samples, msg.compression) == ('dropout', 5, compression)
+    assert msg.cvar_alpha == 0.25
     assert list(msg.class_names) == list(AEROSCAPES_CLASSES)
     fields = read_compact_risk_costmap(data)
     assert fields.layers.labels == bytes(msg.labels)

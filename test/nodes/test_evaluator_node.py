@@ -167,22 +167,36 @@ def test_the_node_and_the_command_write_the_same_report_for_the_same_bag_and_see
     assert len(kappa0) == 1 and kappa0[0].control == MethodResult.CONTROL_NONE
 
 
+@pytest.mark.parametrize(
+    ('made_with', 'wanted', 'differs'),
+    [
+        (('num_samples:=3',), (), 'T/K 3 (wanted 2)'),
+        (
+            ('num_samples:=2', 'uncertainty_measure:=cvar', 'cvar_alpha:=0.5', 'risk_weight:=8.0'),
+            ('measure:=cvar', 'cvar_alpha:=0.1'),
+            'cvar_alpha 0.5 (wanted 0.1)',
+        ),
+    ],
+    ids=['T', 'cvar_alpha'],
+)
 def test_the_node_refuses_maps_made_with_other_settings(
     probe: Probe,
     processes: Processes,
     small_bag: Path,
     segmentation_params: Path,
     tmp_path: Path,
+    made_with: tuple[str, ...],
+    wanted: tuple[str, ...],
+    differs: str,
 ) -> None:
     # The evaluator sets the parameters of an impostor that accepts them and changes nothing;
-    # the real segmentation node keeps making its maps with T = 3.
+    # the real segmentation node keeps making its maps with its own T (or α).
     seg = processes.ros2_run(
         'segmentation_node',
         '--ros-args',
         '--params-file',
         str(segmentation_params),
-        '-p',
-        'num_samples:=3',
+        *(arg for value in made_with for arg in ('-p', value)),
     )
     planner = processes.ros2_run('planner_node', '--ros-args', '-p', 'map_source:=auto')
     probe.wait_for_node('segmentation_node', seg, planner)
@@ -195,17 +209,18 @@ def test_the_node_refuses_maps_made_with_other_settings(
         *('-p', 'methods:=[dropout]', '-p', 'samples:=[2]', '-p', 'risk_weights:=[8.0]'),
         *('-p', 'segmentation_node:=impostor', '-p', 'result_timeout:=3.0'),
         *('-p', 'max_resends:=1'),
+        *(arg for value in wanted for arg in ('-p', value)),
     )
     impostor = processes.python(TOOLS / 'accept_parameters.py', 'impostor')
     evaluator.process.wait(timeout=120)
     assert evaluator.process.returncode == 0, evaluator.output
-    assert 'refusing the cost map of frame 1: made with T/K 3 (wanted 2)' in evaluator.output
+    assert f'refusing the cost map of frame 1: made with {differs}' in evaluator.output
     report = json.loads((out / 'report.json').read_text())
     assert report['frames']['evaluated'] == 0
     reasons = [s['reason'] for s in report['frames']['skipped']]
     assert len(reasons) == 3
     assert all('no cost map made with dropout λ=8 T=2' in r for r in reasons)
-    assert 'refused 2 made with T/K 3 (wanted 2)' in reasons[1]  # sent twice
+    assert f'refused 2 made with {differs}' in reasons[1]  # sent twice
     assert report['results'][0]['paths'] == 0
     # The summary lists them too: index, stamp, the reason code and the reason in words.
     probe.spin_until(lambda: bool(summaries), 10, 'the evaluation summary', seg, planner)
