@@ -16,6 +16,7 @@ from riskaware_nav.io.bags import check_bag
 from riskaware_nav.nodes.parameter_spec import ParameterError, check
 from riskaware_nav.nodes.tables import EVALUATOR_PARAMETERS, SEGMENTATION_PARAMETERS
 from riskaware_nav.perception.loading import load_segmenter
+from riskaware_nav.perception.sampler import Segmenter
 from riskaware_nav.report import summary_table, write_report
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES
 
@@ -25,7 +26,7 @@ SEGMENTATION = {spec.name: spec for spec in SEGMENTATION_PARAMETERS}
 
 
 def add_model_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add ``--checkpoints``, ``--device``, ``--uncalibrated`` (read by :func:`load_segmenter`)."""
+    """Add ``--checkpoints``, ``--device``, ``--uncalibrated`` (read by :func:`segmenter_of`)."""
     parser.add_argument(
         '--checkpoints',
         nargs='+',
@@ -39,6 +40,11 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
         action='store_true',
         help="ignore the models' fitted temperatures (softmax of the raw logits, T = 1)",
     )
+
+
+def segmenter_of(args: argparse.Namespace) -> Segmenter:
+    """The segmenter the options of :func:`add_model_arguments` name."""
+    return load_segmenter(args.checkpoints, args.device, calibrated=not args.uncalibrated)
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
@@ -72,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
     check_bag(args.bag, image_topic=config.image_topic, label_topic=config.label_topic)
     segmenter = None
     if any(s.method != 'ground_truth' for s in config.settings):
-        segmenter = load_segmenter(args.checkpoints, args.device, calibrated=not args.uncalibrated)
+        segmenter = segmenter_of(args)
     evaluation = evaluate_bag(args.bag, segmenter, config)
     written = write_report(evaluation, args.out)
     print(summary_table(evaluation))

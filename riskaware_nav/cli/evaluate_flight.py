@@ -8,13 +8,12 @@ import sys
 from pathlib import Path
 
 from riskaware_nav.cli import add_option
-from riskaware_nav.cli.evaluate import SEGMENTATION, add_model_arguments
+from riskaware_nav.cli.evaluate import SEGMENTATION, add_model_arguments, segmenter_of
 from riskaware_nav.evaluation import METHODS, Setting
 from riskaware_nav.evaluation.flight import PLANNING_MEASURES
 from riskaware_nav.maps.fusion import FUSION_RULES
 from riskaware_nav.nodes.mapping_table import MAPPING_PARAMETERS
 from riskaware_nav.nodes.tables import EVALUATOR_PARAMETERS
-from riskaware_nav.perception.loading import load_segmenter
 
 EVALUATOR = {spec.name: spec for spec in EVALUATOR_PARAMETERS}
 MAPPING = {spec.name: spec for spec in MAPPING_PARAMETERS}
@@ -82,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     setting = setting_of(args, args.risk_weight)
     segmenter = None
     if args.method != 'ground_truth':
-        segmenter = load_segmenter(args.checkpoints, args.device, calibrated=not args.uncalibrated)
+        segmenter = segmenter_of(args)
     evaluation = evaluate_flight(
         args.bag,
         segmenter,

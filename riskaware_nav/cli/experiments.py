@@ -12,7 +12,7 @@ import tempfile
 from pathlib import Path
 
 from riskaware_nav.cli import add_option
-from riskaware_nav.cli.evaluate import add_model_arguments
+from riskaware_nav.cli.evaluate import add_model_arguments, segmenter_of
 from riskaware_nav.cli.evaluate_flight import EVALUATOR
 from riskaware_nav.cli.make_bag import aeroscapes_frames
 from riskaware_nav.evaluation import (
@@ -25,7 +25,6 @@ from riskaware_nav.evaluation import (
     experiment_settings,
 )
 from riskaware_nav.io.bags import check_bag, write_bag
-from riskaware_nav.perception.loading import load_segmenter
 from riskaware_nav.report import summary_table
 from riskaware_nav.report.experiments import run_experiments
 from riskaware_nav.synthesis import write_dataset
@@ -100,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
         raise EvaluationError(msg)
     for bag in bags:  # the given bags and the weights first: generating takes a while
         check_bag(bag)
-    segmenter = load_segmenter(args.checkpoints, args.device, calibrated=not args.uncalibrated)
+    segmenter = segmenter_of(args)
     if args.in_domain_seeds:
         made = [in_domain_bag(seed, args.out / 'bags') for seed in args.in_domain_seeds]
         bags = [bags[0], *made, *bags[1:]]

@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from riskaware_nav.cli import add_option
-from riskaware_nav.cli.evaluate import SEGMENTATION, add_model_arguments
+from riskaware_nav.cli.evaluate import SEGMENTATION, add_model_arguments, segmenter_of
 from riskaware_nav.cli.evaluate_flight import EVALUATOR
 from riskaware_nav.evaluation import METHODS, Setting
 
@@ -39,13 +39,12 @@ def run(args: argparse.Namespace) -> int:
     from riskaware_nav.cli.evaluate_flight import setting_of
     from riskaware_nav.evaluation import machine
     from riskaware_nav.evaluation.flight_set import run_flight_set
-    from riskaware_nav.perception.loading import load_segmenter
     from riskaware_nav.report.flight_set import write_flight_set_report
 
     setting: Setting = setting_of(args, 0.0)
     segmenter = None
     if args.method != 'ground_truth':
-        segmenter = load_segmenter(args.checkpoints, args.device, calibrated=not args.uncalibrated)
+        segmenter = segmenter_of(args)
     folder = args.flights or args.out / 'flights'
     folder.mkdir(parents=True, exist_ok=True)
     start = time.monotonic()
