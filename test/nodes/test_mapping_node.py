@@ -14,7 +14,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
 from nav_msgs.msg import Path as PathMsg
-from riskaware_nav.msg import RiskCostMap
+from riskaware_nav.msg import CompactRiskCostMap, RiskCostMap
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
 from test_hardening import refusal_at_start_up, set_parameters
@@ -147,9 +147,16 @@ def publish_handled(
     )
 
 
-def camera_inputs(probe: Probe, node: NodeProcess) -> tuple[Any, Any, list[DiagnosticArray]]:
-    """Publishers of frames and poses, matched, a CameraInfo counted, and the diagnostics."""
-    frames = probe.node.create_publisher(RiskCostMap, '/risk_costmap/full', MAP_QOS)
+def camera_inputs(
+    probe: Probe, node: NodeProcess, *, compact: bool = False
+) -> tuple[Any, Any, list[DiagnosticArray]]:
+    """Publishers of frames (full or compact maps) and poses, matched, a CameraInfo counted,
+    and the diagnostics."""
+    frames = (
+        probe.node.create_publisher(CompactRiskCostMap, '/risk_costmap/compact', MAP_QOS)
+        if compact
+        else probe.node.create_publisher(RiskCostMap, '/risk_costmap/full', MAP_QOS)
+    )
     poses = probe.node.create_publisher(PoseStamped, '/uav/camera/pose', 10)
     infos = probe.node.create_publisher(CameraInfo, '/uav/camera/camera_info', 1)
     diagnostics = probe.collect(DiagnosticArray, '/diagnostics')

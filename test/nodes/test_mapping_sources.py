@@ -17,6 +17,7 @@ from sensor_msgs.msg import CameraInfo
 from test_mapping_node import (
     NORTH_UP,
     camera_info,
+    camera_inputs,
     count_of,
     fuse_one,
     fused_when,
@@ -94,13 +95,7 @@ def test_compact_frames_fuse_their_4_bit_probabilities_and_bad_ones_are_skipped_
     )
     node = processes.ros2_run('mapping_node', '--ros-args', '--params-file', str(params))
     fused = probe.collect(RiskCostMap, '/fused/risk_costmap/full', MAP_QOS)
-    frames = probe.node.create_publisher(CompactRiskCostMap, '/risk_costmap/compact', MAP_QOS)
-    poses = probe.node.create_publisher(PoseStamped, '/uav/camera/pose', 10)
-    infos = probe.node.create_publisher(CameraInfo, '/uav/camera/camera_info', 1)
-    diagnostics = probe.collect(DiagnosticArray, '/diagnostics')
-    for publisher in (frames, poses, infos):
-        probe.wait_for_subscriber(publisher, node)
-    publish_counted(probe, node, diagnostics, infos, camera_info(60, 80, 50.0), 'camera_infos')
+    frames, poses, diagnostics = camera_inputs(probe, node, compact=True)
     probabilities = np.zeros((60, 80, CLASSES), np.float32)
     probabilities[..., 10], probabilities[..., 9] = 0.7, 0.3  # road, some say vegetation
     labels = road_labels()
