@@ -15,17 +15,19 @@ afterwards. Python (de)serialization in the measuring probe is not graph latency
 about 9 ms to deserialize a 600-pose nav_msgs/Path, which a C++ consumer such as Nav2 does in
 well under 1 ms.
 
-Run: scripts/with_env.sh python bench/bench_graph.py [--frames 10] [--one-process]
-     [--map-source auto|full|compact|grid] [--compression zlib|none]
-     [--methods deterministic dropout bootstrap] [--stages]
+Run: scripts/with_env.sh python bench/bench_graph.py [--frames 10]
+     [--one-process [--no-intra-process]] [--map-source auto|full|compact|grid]
+     [--compression zlib|none] [--methods deterministic dropout bootstrap] [--stages [--no-full]]
 
-``--one-process`` runs both nodes in one ``riskaware-nav graph`` process instead.
+``--one-process`` runs both nodes in one ``riskaware-nav graph`` process instead, the planner
+taking the full map in the process (``use_intra_process_comms``; ``--no-intra-process``: over DDS).
 ``--map-source`` is the planner's (default ``full``: the RiskCostMap, as before the compact
 map existed); ``--compression`` the compact map's (``compact_compression``).
 ``--stages`` has the nodes write their stage timestamps (``riskaware_nav.nodes.stages``, one
 monotonic clock with the bench's) and prints, per setting, the median of each stage of the
 planner's map from image to plan, and when the other maps were sent after the frame's maps
-were handed to their threads.
+were handed to their threads. ``--no-full``: the bench does not subscribe to the full map (so
+it is not made for the bench alone) and takes inference and A* from the nodes' stages.
 """
 
 from __future__ import annotations
@@ -87,11 +89,15 @@ CHAIN = (
     '{map}_published',
     '{map}_callback',
     'map_read',
+    'search_start',
+    'search_end',
     'planned',
     'plan_published',
     'plan_received',
 )
 """A frame's stages on the planner's map, in order ('{map}': the planner's map_source)."""
+INTRA_PROCESS_CHAIN = (*CHAIN[:4], 'full_intra_process', *CHAIN[7:])
+"""The same with the full map handed over in the process (``--one-process``)."""
 SIDE = ('full', 'compact', 'grid')
 """The maps whose serialization and publishing are timed from ``maps_queued``."""
 SETTINGS = {
@@ -111,13 +117,26 @@ def planning_ms(msg: RiskCostMapFields, goal: PoseStamped) -> float:
     return 1000 * (time.perf_counter() - began)
 
 
-def stage_table(path: Path, frames: list[int], map_source: str) -> list[str]:
-    """Median ms between consecutive stages of ``frames`` (bench and node stamps in ``path``)."""
+def stage_times(path: Path) -> dict[tuple[str, int], float]:
+    """(stage, frame) → its time in s, from the stage stamps of bench and nodes in ``path``."""
     times: dict[tuple[str, int], float] = {}
     for line in path.read_text().splitlines():
         stage, sec, seconds = line.split()
         times.setdefault((stage, int(sec)), float(seconds))  # a frame's first time there
-    chain = [stage.format(map='full' if map_source == 'auto' else map_source) for stage in CHAIN]
+    return times
+
+
+def spans(path: Path, frames: list[int], first: str, then: str) -> list[float]:
+    """ms from stage ``first`` to ``then`` of each of ``frames`` (stamps in ``path``)."""
+    times = stage_times(path)
+    return [1000 * (times[then, sec] - times[first, sec]) for sec in frames]
+
+
+def stage_table(path: Path, frames: list[int], map_source: str) -> list[str]:
+    """Median ms between consecutive stages of ``frames`` (bench and node stamps in ``path``)."""
+    times = stage_times(path)
+    stages = INTRA_PROCESS_CHAIN if ('full_intra_process', frames[0]) in times else CHAIN
+    chain = [stage.format(map='full' if map_source == 'auto' else map_source) for stage in stages]
     rows = []
 
     def row(label: str, first: str, then: str) -> None:
@@ -148,10 +167,20 @@ def main() -> None:
     parser.add_argument('--frames', type=int, default=10)
     parser.add_argument('--one-process', action='store_true', help='riskaware-nav graph')
     parser.add_argument(
+        '--no-intra-process',
+        action='store_true',
+        help='with --one-process: the planner takes the full map over DDS',
+    )
+    parser.add_argument(
         '--map-source', choices=('auto', 'full', 'compact', 'grid'), default='full'
     )
     parser.add_argument('--compression', choices=('zlib', 'none'), default='zlib')
     parser.add_argument('--stages', action='store_true', help='time each stage (module doc)')
+    parser.add_argument(
+        '--no-full',
+        action='store_true',
+        help='do not subscribe to /risk_costmap/full: inference and A* from the stages',
+    )
     parser.add_argument(
         '--methods',
         nargs='+',
@@ -159,13 +188,19 @@ def main() -> None:
         default=[values['method'] for values in SETTINGS.values()],
     )
     args = parser.parse_args()
+    if args.no_full and not args.stages:
+        parser.error('--no-full needs --stages (the node-side inference and A* times)')
     keep_freed_memory()  # as the node does, for the in-process segment
     # Every torch call here on one thread, as in the node (one OpenMP pool, pinned the same way).
     here_thread = concurrent.futures.ThreadPoolExecutor(1, initializer=pin_thread_pool)
     # The node's defaults: device auto, float32, seed 0.
     segmenter = here_thread.submit(Segmenter.default).result()
     seg_params = {'image_reliability': 'reliable', 'compact_compression': args.compression}
-    planner_params = {'start': list(START), 'map_source': args.map_source}
+    planner_params = {
+        'start': list(START),
+        'map_source': args.map_source,
+        'use_intra_process_comms': not args.no_intra_process,
+    }
     stages = Path(tempfile.mkdtemp(prefix='bench_graph-')) / 'stages.txt'
     if args.stages:  # the nodes' environment is this process's (ros_harness.ros_env)
         os.environ['RISKAWARE_NAV_STAGES'] = str(stages)
@@ -220,7 +255,9 @@ def main() -> None:
             record_full(raw)
             raw_maps.append(raw)
 
-        node.create_subscription(RiskCostMap, '/risk_costmap/full', on_full, MAP_QOS, raw=True)
+        if not args.no_full:
+            node.create_subscription(RiskCostMap, '/risk_costmap/full', on_full, MAP_QOS, raw=True)
+        awaited = ('plan', 'grid') if args.no_full else ('plan', 'grid', 'full')
         node.create_subscription(PathMsg, '/plan', arrival('plan'), 10, raw=True)
         probe.wait_for_node('segmentation_node', seg, timeout=120)
         probe.wait_for_subscriber(images, seg)
@@ -255,7 +292,7 @@ def main() -> None:
                 sent = sent_at[sec] = time.monotonic()
                 images.publish(frame)
                 probe.spin_until(
-                    lambda s=sec: all(s in arrivals[k] for k in ('plan', 'grid', 'full')),
+                    lambda s=sec: all(s in arrivals[k] for k in awaited),
                     120,
                     f'map and plan of frame {sec}',
                     seg,
@@ -268,8 +305,12 @@ def main() -> None:
                     timed.append(sec)
                     to_map.append(1000 * (arrivals['grid'][sec] - sent))
                     to_plan.append(1000 * (arrivals['plan'][sec] - sent))
-                    infer.append(map_of(sec).inference_ms)
-                    astar.append(planning_ms(map_of(sec), target))
+                    if not args.no_full:
+                        infer.append(map_of(sec).inference_ms)
+                        astar.append(planning_ms(map_of(sec), target))
+            if args.no_full:  # the nodes' own times (their marks are written by now)
+                infer = spans(stages, timed, 'inference_start', 'inference_end')
+                astar = spans(stages, timed, 'search_start', 'search_end')
             # The rest frame by frame: A* takes 2.5 to 8 ms on the three scenes, so medians of
             # the parts would subtract one frame's A* from another frame's total.
             rest = [t - i - a for t, i, a in zip(to_plan, infer, astar, strict=True)]

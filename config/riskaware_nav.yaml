@@ -57,6 +57,9 @@ planner_node:
                           # the current frame: full > compact > grid). Start-up only: only the
                           # topics it needs are subscribed, so compact never pulls the full map
                           # from another host.
+    use_intra_process_comms: true  # full or auto in one process with segmentation_node
+                          # (riskaware-nav graph): its C is handed over in the process, not
+                          # serialized and sent over DDS (start-up)
     connectivity: 8       # 4 | 8 neighbours
     diagonal: uniform     # uniform (a diagonal step costs the cell's cost, as in the paper) | sqrt2
     allow_unknown: false  # plan through OccupancyGrid -1 cells (at unknown_cost) instead of not at all

@@ -28,8 +28,9 @@ class ManagedNode(LifecycleNode):
     """A lifecycle node: configure reads and checks parameters and allocates, activate connects.
 
     A subclass implements :meth:`configure` (load, allocate, create publishers and timers),
-    :meth:`activate` (create subscriptions and services) and :meth:`release` (free what
-    configure made beyond those interfaces; idempotent). What ``configure`` creates,
+    :meth:`activate` (create subscriptions and services), :meth:`deactivate` (undo what
+    activate made beyond those) and :meth:`release` (free what configure made beyond those
+    interfaces; idempotent). What ``configure`` creates,
     ``cleanup`` and ``shutdown`` destroy; what ``activate`` creates, ``deactivate`` destroys;
     lifecycle publishers send only while active. State kept outside interfaces (models, maps,
     poses) survives a deactivation. A ValueError or OSError (a bad parameter, a bad
@@ -60,6 +61,9 @@ class ManagedNode(LifecycleNode):
     def activate(self) -> None:
         """Create the subscriptions and services."""
 
+    def deactivate(self) -> None:
+        """Undo what :meth:`activate` made beyond its interfaces (idempotent)."""
+
     def release(self) -> None:
         """Free what :meth:`configure` made beyond its interfaces (threads, models, maps)."""
 
@@ -84,6 +88,7 @@ class ManagedNode(LifecycleNode):
     def on_deactivate(self, state: LifecycleState) -> Return:
         """Disable the lifecycle publishers, destroy what :meth:`activate` created."""
         result = super().on_deactivate(state)
+        self.deactivate()
         self._destroy(self._activated)
         return result
 
@@ -95,12 +100,14 @@ class ManagedNode(LifecycleNode):
 
     def on_shutdown(self, state: LifecycleState) -> Return:
         """Destroy every interface of the states and :meth:`release`."""
+        self.deactivate()
         self._destroy(self._activated, self._configured)
         self.release()
         return super().on_shutdown(state)
 
     def on_error(self, state: LifecycleState) -> Return:
         """After a bug in a transition: destroy and release everything, to ``unconfigured``."""
+        self.deactivate()
         self._destroy(self._activated, self._configured)
         self.release()
         return super().on_error(state)
@@ -111,7 +118,8 @@ class ManagedNode(LifecycleNode):
         return bool(self._state_machine.current_state[1] == 'active')
 
     def destroy_node(self) -> None:
-        """Release, then destroy the node (in any state)."""
+        """Deactivate and release, then destroy the node (in any state)."""
+        self.deactivate()
         self.release()
         super().destroy_node()
 
@@ -162,6 +170,8 @@ class ManagedNode(LifecycleNode):
         self._destroy(self._entities() - before)
         if transition == 'configure':
             self.release()
+        else:
+            self.deactivate()
         return None
 
     def _entities(self) -> set[Entity]:

@@ -5,7 +5,7 @@
 from __future__ import annotations
 
 from collections import deque
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -46,6 +46,15 @@ MAP_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
+
+
+class CostMap(NamedTuple):
+    """A map the planner plans on: C per cell, and which map it came from."""
+
+    header: Header
+    geometry: MapGeometry
+    cost: npt.NDArray[np.floating]
+    source: str  # 'full', 'compact' or 'grid'
 
 
 def sensor_qos(depth: int = 10) -> QoSProfile:

@@ -17,7 +17,7 @@ from nav_msgs.srv import GetPlan
 from rclpy.executors import MultiThreadedExecutor
 from std_msgs.msg import Header
 
-from riskaware_nav.maps.grid import MapGeometry, OffMapError, occupancy_to_cost, point_to_pixel
+from riskaware_nav.maps.grid import OffMapError, occupancy_to_cost, point_to_pixel
 from riskaware_nav.msg import (  # type: ignore[attr-defined]  # generated, no __all__
     CompactRiskCostMap,
     RiskCostMap,
@@ -25,9 +25,11 @@ from riskaware_nav.msg import (  # type: ignore[attr-defined]  # generated, no _
 from riskaware_nav.nodes._main import run_node
 from riskaware_nav.nodes.cdr import path_cdr, read_compact_risk_costmap, read_risk_costmap
 from riskaware_nav.nodes.counts import Counts
+from riskaware_nav.nodes.intra_process import IntraProcessSubscription, has_publisher
 from riskaware_nav.nodes.lifecycle import ManagedNode
 from riskaware_nav.nodes.messages import (
     MAP_QOS,
+    CostMap,
     SensorSubscription,
     compact_costmap_cost,
     costmap_layer,
@@ -51,15 +53,6 @@ from riskaware_nav.planning import (
 #: In ``auto``, a map of the current map's frame (same stamp) replaces it only if it is at
 #: least as precise: the full map's C, then the compact map's, then the OccupancyGrid's.
 PRECISION = {'grid': 0, 'compact': 1, 'full': 2}
-
-
-class CostMap(NamedTuple):
-    """The map the planner plans on."""
-
-    header: Header
-    geometry: MapGeometry
-    cost: npt.NDArray[np.floating]
-    source: str
 
 
 class Planned(NamedTuple):
@@ -86,6 +79,7 @@ class PlannerNode(ManagedNode):
         self._last_failure: PlanFailure | None = None
         self._start_frame = ''  # the frame of the last start from start_source ('' unchecked)
         self._plan_action: PlanAction | None = None
+        self._intra_process_map: IntraProcessSubscription[CostMap] | None = None
 
     def configure(self) -> None:
         """Make the path publisher, the /diagnostics and the compute_path_to_pose server."""
@@ -108,7 +102,16 @@ class PlannerNode(ManagedNode):
         """Subscribe to the maps, goals and starts; serve plan_path (only while active)."""
         # Only the maps map_source needs: over a radio link every subscription is a copy sent.
         source = self.get_parameter('map_source').value
-        if source in ('auto', 'full'):
+        if (
+            source in ('auto', 'full')
+            and self.get_parameter('use_intra_process_comms').value
+            and has_publisher(self, 'risk_costmap/full')
+        ):
+            self._intra_process_map = IntraProcessSubscription(
+                self, 'risk_costmap/full', self._on_intra_process_map
+            )
+            self.get_logger().info('risk_costmap/full: from this process, not over DDS')
+        elif source in ('auto', 'full'):
             # Raw: read_risk_costmap takes the cost layer as a view of the bytes (rclpy: 0.4 ms).
             self.create_subscription(
                 RiskCostMap, 'risk_costmap/full', self._on_full_map, MAP_QOS, raw=True
@@ -137,6 +140,16 @@ class PlannerNode(ManagedNode):
             self.get_logger().error(f'ignoring malformed RiskCostMap: {exc}')
             return
         self._set_map(CostMap(msg.header, geometry, cost, 'full'))
+
+    def deactivate(self) -> None:
+        """Stop taking the in-process full map."""
+        if self._intra_process_map is not None:
+            self._intra_process_map.destroy()
+            self._intra_process_map = None
+
+    def _on_intra_process_map(self, costmap: CostMap) -> None:
+        mark('full_callback', costmap.header.stamp.sec)
+        self._set_map(costmap)
 
     def _on_compact_map(self, data: bytes) -> None:
         mark_message('compact_callback', data)
@@ -313,6 +326,7 @@ class PlannerNode(ManagedNode):
                 cells.append(point_to_pixel(geometry, *point))
             except OffMapError as exc:
                 raise PlanningError(f'{name} {exc}', failure) from None
+        mark('search_start', costmap.header.stamp.sec)
         began = time.perf_counter()
         try:
             result = plan(
@@ -332,6 +346,7 @@ class PlannerNode(ManagedNode):
             raise PlanningError(f'from {start} m to {goal} m: {exc}', exc.failure) from None
         finally:
             self._last_plan_ms = 1000 * (time.perf_counter() - began)
+            mark('search_end', costmap.header.stamp.sec)
         self._last_failure = None
         self.counts.add('plans_succeeded')
         # Debug, as Nav2's planner_server: an info line per plan costs 0.6 ms through /rosout.

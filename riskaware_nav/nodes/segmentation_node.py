@@ -10,7 +10,6 @@ import time
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
-import cv2
 import numpy as np
 import numpy.typing as npt
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -37,9 +36,11 @@ from riskaware_nav.nodes.cdr import (
     risk_costmap_cdr,
 )
 from riskaware_nav.nodes.counts import Counts
+from riskaware_nav.nodes.debug_images import DEBUG_IMAGES, publish_debug
+from riskaware_nav.nodes.intra_process import IntraProcessPublisher
 from riskaware_nav.nodes.latest_slot import LatestSlot
 from riskaware_nav.nodes.lifecycle import ManagedNode
-from riskaware_nav.nodes.messages import MAP_QOS, SensorSubscription, image_msg, image_qos
+from riskaware_nav.nodes.messages import MAP_QOS, CostMap, SensorSubscription, image_qos
 from riskaware_nav.nodes.parameter_spec import ParameterError
 from riskaware_nav.nodes.stages import mark, mark_message
 from riskaware_nav.nodes.subscribed_maps import SubscribedMaps
@@ -53,7 +54,7 @@ from riskaware_nav.perception.checkpoint import (
 )
 from riskaware_nav.perception.sampler import Segmenter
 from riskaware_nav.perception.threads import pin_thread_pool
-from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, colorize
+from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES
 
 NAMES = tuple(spec.name for spec in SEGMENTATION_PARAMETERS)
 MIN_FOCAL_PX, MAX_FOCAL_PX = 1.0, 1e7
@@ -85,6 +86,11 @@ class SegmentationNode(ManagedNode):
         self._cancel_loading = threading.Event()
         self._segmenter: Segmenter | None = None
         self._threads: list[tuple[LatestSlot[Any], float]] = []  # (thread, seconds to stop)
+        # The full map's C for a planner_node of this process (which then takes it from here,
+        # not over DDS), from the node's start: the planner may activate first.
+        self._intra_full: IntraProcessPublisher[CostMap] = IntraProcessPublisher(
+            self, 'risk_costmap/full'
+        )
 
     def configure(self) -> None:
         """Load the models on a new inference thread, make the publishers and their threads."""
@@ -140,10 +146,10 @@ class SegmentationNode(ManagedNode):
         self._link_pacing = bool(self._value('link_pacing'))
         self._debug = {
             name: self.create_lifecycle_publisher(Image, f'segmentation/{name}', 1)
-            for name in ('labels', 'colour', 'uncertainty', 'uncertainty/heat_map', 'overlay')
+            for name in DEBUG_IMAGES
         }
         # The top mean softmax probability per cell (32FC1), for calibration (evaluator_node).
-        self._confidence_pub = self.create_lifecycle_publisher(
+        self._debug['confidence'] = self.create_lifecycle_publisher(
             Image, 'segmentation/confidence', MAP_QOS
         )
         self._diagnostics = self.create_lifecycle_publisher(DiagnosticArray, '/diagnostics', 10)
@@ -323,6 +329,10 @@ class SegmentationNode(ManagedNode):
             'class_costs': layer_costs,
             'inference_ms': seg.inference_ms,
         }
+        cost.flags.writeable = False  # this frame's own, never reused: shared as it is
+        if self.active:  # as a lifecycle publisher
+            mark('full_intra_process', frame.header.stamp.sec)
+            self._intra_full.publish(CostMap(header, geometry, cost, 'full'))
         # Serialized on the publisher threads; the arrays are this frame's own, never reused.
         self._link_pacer.offer((
             lambda: self._send(
@@ -361,7 +371,7 @@ class SegmentationNode(ManagedNode):
             ),
         )
         debug = (header, frame.image, seg.labels, seg.uncertainty, seg.confidence)
-        self._map_threads['debug'].put(lambda: self._publish_debug(*debug))
+        self._map_threads['debug'].put(lambda: publish_debug(self._debug, *debug))
         mark('maps_queued', frame.header.stamp.sec)
         self.counts.add('processed')
         self._last_inference_ms = seg.inference_ms
@@ -395,38 +405,6 @@ class SegmentationNode(ManagedNode):
             fx, info_width = self._focal_px
             return float(p['altitude'] / (fx * image_width / info_width) * scale)
         return float(p['resolution'] * scale)
-
-    def _publish_debug(
-        self,
-        header: Header,
-        image: npt.NDArray[np.uint8],
-        labels: npt.NDArray[np.uint8],
-        uncertainty: npt.NDArray[np.float32],
-        confidence: npt.NDArray[np.float32],
-    ) -> None:
-        """Publish the debug images that somebody subscribes to."""
-        if self._confidence_pub.get_subscription_count() > 0:
-            self._confidence_pub.publish(image_msg(header, confidence, '32FC1'))
-        wanted = {n for n, pub in self._debug.items() if pub.get_subscription_count() > 0}
-        if not wanted:
-            return
-        colour = colorize(labels)
-        if 'labels' in wanted:
-            self._debug['labels'].publish(image_msg(header, labels, 'mono8'))
-        if 'colour' in wanted:
-            self._debug['colour'].publish(image_msg(header, colour, 'rgb8'))
-        if 'uncertainty' in wanted:
-            self._debug['uncertainty'].publish(
-                image_msg(header, uncertainty.astype(np.float32), '32FC1')
-            )
-        if 'uncertainty/heat_map' in wanted:
-            scaled = (255 * uncertainty / max(float(uncertainty.max()), 1e-6)).astype(np.uint8)
-            heat = cv2.cvtColor(cv2.applyColorMap(scaled, cv2.COLORMAP_INFERNO), cv2.COLOR_BGR2RGB)
-            self._debug['uncertainty/heat_map'].publish(image_msg(header, heat, 'rgb8'))
-        if 'overlay' in wanted:
-            resized = cv2.resize(image, (labels.shape[1], labels.shape[0]))
-            overlay = cv2.addWeighted(resized, 0.5, colour, 0.5, 0.0)
-            self._debug['overlay'].publish(image_msg(header, overlay, 'rgb8'))
 
     def _publish_diagnostics(self) -> None:
         """Publish the counts, the level and the watchdog.
@@ -492,6 +470,11 @@ class SegmentationNode(ManagedNode):
                 log.warning(f'the {slot.name} thread dropped {slot.dropped} item(s) unhandled')
         self._threads = []
         self._segmenter = None
+
+    def destroy_node(self) -> None:
+        """Also unregister the in-process full map."""
+        self._intra_full.destroy()
+        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> int:

@@ -243,6 +243,14 @@ PLANNER_PARAMETERS: tuple[Spec, ...] = (
         read_only=True,
     ),
     Spec(
+        'use_intra_process_comms',
+        'bool',
+        True,
+        'take risk_costmap/full from a segmentation_node in this process (riskaware-nav graph) '
+        'without DDS',
+        read_only=True,
+    ),
+    Spec(
         'connectivity',
         'int',
         8,
