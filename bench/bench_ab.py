@@ -13,6 +13,10 @@ all of them, and the others are left out of the table). Where a side's bench_gra
 ``Segmenter.segment`` in its own process, the table gives that side's node inference over it
 (median over rounds of each round's median ratio).
 
+REV ``.`` is this working tree (B's default). ``--a-args`` and ``--b-args`` add options to A's
+and B's bench_graph: ``bench_ab.py . --b-args=--one-process`` compares separate processes with
+one (the same tree).
+
 ``--also REV ...`` adds revisions C, D, … to the turns (each round in the order A B C …, the
 next one reversed). ``--slow-above MS`` then reports, instead of the paired table, how many of
 each side's node processes were in the slow mode of issue 26 (a run whose median deterministic
@@ -24,7 +28,7 @@ the other sessions' load; needs root), the same for every side.
 
 Run: scripts/with_env.sh python bench/bench_ab.py REV_A [--b REV_B] [--rounds 6] [--frames 20]
      [--methods deterministic dropout bootstrap] [--also REV ...] [--slow-above MS]
-     [--boost NICE] [--keep] [--trees DIR]
+     [--boost NICE] [--a-args ARGS] [--b-args ARGS] [--keep] [--trees DIR]
 """
 
 from __future__ import annotations
@@ -74,9 +78,10 @@ def worktree(revision: str, parent: Path) -> Path:
     return folder
 
 
-def run_bench(tree: Path, frames: int, methods: list[str]) -> dict[str, Figures]:
-    """The figures of the ``methods``' settings, from ``tree``'s own bench_graph."""
+def run_bench(tree: Path, frames: int, methods: list[str], extra: list[str]) -> dict[str, Figures]:
+    """The figures of the ``methods``' settings, from ``tree``'s own bench_graph (+ ``extra``)."""
     command = ['scripts/with_env.sh', 'python', 'bench/bench_graph.py', '--frames', str(frames)]
+    command += extra
     if '--methods' in (tree / 'bench' / 'bench_graph.py').read_text():
         command += ['--methods', *methods]
     for attempt in range(1, ATTEMPTS + 1):
@@ -164,6 +169,8 @@ def main() -> int:
     parser.add_argument('--also', nargs='+', default=[], help='revisions C, D, … in the turns')
     parser.add_argument('--slow-above', type=float, help='count runs over this inference (ms)')
     parser.add_argument('--boost', type=int, help='autogroup nice of the bench (-20..19)')
+    parser.add_argument('--a-args', default='', help="more of A's bench_graph options")
+    parser.add_argument('--b-args', default='', help="more of B's bench_graph options")
     parser.add_argument('--keep', action='store_true', help='keep the worktrees')
     parser.add_argument(
         '--trees', type=Path, help='folder of kept worktrees to reuse (implies --keep)'
@@ -182,14 +189,15 @@ def main() -> int:
         threading.Thread(target=boost, args=(args.boost, stop), daemon=True).start()
     try:
         for revision in [args.a, *([args.b] if args.b else []), *args.also]:
-            made.append(worktree(revision, parent))
+            made.append(ROOT if revision == '.' else worktree(revision, parent))
         trees = [made[0], made[1] if args.b else ROOT, *made[2 if args.b else 1 :]]
         sides = {chr(ord('A') + k): tree for k, tree in enumerate(trees)}
+        extra = {side: [] for side in sides} | {'A': args.a_args.split(), 'B': args.b_args.split()}
         runs: Runs = {side: [] for side in sides}
         for k in range(args.rounds):
             for side in list(sides) if k % 2 == 0 else list(reversed(sides)):
                 began = time.monotonic()
-                runs[side].append(run_bench(sides[side], args.frames, args.methods))
+                runs[side].append(run_bench(sides[side], args.frames, args.methods, extra[side]))
                 took, load = time.monotonic() - began, os.getloadavg()[0]
                 print(f'round {k + 1} {side}: {runs[side][-1]} ({took:.0f} s, load {load:.2f})')
         if args.slow_above is None:
@@ -198,7 +206,7 @@ def main() -> int:
             report_slow(args, runs)
     finally:
         stop.set()
-        for folder in made if not args.keep else []:
+        for folder in [tree for tree in made if tree != ROOT] if not args.keep else []:
             subprocess.run(['git', 'worktree', 'remove', '--force', str(folder)], cwd=ROOT)
         if not args.keep:
             shutil.rmtree(parent, ignore_errors=True)

@@ -27,7 +27,8 @@ map existed); ``--compression`` the compact map's (``compact_compression``).
 monotonic clock with the bench's) and prints, per setting, the median of each stage of the
 planner's map from image to plan, and when the other maps were sent after the frame's maps
 were handed to their threads. ``--no-full``: the bench does not subscribe to the full map (so
-it is not made for the bench alone) and takes inference and A* from the nodes' stages.
+it is not made for the bench alone), takes the node's inference from its stages and times A* on
+the C it makes from its own ``segment`` of the frame with the node's defaults.
 """
 
 from __future__ import annotations
@@ -44,21 +45,25 @@ import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import cast
 
+import numpy as np
+import numpy.typing as npt
 import rclpy
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
 from nav_msgs.msg import Path as PathMsg
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
 from riskaware_nav.msg import RiskCostMap
 
-from riskaware_nav.maps.grid import point_to_pixel
+from riskaware_nav.maps.costmap import risk_aware_cost
+from riskaware_nav.maps.grid import MapGeometry, point_to_pixel
 from riskaware_nav.nodes._main import cap_openmp_spinning
 from riskaware_nav.nodes.cdr import CdrReader, RiskCostMapFields, read_risk_costmap
 from riskaware_nav.nodes.messages import (
@@ -68,14 +73,16 @@ from riskaware_nav.nodes.messages import (
     image_msg,
     image_qos,
 )
+from riskaware_nav.nodes.tables import SEGMENTATION_PARAMETERS
 from riskaware_nav.planning.planner import plan
+from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES
 from riskaware_nav.synthesis.synth import render_scene
 from ros_harness import NodeProcess, Probe
 
 cap_openmp_spinning()  # before torch loads, as the node's entry point does
 
 from riskaware_nav.nodes.allocator import keep_freed_memory  # noqa: E402
-from riskaware_nav.perception.sampler import Segmenter  # noqa: E402
+from riskaware_nav.perception.sampler import Segmentation, Segmenter  # noqa: E402
 from riskaware_nav.perception.threads import pin_thread_pool  # noqa: E402
 
 START = (1.0, 1.0)
@@ -107,9 +114,19 @@ SETTINGS = {
 }
 
 
-def planning_ms(msg: RiskCostMapFields, goal: PoseStamped) -> float:
+def own_cost(seg: Segmentation) -> npt.NDArray[np.float32]:
+    """C of the bench's own ``segment`` result, as the node makes it with its defaults."""
+    defaults = {spec.name: spec.default for spec in SEGMENTATION_PARAMETERS}
+    names = cast('list[str]', defaults['non_traversable'])
+    blocked = [AEROSCAPES_CLASSES.index(name) for name in names if name]
+    weight = cast('float', defaults['risk_weight'])
+    return risk_aware_cost(
+        seg.class_cost, seg.uncertainty, weight, labels=seg.labels, non_traversable=blocked
+    )
+
+
+def planning_ms(geometry: MapGeometry, cost: npt.NDArray[np.float32], goal: PoseStamped) -> float:
     """Time of the planner's A* on this map between the bench's start and goal, run here."""
-    geometry, cost = geometry_of(msg.info), costmap_layer(msg, 'cost')
     start = point_to_pixel(geometry, *START)
     end = point_to_pixel(geometry, goal.pose.position.x, goal.pose.position.y)
     began = time.perf_counter()
@@ -179,7 +196,7 @@ def main() -> None:
     parser.add_argument(
         '--no-full',
         action='store_true',
-        help='do not subscribe to /risk_costmap/full: inference and A* from the stages',
+        help='do not subscribe to /risk_costmap/full (module doc)',
     )
     parser.add_argument(
         '--methods',
@@ -231,10 +248,14 @@ def main() -> None:
         sent_at: dict[int, float] = {}
         raw_maps: list[bytes] = []
 
+        grids: dict[int, bytes] = {}  # for the map's geometry with --no-full
+
         def arrival(kind: str) -> Callable[[bytes], None]:
             def record(raw: bytes) -> None:
                 sec = CdrReader(raw).scalar('<i')  # header.stamp.sec, the first field
                 arrivals[kind].setdefault(sec, time.monotonic())  # the nodes' stage clock
+                if kind == 'grid':
+                    grids.setdefault(sec, raw)
 
             return record
 
@@ -299,18 +320,27 @@ def main() -> None:
                     planner,
                 )
                 # The same call here, the node idle (the first frame warms up both sides).
-                done = here_thread.submit(segmenter.segment, scenes[k % 3], **values)
-                here.append(done.result().inference_ms)
+                seg_here = here_thread.submit(segmenter.segment, scenes[k % 3], **values).result()
+                here.append(seg_here.inference_ms)
                 if k:
                     timed.append(sec)
                     to_map.append(1000 * (arrivals['grid'][sec] - sent))
                     to_plan.append(1000 * (arrivals['plan'][sec] - sent))
-                    if not args.no_full:
-                        infer.append(map_of(sec).inference_ms)
-                        astar.append(planning_ms(map_of(sec), target))
-            if args.no_full:  # the nodes' own times (their marks are written by now)
+                    if args.no_full:  # A* on the same C made here; the node's inference
+                        grid = deserialize_message(grids[sec], OccupancyGrid)
+                        astar.append(
+                            planning_ms(geometry_of(grid.info), own_cost(seg_here), target)
+                        )
+                    else:
+                        full = map_of(sec)
+                        infer.append(full.inference_ms)
+                        astar.append(
+                            planning_ms(
+                                geometry_of(full.info), costmap_layer(full, 'cost'), target
+                            )
+                        )
+            if args.no_full:  # the node's inference from its marks (written by now)
                 infer = spans(stages, timed, 'inference_start', 'inference_end')
-                astar = spans(stages, timed, 'search_start', 'search_end')
             # The rest frame by frame: A* takes 2.5 to 8 ms on the three scenes, so medians of
             # the parts would subtract one frame's A* from another frame's total.
             rest = [t - i - a for t, i, a in zip(to_plan, infer, astar, strict=True)]
