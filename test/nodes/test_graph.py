@@ -9,10 +9,12 @@ import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
+from lifecycle_msgs.msg import Transition
 from nav_msgs.msg import Path as PathMsg
 from riskaware_nav.msg import RiskCostMap
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
+from test_lifecycle import Managed
 from test_segmentation_node import scene
 
 from riskaware_nav.nodes.messages import MAP_QOS, image_msg, image_qos
@@ -100,3 +102,40 @@ def test_the_planner_takes_the_full_map_in_the_process_not_over_dds(
     maps = probe.collect(RiskCostMap, '/risk_costmap/full', MAP_QOS)
     probe.spin_until(lambda: any(m.header.stamp.sec == 42 for m in maps), 20, 'the map', graph)
     assert graph.alive()
+
+
+def test_a_deactivated_planner_takes_no_map_in_the_process_and_again_once_active(
+    probe: Probe, processes: Processes, segmentation_params: Path, tmp_path: Path
+) -> None:
+    graph = start_graph(processes, segmentation_params, tmp_path, map_source='full')
+    assert plan_one_frame(probe, graph).header.stamp.sec == 42
+    planner = Managed(probe, graph, 'planner_node')
+    planner.go(Transition.TRANSITION_DEACTIVATE, 'inactive')
+    diagnostics = probe.collect(DiagnosticArray, '/diagnostics')
+    images = probe.node.create_publisher(Image, '/uav/camera/image_raw', image_qos('reliable'))
+    probe.wait_for_subscriber(images, graph)
+
+    def send(sec: int) -> None:
+        header = Header(frame_id='camera')
+        header.stamp.sec = sec
+        images.publish(image_msg(header, scene(), 'rgb8'))
+
+    def processed() -> int:
+        return int(diagnostics_of(diagnostics, 'segmentation_node').get('processed', 0))
+
+    send(43)
+    probe.spin_until(lambda: processed() >= 2, 30, 'frame 43 segmented', graph)
+    planner.go(Transition.TRANSITION_ACTIVATE, 'active')
+    # A new goal plans on the planner's map: frame 42's, as frame 43 came while inactive.
+    plans = probe.collect(PathMsg, '/plan')
+    goals = probe.node.create_publisher(PoseStamped, '/goal_pose', 10)
+    probe.wait_for_subscriber(goals, graph)
+    goal = PoseStamped()
+    goal.header.frame_id = 'map'
+    goal.pose.position.x, goal.pose.position.y = GOAL
+    goals.publish(goal)
+    probe.spin_until(lambda: bool(plans), 20, 'a plan for the new goal', graph)
+    assert plans[0].header.stamp.sec == 42
+    send(44)  # and the map of the next frame again, in the process
+    probe.spin_until(lambda: any(p.header.stamp.sec == 44 for p in plans), 30, 'plan 44', graph)
+    assert 'risk_costmap/full: from this process' in graph.output
