@@ -11,14 +11,17 @@ import pytest
 
 from riskaware_nav.cli import main
 from riskaware_nav.evaluation import Setting, evaluate_flight
+from riskaware_nav.evaluation.flight import fuse_views, labelled_accuracy, observe_flight
 from riskaware_nav.evaluation.flight_set import (
     RISK_WEIGHTS,
     VARIANTS,
     VIEW_WEIGHTS,
     FlightRecipe,
+    Variant,
     hierarchical_ci,
     run_flight_set,
 )
+from riskaware_nav.evaluation.settings import EvaluationError
 from riskaware_nav.io.bags import LabelledImage, write_bag
 from riskaware_nav.maps.fusion import FusedMap, FusionError
 from riskaware_nav.maps.grid import MapGeometry
@@ -176,15 +179,31 @@ def test_the_flight_set_chooses_on_held_out_flights_and_scores_the_others(
     )
     assert all((tmp_path / name / 'metadata.yaml').exists() for name in ('held', 'a', 'b'))
     assert set(result.choices) == {v.name for v in VARIANTS}
-    for name, (tau, risk_weight, score) in result.choices.items():
+    for name, (tau, risk_weight, score, _) in result.choices.items():
         assert risk_weight in RISK_WEIGHTS and tau in VIEW_WEIGHTS and score >= 1.0 - 1e-9
         tried = [r for v, _, _, r in result.search if v == name]
         assert score == min(tried)
+    # view_geometry: chosen by held-out fused accuracy where a variant tries it, off elsewhere
+    geometry = {v.name: v.view_geometry for v in VARIANTS}
+    for name, choice in result.choices.items():
+        accuracy = {g: a for v, g, a in result.geometry_search if v == name}
+        assert set(accuracy) == ({False, True} if len(geometry[name]) > 1 else set())
+        assert choice.view_geometry == (bool(accuracy) and accuracy[True] > accuracy[False])
+        if accuracy:  # weighting the views changes the fused labels somewhere
+            assert accuracy[True] != accuracy[False]
     assert [(r.flight, r.variant) for r in result.rows] == [
         (f, v) for f in 'ab' for v in [*(v.name for v in VARIANTS), 'frames_truth']
     ]
     for row in result.rows:
         assert row.accuracy > 0.9, row
+        shares = [s.share for s in row.by_views]
+        assert sum(shares) == pytest.approx(1.0) and row.by_views[0].views == 1
+        cells = sum(s.share * s.frame_accuracy for s in row.by_views if s.share)
+        assert cells == pytest.approx(row.cell_frame_accuracy, abs=0.01)
+        fused = sum(s.share * s.accuracy for s in row.by_views if s.share)
+        assert fused == pytest.approx(row.accuracy, abs=0.01)
+        if row.variant == 'latest':  # a cell one frame saw holds that frame's label
+            assert row.by_views[0].accuracy == row.by_views[0].frame_accuracy
         warned = any(w.startswith(f'{row.flight}:') for w in result.warnings)
         assert (row.pairs < row.requested_pairs) == warned
         assert row.to_optimal >= 1.0 - 1e-9  # never cheaper than the optimum
@@ -196,3 +215,44 @@ def test_the_flight_set_chooses_on_held_out_flights_and_scores_the_others(
     assert data['chosen_on_held_out']['latest']['risk_weight'] == result.choices['latest'][1]
     assert len(data['flights']) == len(result.rows)
     assert '| a | log_probability E_post[L] |' in flight_set_markdown(result)
+    # the scored rows are fused with the view_geometry chosen on the held-out flight
+    observed = observe_flight(tmp_path / 'a', None, Setting('ground_truth', 0.0, 0, 0))
+    for name in ('log_probability', 'log_probability view_geometry'):
+        choice = result.choices[name]
+        row = next(r for r in result.rows if (r.flight, r.variant) == ('a', name))
+        accuracy = {}
+        for geometry in (False, True):
+            fused, _ = fuse_views(
+                observed, 'log_probability', choice.view_weight, view_geometry=geometry
+            )
+            ok, n = labelled_accuracy(fused.labels, observed.flight.world_labels)
+            accuracy[geometry] = ok / n
+        assert accuracy[False] != accuracy[True]
+        assert row.accuracy == accuracy[choice.view_geometry]
+
+
+def test_the_flight_set_fuses_the_scored_flights_with_view_geometry_where_asked(
+    tmp_path: Path,
+) -> None:
+    small = {'world': 40.0, 'size': (48, 64)}
+    truth = Setting('ground_truth', 0.0, 0, 0)
+    recipes = {
+        'held_out': [FlightRecipe('held', 5, 'lawnmower', **small)],
+        'scored': [FlightRecipe('a', 6, 'lawnmower', **small)],
+    }
+    weighted = Variant('weighted', 'log_probability', 'class_cost', (True,))
+    result = run_flight_set(None, truth, tmp_path, **recipes, variants=[VARIANTS[0], weighted])
+    choice = result.choices['weighted']
+    assert choice.view_geometry and result.geometry_search == []  # one setting: nothing to try
+    observed = observe_flight(tmp_path / 'a', None, truth)
+    accuracy = {}
+    for geometry in (False, True):
+        fused, _ = fuse_views(
+            observed, 'log_probability', choice.view_weight, view_geometry=geometry
+        )
+        ok, n = labelled_accuracy(fused.labels, observed.flight.world_labels)
+        accuracy[geometry] = ok / n
+    row = next(r for r in result.rows if r.variant == 'weighted')
+    assert row.accuracy == accuracy[True] != accuracy[False]
+    with pytest.raises(EvaluationError, match='lack the baseline, latest'):
+        run_flight_set(None, truth, tmp_path, **recipes, variants=[weighted])

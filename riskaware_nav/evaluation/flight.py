@@ -158,7 +158,8 @@ class FlightViews:
     """A flight's frames, segmented and projected once, ready to fuse under any rule and τ.
 
     ``frame_accuracy``/``projected_frame_accuracy``: per-frame pixel accuracy in the images
-    and projected onto the world; ``footprint``: the longest diagonal (cells) of any frame's
+    and projected onto the world (each view of a cell counts: :meth:`view_counts` has them per
+    cell); ``footprint``: the longest diagonal (cells) of any frame's
     footprint; ``references``: the pairs drawn so far and their optimal paths.
     """
 
@@ -180,6 +181,18 @@ class FlightViews:
             r0, c0, rows, cols = view.projection.window
             seen[r0 : r0 + rows, c0 : c0 + cols] |= view.projection.valid
         return seen
+
+    def view_counts(self) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
+        """Per world cell: the views that saw it, and those whose projected label is right."""
+        views = np.zeros(self.flight.world_labels.shape, np.int32)
+        right = np.zeros_like(views)
+        for view in self.views:
+            r0, c0, rows, cols = view.projection.window
+            truth = self.flight.world_labels[r0 : r0 + rows, c0 : c0 + cols]
+            valid = view.projection.valid
+            views[r0 : r0 + rows, c0 : c0 + cols] += valid
+            right[r0 : r0 + rows, c0 : c0 + cols] += valid & (view.projection.layers[0] == truth)
+        return views, right
 
     @property
     def world_cost(self) -> NDArray[np.float32]:
@@ -293,14 +306,20 @@ def observe_flight(
 
 
 def fuse_views(
-    observed: FlightViews, rule: str, view_weight: float = 1.0
+    observed: FlightViews, rule: str, view_weight: float = 1.0, *, view_geometry: bool = False
 ) -> tuple[FusedMap, float]:
     """The fused map of a flight's views under ``rule`` (τ = ``view_weight``).
 
-    Also returns the median projection + fusion ms per frame.
+    ``view_geometry``: ``log_probability`` weights each view by its viewing geometry as well
+    (:class:`~riskaware_nav.maps.fusion.FusedMap`). Also returns the median projection +
+    fusion ms per frame.
     """
     fused = FusedMap(
-        observed.flight.world_geometry, rule, observed.class_costs, view_weight=view_weight
+        observed.flight.world_geometry,
+        rule,
+        observed.class_costs,
+        view_weight=view_weight,
+        view_geometry=view_geometry,
     )
     times = []
     for view in observed.views:

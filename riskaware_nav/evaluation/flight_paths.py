@@ -18,14 +18,16 @@ from riskaware_nav.evaluation.pairs import evaluate_paths
 from riskaware_nav.evaluation.settings import EvaluationError, Setting
 from riskaware_nav.evaluation.summaries import PathRecord
 from riskaware_nav.planning.planner import plan
-from riskaware_nav.semantics.classes import IGNORE_LABEL
+from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, IGNORE_LABEL
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
+
     from numpy.typing import NDArray
 
     from riskaware_nav.evaluation.flight import FlightViews
 
-__all__ = ['References', 'references', 'score_paths']
+__all__ = ['References', 'path_surprises', 'references', 'score_paths']
 
 
 def _long_pairs(
@@ -125,3 +127,29 @@ def score_paths(
         PathRecord(setting, 0, 0, r if keep_paths or r.pair == 0 else r._replace(path=None))
         for r in results
     ]
+
+
+def path_surprises(
+    records: Sequence[PathRecord],
+    labels: NDArray[np.uint8],
+    mean_map: NDArray[np.float32],
+    world_labels: NDArray[np.uint8],
+    world_cost: NDArray[np.float32],
+) -> str:
+    """The two (world class → fused class) pairs holding most of the paths' Σ(A − E)."""
+    cells = [r.result.path for r in records if r.result.path is not None]
+    if not cells:
+        return ''
+    rows, cols = np.concatenate(cells).T
+    excess = (world_cost[rows, cols] - mean_map[rows, cols]).astype(np.float64)
+    key = world_labels[rows, cols].astype(np.int64) * 256 + labels[rows, cols]
+    kinds, where = np.unique(key, return_inverse=True)
+    by_kind = np.bincount(where, weights=excess)
+    total = excess.sum()
+    if not total > 0:
+        return ''
+    names = (*AEROSCAPES_CLASSES, *('?',) * (256 - len(AEROSCAPES_CLASSES)))
+    return ', '.join(
+        f'{names[kinds[k] // 256]}→{names[kinds[k] % 256]} {100 * by_kind[k] / total:.0f} %'
+        for k in np.argsort(by_kind)[::-1][:2]
+    )

@@ -1,15 +1,19 @@
 """The fused-map experiments over a set of flights: τ and λ chosen on held-out flights.
 
-A :class:`FlightRecipe` makes a small synthetic flight (:mod:`riskaware_nav.synthesis.flight`)
-of a seed and a trajectory kind; the bundled ``bags/flight_synth`` is one more scored flight.
+A :class:`~riskaware_nav.evaluation.flight_recipes.FlightRecipe` makes a small synthetic
+flight (:mod:`riskaware_nav.synthesis.flight`) of a seed and a trajectory kind; the bundled
+``bags/flight_synth`` is one more scored flight.
 Each flight is segmented and projected once (:func:`~riskaware_nav.evaluation.flight.
 observe_flight`), then fused and planned under every :data:`VARIANTS` entry:
 
-1. on the held-out flights, every τ of :data:`VIEW_WEIGHTS` (``log_probability``) and λ of
-   :data:`RISK_WEIGHTS`: each variant keeps the (τ, λ) whose paths cost least over the
-   ground-truth optimum, on average over the held-out flights (ties: the smaller λ, then τ);
-2. on the scored flights, each variant at its chosen (τ, λ): per flight the fused accuracy,
-   the paths' actual cost over the optimum, the share of underestimated paths and the paired
+1. on the held-out flights: a variant that tries ``view_geometry`` off and on keeps the one of
+   higher mean fused accuracy (over the flights and every τ; ties: off); then every τ of
+   :data:`VIEW_WEIGHTS` (``log_probability``) and λ of :data:`RISK_WEIGHTS`: each variant keeps
+   the (τ, λ) whose paths cost least over the ground-truth optimum, on average over the
+   held-out flights (ties: the smaller λ, then τ);
+2. on the scored flights, each variant at its choice: per flight the fused accuracy (beside
+   the per-frame accuracy, each view of a cell counted, and each covered cell once), the
+   paths' actual cost over the optimum, the share of underestimated paths and the paired
    difference to ``latest``; pooled, the mean over flights with a 95 % CI of a two-level
    bootstrap (flights, then paths within a flight).
 
@@ -33,17 +37,16 @@ from riskaware_nav.evaluation.flight import (
     planning_maps,
 )
 from riskaware_nav.evaluation.flight_calibration import calibrated_planning, fit_calibration
-from riskaware_nav.evaluation.flight_paths import References, references, score_paths
+from riskaware_nav.evaluation.flight_paths import (
+    References,
+    path_surprises,
+    references,
+    score_paths,
+)
+from riskaware_nav.evaluation.flight_recipes import HELD_OUT, SCORED, FlightRecipe
+from riskaware_nav.evaluation.flight_strata import Stratum, by_views, cell_frame_accuracy
 from riskaware_nav.evaluation.metrics import paired_difference
 from riskaware_nav.evaluation.settings import EvaluationError, Setting
-from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES
-from riskaware_nav.synthesis.flight import (
-    freeform,
-    lawnmower,
-    make_world,
-    pinhole,
-    write_flight_bag,
-)
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -60,6 +63,7 @@ __all__ = [
     'SCORED',
     'VARIANTS',
     'VIEW_WEIGHTS',
+    'Choice',
     'FlightRecipe',
     'FlightRow',
     'FlightSetResult',
@@ -70,54 +74,6 @@ __all__ = [
 ]
 
 
-class FlightRecipe(NamedTuple):
-    """A small synthetic flight: a ``world`` m square world (0.2 m cells).
-
-    At the default 80 m the bundled flight's geometry: 35 m altitude, 70° field of view,
-    lawnmower legs 22 m apart with a frame every 14 m at 10° pitch, or 12 free-form frames, 18 m
-    in from the edge; all scaled with ``world``. ``bag``: an existing flight bag instead.
-    """
-
-    name: str
-    seed: int
-    trajectory: str
-    bag: str = ''
-    world: float = 80.0
-    size: tuple[int, int] = (180, 240)
-
-    def make(self, folder: Path) -> Path:
-        """The flight's bag in ``folder`` (made unless it exists), or :attr:`bag`."""
-        if self.bag:
-            return Path(self.bag)
-        path = folder / self.name
-        if (path / 'metadata.yaml').exists():
-            return path
-        world = make_world(self.seed, (self.world, self.world), 0.2)
-        k = self.world / 80.0
-        if self.trajectory == 'lawnmower':
-            waypoints = lawnmower(
-                world, altitude=35 * k, spacing=22 * k, step=14 * k, margin=18 * k, pitch=10
-            )
-        else:
-            waypoints = freeform(world, altitude=35 * k, count=12, margin=18 * k, seed=self.seed)
-        write_flight_bag(path, world, pinhole(*self.size, 70.0), waypoints, seed=self.seed)
-        return path
-
-
-HELD_OUT = (
-    FlightRecipe('lawnmower_11', 11, 'lawnmower'),
-    FlightRecipe('freeform_12', 12, 'freeform'),
-)
-"""The flights τ and λ are chosen on; never scored."""
-SCORED = (
-    FlightRecipe('bundled_2026', 2026, 'lawnmower', 'bags/flight_synth'),
-    FlightRecipe('lawnmower_4242', 4242, 'lawnmower'),
-    FlightRecipe('freeform_9001', 9001, 'freeform'),
-    FlightRecipe('lawnmower_31', 31, 'lawnmower'),
-    FlightRecipe('freeform_32', 32, 'freeform'),
-    FlightRecipe('freeform_33', 33, 'freeform'),
-)
-"""The scored flights: the bundled one and five made by :meth:`FlightRecipe.make`."""
 VIEW_WEIGHTS = (0.25, 0.5, 1.0)
 """τ tried on the held-out flights (``log_probability``)."""
 RISK_WEIGHTS = (0.0, 0.5, 1.0, 2.0, 4.0, 8.0)
@@ -125,11 +81,17 @@ RISK_WEIGHTS = (0.0, 0.5, 1.0, 2.0, 4.0, 8.0)
 
 
 class Variant(NamedTuple):
-    """A fused map to plan on: a rule and what its paths are planned on."""
+    """A fused map to plan on: a rule, what its paths are planned on, the view_geometry tried.
+
+    ``view_geometry``: the settings of :class:`~riskaware_nav.maps.fusion.FusedMap`'s
+    ``view_geometry`` tried on the held-out flights (``log_probability``): the one of higher
+    mean held-out fused accuracy is kept.
+    """
 
     name: str
     rule: str
     measure: str
+    view_geometry: tuple[bool, ...] = (False,)
 
 
 VARIANTS = (
@@ -138,10 +100,18 @@ VARIANTS = (
     Variant('log_probability', 'log_probability', 'class_cost'),
     Variant('log_probability E_post[L]', 'log_probability', 'expected_cost'),
     Variant('log_probability calibrated', 'log_probability', 'calibrated'),
+    Variant('log_probability view_geometry', 'log_probability', 'class_cost', (False, True)),
+    Variant(
+        'log_probability E_post[L] view_geometry',
+        'log_probability',
+        'expected_cost',
+        (False, True),
+    ),
 )
 """C = L + λ·V̂ (L of the fused class) for each rule; then C = E_post[L] + λ·V̂; then
 C = E[L] + λ·std[L] under P(world class | fused class, V̂ bin) fitted on the held-out flights
-(:func:`fit_calibration`)."""
+(:func:`fit_calibration`); then the first two with ``view_geometry`` off or on, as the
+held-out flights' fused accuracy says."""
 FRAMES_TRUTH = Variant('frames_truth', 'latest', 'class_cost')
 """The frames' own ground-truth labels fused, planned at λ = 0: projection's loss alone."""
 
@@ -160,6 +130,9 @@ class FlightRow(NamedTuple):
     variant: str
     frame_accuracy: float
     projected_frame_accuracy: float
+    cell_frame_accuracy: float
+    """The projected per-frame accuracy with each covered cell once (its views' mean): the
+    per-frame baseline over the cells the fused accuracy counts, weighted as it weighs them."""
     accuracy: float
     coverage: float
     pairs: int
@@ -179,32 +152,8 @@ class FlightRow(NamedTuple):
     """Where the paths' actual cost exceeds the expected: the two largest shares of the net
     Σ(A − E) over path cells, by world class → fused class (e.g. ``Car→Road 65 %``; above
     100 % where other path cells are overestimated; empty where the paths overestimate)."""
-
-
-def _surprises(
-    records: Sequence[PathRecord],
-    labels: NDArray[np.uint8],
-    mean_map: NDArray[np.float32],
-    world_labels: NDArray[np.uint8],
-    world_cost: NDArray[np.float32],
-) -> str:
-    """The two (world class → fused class) pairs holding most of the paths' Σ(A − E)."""
-    cells = [r.result.path for r in records if r.result.path is not None]
-    if not cells:
-        return ''
-    rows, cols = np.concatenate(cells).T
-    excess = (world_cost[rows, cols] - mean_map[rows, cols]).astype(np.float64)
-    key = world_labels[rows, cols].astype(np.int64) * 256 + labels[rows, cols]
-    kinds, where = np.unique(key, return_inverse=True)
-    by_kind = np.bincount(where, weights=excess)
-    total = excess.sum()
-    if not total > 0:
-        return ''
-    names = (*AEROSCAPES_CLASSES, *('?',) * (256 - len(AEROSCAPES_CLASSES)))
-    return ', '.join(
-        f'{names[kinds[k] // 256]}→{names[kinds[k] % 256]} {100 * by_kind[k] / total:.0f} %'
-        for k in np.argsort(by_kind)[::-1][:2]
-    )
+    by_views: list[Stratum]
+    """Per-frame and fused accuracy by the views of a cell (:func:`by_views`)."""
 
 
 class Pooled(NamedTuple):
@@ -215,19 +164,34 @@ class Pooled(NamedTuple):
     """Fused accuracy − latest's, per flight: mean, low, high (a bootstrap over flights)."""
     frame_gain: tuple[float, float, float]
     """Fused accuracy − the projected per-frame accuracy, the same way."""
+    cell_frame_gain: tuple[float, float, float]
+    """Fused accuracy − the per-frame accuracy with each covered cell once, the same way."""
     to_optimal: tuple[float, float, float]
     underestimated: tuple[float, float, float]
     delta: tuple[float, float, float]
+
+
+class Choice(NamedTuple):
+    """A variant's choice on the held-out flights.
+
+    τ, λ, the mean actual ÷ optimum they reached there, and view_geometry.
+    """
+
+    view_weight: float
+    risk_weight: float
+    score: float
+    view_geometry: bool
 
 
 class FlightSetResult(NamedTuple):
     """The held-out choices, per-flight rows, pooled rows and the warnings (fewer pairs)."""
 
     setting: Setting
-    choices: dict[str, tuple[float, float, float]]
-    """Per variant: τ, λ and the held-out mean actual ÷ optimum it reached."""
+    choices: dict[str, Choice]
     search: list[tuple[str, float, float, float]]
-    """Every held-out try: variant, τ, λ, mean actual ÷ optimum."""
+    """Every held-out try: variant, τ, λ, mean actual ÷ optimum (at its chosen view_geometry)."""
+    geometry_search: list[tuple[str, bool, float]]
+    """Every view_geometry tried on the held-out flights: variant, setting, mean fused accuracy."""
     rows: list[FlightRow]
     pooled: list[Pooled]
     warnings: list[str]
@@ -264,15 +228,22 @@ def hierarchical_ci(
 
 
 class _Fused(NamedTuple):
-    """A flight's views fused under one rule and τ, and its pairs' optimal paths."""
+    """A flight's views fused under one rule, τ and view_geometry, and its pairs' optimal paths."""
 
     observed: FlightViews
     fused: FusedMap
     reference: References
 
+    def accuracy(self) -> float:
+        """The fused labels' accuracy against the world, over the covered labelled cells."""
+        ok, n = labelled_accuracy(self.fused.labels, self.observed.flight.world_labels)
+        return ok / max(n, 1)
 
-def _fuse(observed: FlightViews, rule: str, tau: float, pairs: int, seed: int) -> _Fused:
-    fused, _ = fuse_views(observed, rule, tau)
+
+def _fuse(
+    observed: FlightViews, rule: str, tau: float, geometry: bool, pairs: int, seed: int
+) -> _Fused:
+    fused, _ = fuse_views(observed, rule, tau, view_geometry=geometry)
     return _Fused(observed, fused, references(observed, pairs=pairs, seed=seed))
 
 
@@ -297,44 +268,59 @@ def _to_optimal(records: Sequence[PathRecord], optimal: Sequence[PathRecord]) ->
 
 
 def _choose(
-    held_out: Sequence[FlightViews], pairs: int, seed: int
+    held_out: Sequence[FlightViews], variants: Sequence[Variant], pairs: int, seed: int
 ) -> tuple[
-    dict[str, tuple[float, float, float]],
+    dict[str, Choice],
     list[tuple[str, float, float, float]],
-    dict[float, NDArray[np.float64]],
+    list[tuple[str, bool, float]],
+    dict[tuple[float, bool], NDArray[np.float64]],
 ]:
-    """Per variant the (τ, λ) of least mean actual ÷ optimum over the held-out flights.
+    """Per variant its view_geometry (held-out fused accuracy), then (τ, λ) (actual ÷ optimum).
 
-    Also returns the calibration tables fitted on the held-out flights, per τ.
+    Also returns the calibration tables fitted on the held-out flights, per τ and view_geometry.
     """
-    choices, search, tables = {}, [], {}
-    fused: dict[tuple[str, float], list[_Fused]] = {}
-    for variant in VARIANTS:
+    choices, search, geometry_search, tables = {}, [], [], {}
+    fused: dict[tuple[str, float, bool], list[_Fused]] = {}
+
+    def fused_at(rule: str, tau: float, geometry: bool) -> list[_Fused]:
+        if (rule, tau, geometry) not in fused:
+            fused[rule, tau, geometry] = [
+                _fuse(o, rule, tau, geometry, pairs, seed) for o in held_out
+            ]
+        return fused[rule, tau, geometry]
+
+    for variant in variants:
         taus = VIEW_WEIGHTS if variant.rule == 'log_probability' else (1.0,)
+        geometry = variant.view_geometry[0]
+        if len(variant.view_geometry) > 1:
+            accuracies = []
+            for setting in variant.view_geometry:
+                items = [i for tau in taus for i in fused_at(variant.rule, tau, setting)]
+                accuracy = float(np.mean([i.accuracy() for i in items]))
+                geometry_search.append((variant.name, setting, accuracy))
+                accuracies.append((-accuracy, setting))
+            geometry = min(accuracies)[1]  # ties: off
         tries = []
         for tau in taus:
-            if (variant.rule, tau) not in fused:
-                fused[variant.rule, tau] = [
-                    _fuse(o, variant.rule, tau, pairs, seed) for o in held_out
-                ]
-            items = fused[variant.rule, tau]
-            if variant.measure == 'calibrated' and tau not in tables:
-                tables[tau] = fit_calibration(
+            items = fused_at(variant.rule, tau, geometry)
+            if variant.measure == 'calibrated' and (tau, geometry) not in tables:
+                tables[tau, geometry] = fit_calibration(
                     [(i.fused, i.observed.flight.world_labels) for i in items],
                     len(items[0].fused.class_costs),
                 )
             for risk_weight in RISK_WEIGHTS:
                 ratios = []
                 for item in items:
-                    records, _ = _plans(variant, item, risk_weight, tables.get(tau))
+                    table = tables.get((tau, geometry))
+                    records, _ = _plans(variant, item, risk_weight, table)
                     found = _to_optimal(records, item.reference.optimal)
                     ratios.append(float(np.mean(found)) if found else math.nan)
                 score = float(np.mean(ratios))
                 search.append((variant.name, tau, risk_weight, score))
                 tries.append((score if math.isfinite(score) else math.inf, risk_weight, tau))
         score, risk_weight, tau = min(tries)
-        choices[variant.name] = (tau, risk_weight, score)
-    return choices, search, tables
+        choices[variant.name] = Choice(tau, risk_weight, score, geometry)
+    return choices, search, geometry_search, tables
 
 
 def _ok(records: Sequence[PathRecord]) -> dict[int, tuple[float, float]]:
@@ -373,14 +359,14 @@ def _row(
     )
     known = fused.known()
     world = observed.world_cost[known].astype(np.float64)
-    ok, n = labelled_accuracy(fused.labels, observed.flight.world_labels)
     nan = math.nan
     row = FlightRow(
         name,
         variant.name,
         observed.frame_accuracy,
         observed.projected_frame_accuracy,
-        ok / max(n, 1),
+        cell_frame_accuracy(observed),
+        item.accuracy(),
         fused.coverage(),
         len(reference.pairs),
         requested,
@@ -395,13 +381,14 @@ def _row(
         delta.mean if delta else nan,
         delta.low if delta else nan,
         delta.high if delta else nan,
-        _surprises(
+        path_surprises(
             records,
             fused.labels,
             mean_map,
             observed.flight.world_labels,
             observed.world_cost,
         ),
+        by_views(observed, fused.labels),
     )
     return row, ratios, [float(e < a) for e, a in zip(expected, actual, strict=True)], deltas
 
@@ -413,44 +400,54 @@ def run_flight_set(
     *,
     held_out: Sequence[FlightRecipe] = HELD_OUT,
     scored: Sequence[FlightRecipe] = SCORED,
+    variants: Sequence[Variant] = VARIANTS,
     pairs: int = 20,
     seed: int = 0,
     progress: Callable[[str], None] = lambda _: None,
 ) -> FlightSetResult:
-    """Choose τ and λ on ``held_out``, score every variant on ``scored`` (bags in ``folder``)."""
+    """Choose τ and λ on ``held_out``, score every variant on ``scored`` (bags in ``folder``).
+
+    ``variants``: :data:`VARIANTS` or some of them, ``latest`` (the baseline) among them.
+    """
     if not (scored and held_out):
         msg = f'{len(held_out)} held-out and {len(scored)} scored flights: one of each is needed'
+        raise EvaluationError(msg)
+    if 'latest' not in [v.name for v in variants]:
+        msg = f'the variants {", ".join(v.name for v in variants)} lack the baseline, latest'
         raise EvaluationError(msg)
     observed_held = []
     for recipe in held_out:
         progress(f'held-out flight {recipe.name}')
         observed_held.append(observe_flight(recipe.make(folder), segmenter, setting))
     progress('choosing τ and λ on the held-out flights')
-    choices, search, tables = _choose(observed_held, pairs, seed)
+    choices, search, geometry_search, tables = _choose(observed_held, variants, pairs, seed)
     rows, warnings = [], []
     per_path: dict[str, tuple[list[list[float]], ...]] = {
-        v.name: ([], [], [], []) for v in VARIANTS
+        v.name: ([], [], [], []) for v in variants
     }
     truth = Setting('ground_truth', 0.0, 0, 0)
     for recipe in scored:
         progress(f'scored flight {recipe.name}')
         bag = recipe.make(folder)
         observed = observe_flight(bag, segmenter, setting)
-        fused: dict[tuple[str, float], _Fused] = {}
+        fused: dict[tuple[str, float, bool], _Fused] = {}
         baseline: list[PathRecord] = []
-        for variant in (*VARIANTS, FRAMES_TRUTH):
+        for variant in (*variants, FRAMES_TRUTH):
             if variant is FRAMES_TRUTH:
-                item, tau, risk_weight = (
-                    _fuse(observe_flight(bag, None, truth), 'latest', 1.0, pairs, seed),
+                truth_views = observe_flight(bag, None, truth)
+                item, tau, risk_weight, geometry = (
+                    _fuse(truth_views, 'latest', 1.0, False, pairs, seed),
                     1.0,
                     0.0,
+                    False,
                 )
             else:
-                tau, risk_weight, _ = choices[variant.name]
-                if (variant.rule, tau) not in fused:
-                    fused[variant.rule, tau] = _fuse(observed, variant.rule, tau, pairs, seed)
-                item = fused[variant.rule, tau]
-            planned = _plans(variant, item, risk_weight, tables.get(tau))
+                tau, risk_weight, _, geometry = choices[variant.name]
+                key = (variant.rule, tau, geometry)
+                if key not in fused:
+                    fused[key] = _fuse(observed, variant.rule, *key[1:], pairs, seed)
+                item = fused[key]
+            planned = _plans(variant, item, risk_weight, tables.get((tau, geometry)))
             if variant.name == 'latest':
                 baseline = planned[0]
             row, ratios, under, deltas = _row(
@@ -465,7 +462,12 @@ def run_flight_set(
             if variant.name in per_path:
                 for group, values in zip(
                     per_path[variant.name],
-                    (ratios, under, deltas, [row.accuracy, row.projected_frame_accuracy]),
+                    (
+                        ratios,
+                        under,
+                        deltas,
+                        [row.accuracy, row.projected_frame_accuracy, row.cell_frame_accuracy],
+                    ),
                     strict=True,
                 ):
                     group.append(values)
@@ -477,10 +479,13 @@ def run_flight_set(
                 [[a[0] - b[0]] for a, b in zip(accuracy, latest_accuracy, strict=True)], seed=seed
             ),
             hierarchical_ci([[a[0] - a[1]] for a in accuracy], seed=seed),
+            hierarchical_ci([[a[0] - a[2]] for a in accuracy], seed=seed),
             hierarchical_ci(ratio_groups, seed=seed),
             hierarchical_ci(under_groups, seed=seed),
             hierarchical_ci(delta_groups, seed=seed),
         )
         for name, (ratio_groups, under_groups, delta_groups, accuracy) in per_path.items()
     ]
-    return FlightSetResult(setting, choices, search, rows, pooled, warnings, pairs, seed)
+    return FlightSetResult(
+        setting, choices, search, geometry_search, rows, pooled, warnings, pairs, seed
+    )
