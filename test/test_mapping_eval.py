@@ -191,8 +191,10 @@ def test_the_flight_set_chooses_on_held_out_flights_and_scores_the_others(
         assert choice.view_geometry == (bool(accuracy) and accuracy[True] > accuracy[False])
         if accuracy:  # weighting the views changes the fused labels somewhere
             assert accuracy[True] != accuracy[False]
+    flipped = [f'{v.name}, flipped' for v in VARIANTS if len(v.view_geometry) > 1]
+    scored = [*(v.name for v in VARIANTS), *flipped]
     assert [(r.flight, r.variant) for r in result.rows] == [
-        (f, v) for f in 'ab' for v in [*(v.name for v in VARIANTS), 'frames_truth']
+        (f, v) for f in 'ab' for v in [*scored, 'frames_truth']
     ]
     for row in result.rows:
         assert row.accuracy > 0.9, row
@@ -208,7 +210,7 @@ def test_the_flight_set_chooses_on_held_out_flights_and_scores_the_others(
         assert (row.pairs < row.requested_pairs) == warned
         assert row.to_optimal >= 1.0 - 1e-9  # never cheaper than the optimum
         assert row.to_covered <= row.to_optimal + 1e-9  # the covered optimum costs more
-    assert [p.variant for p in result.pooled] == [v.name for v in VARIANTS]
+    assert [p.variant for p in result.pooled] == scored
     latest = next(p for p in result.pooled if p.variant == 'latest')
     assert latest.delta[0] == 0.0 and latest.accuracy_gain[0] == 0.0
     data = flight_set_json(result)
@@ -229,6 +231,8 @@ def test_the_flight_set_chooses_on_held_out_flights_and_scores_the_others(
             accuracy[geometry] = ok / n
         assert accuracy[False] != accuracy[True]
         assert row.accuracy == accuracy[choice.view_geometry]
+    flip = next(r for r in result.rows if (r.flight, r.variant) == ('a', flipped[0]))
+    assert flip.accuracy == accuracy[not choice.view_geometry]  # the same τ, the other way
 
 
 def test_the_flight_set_fuses_the_scored_flights_with_view_geometry_where_asked(

@@ -421,9 +421,17 @@ def run_flight_set(
         observed_held.append(observe_flight(recipe.make(folder), segmenter, setting))
     progress('choosing τ and λ on the held-out flights')
     choices, search, geometry_search, tables = _choose(observed_held, variants, pairs, seed)
+    # What view_geometry alone changes: a variant that tried it, at its τ and λ, flipped.
+    flipped = {
+        f'{v.name}, flipped': (v, c._replace(view_geometry=not c.view_geometry))
+        for v, c in ((v, choices[v.name]) for v in variants)
+        if len(v.view_geometry) > 1
+    }
+    scoring = [*variants, *(v._replace(name=name) for name, (v, _) in flipped.items())]
+    settings = {**choices, **{name: choice for name, (_, choice) in flipped.items()}}
     rows, warnings = [], []
     per_path: dict[str, tuple[list[list[float]], ...]] = {
-        v.name: ([], [], [], []) for v in variants
+        v.name: ([], [], [], []) for v in scoring
     }
     truth = Setting('ground_truth', 0.0, 0, 0)
     for recipe in scored:
@@ -432,7 +440,7 @@ def run_flight_set(
         observed = observe_flight(bag, segmenter, setting)
         fused: dict[tuple[str, float, bool], _Fused] = {}
         baseline: list[PathRecord] = []
-        for variant in (*variants, FRAMES_TRUTH):
+        for variant in (*scoring, FRAMES_TRUTH):
             if variant is FRAMES_TRUTH:
                 truth_views = observe_flight(bag, None, truth)
                 item, tau, risk_weight, geometry = (
@@ -442,7 +450,7 @@ def run_flight_set(
                     False,
                 )
             else:
-                tau, risk_weight, _, geometry = choices[variant.name]
+                tau, risk_weight, _, geometry = settings[variant.name]
                 key = (variant.rule, tau, geometry)
                 if key not in fused:
                     fused[key] = _fuse(observed, variant.rule, *key[1:], pairs, seed)

@@ -194,7 +194,9 @@ def flight_set_markdown(result: FlightSetResult) -> str:
     lines += [
         '',
         "`frames_truth`: the frames' own ground-truth labels fused (`latest`, λ = 0): what "
-        'projection and resampling alone cost. Per-frame accuracy projected: every view of a '
+        'projection and resampling alone cost. `…, flipped`: a variant that tried '
+        'view_geometry, at its τ and λ with view_geometry the other way (not a choice: what '
+        'view_geometry alone changes). Per-frame accuracy projected: every view of a '
         'cell counts (cells seen by many frames weigh more); each cell once: the mean of its '
         "views' accuracy, weighted like the fused accuracy. ÷ covered optimum: over the "
         'optimal path that stays inside the covered cells. Path bias Σ(E − A)/ΣA along the '
