@@ -11,7 +11,12 @@ import pytest
 
 from riskaware_nav.cli import main
 from riskaware_nav.evaluation import Setting, evaluate_flight
-from riskaware_nav.evaluation.flight import fuse_views, labelled_accuracy, observe_flight
+from riskaware_nav.evaluation.flight import (
+    FlightViews,
+    fuse_views,
+    labelled_accuracy,
+    observe_flight,
+)
 from riskaware_nav.evaluation.flight_set import (
     RISK_WEIGHTS,
     VARIANTS,
@@ -162,6 +167,16 @@ def test_the_hierarchical_interval_resamples_whole_flights() -> None:
     assert alike[0] == pytest.approx(5.0) and 4.4 < alike[1] < alike[2] < 5.6
 
 
+def _log_probability_accuracy(observed: FlightViews, tau: float) -> dict[bool, float]:
+    """The accuracy of a flight fused under log_probability at τ, view_geometry off and on."""
+    accuracy = {}
+    for geometry in (False, True):
+        fused, _ = fuse_views(observed, 'log_probability', tau, view_geometry=geometry)
+        ok, n = labelled_accuracy(fused.labels, observed.flight.world_labels)
+        accuracy[geometry] = ok / n
+    return accuracy
+
+
 def test_the_flight_set_chooses_on_held_out_flights_and_scores_the_others(
     tmp_path: Path,
 ) -> None:
@@ -222,13 +237,7 @@ def test_the_flight_set_chooses_on_held_out_flights_and_scores_the_others(
     for name in ('log_probability', 'log_probability view_geometry'):
         choice = result.choices[name]
         row = next(r for r in result.rows if (r.flight, r.variant) == ('a', name))
-        accuracy = {}
-        for geometry in (False, True):
-            fused, _ = fuse_views(
-                observed, 'log_probability', choice.view_weight, view_geometry=geometry
-            )
-            ok, n = labelled_accuracy(fused.labels, observed.flight.world_labels)
-            accuracy[geometry] = ok / n
+        accuracy = _log_probability_accuracy(observed, choice.view_weight)
         assert accuracy[False] != accuracy[True]
         assert row.accuracy == accuracy[choice.view_geometry]
     flip = next(r for r in result.rows if (r.flight, r.variant) == ('a', flipped[0]))
@@ -249,13 +258,7 @@ def test_the_flight_set_fuses_the_scored_flights_with_view_geometry_where_asked(
     choice = result.choices['weighted']
     assert choice.view_geometry and result.geometry_search == []  # one setting: nothing to try
     observed = observe_flight(tmp_path / 'a', None, truth)
-    accuracy = {}
-    for geometry in (False, True):
-        fused, _ = fuse_views(
-            observed, 'log_probability', choice.view_weight, view_geometry=geometry
-        )
-        ok, n = labelled_accuracy(fused.labels, observed.flight.world_labels)
-        accuracy[geometry] = ok / n
+    accuracy = _log_probability_accuracy(observed, choice.view_weight)
     row = next(r for r in result.rows if r.variant == 'weighted')
     assert row.accuracy == accuracy[True] != accuracy[False]
     with pytest.raises(EvaluationError, match='lack the baseline, latest'):
