@@ -6,7 +6,11 @@ evaluated with ``riskaware_nav.evaluation.flight.evaluate_flight`` (the shipped 
 T = 5, λ = 8) under every fusion rule. Prints, measured in this run:
 
 - projection + fusion of one frame into the 2000 × 2000 map, median ms per rule over the flight
-  (wall clock and CPU time)
+  (wall clock and CPU time); ``log_probability``'s frames update only the posteriors, its
+  layers are made when the map is read (``FusedMap.read_layers``): the CPU time of a read after
+  every frame and after every k frames (k: mapping_node's default ``publish_rate`` at the
+  flight's frame rate), and the frame's time with its share of the reads; and the time to make
+  each map (its memory is written then, not by the first frames over new ground);
   (timed alone, as in a mapping_node; and as evaluate_flight saw it, between segmentations) and
   its ratio to the 10 ms target; and, robust to the machine's load, the same for one frame
   interleaved with one plain single-channel ``cv2.warpPerspective`` of it into the same window
@@ -48,6 +52,7 @@ from riskaware_nav.maps.projection import (
     view_ground,
 )
 from riskaware_nav.nodes.allocator import keep_freed_memory
+from riskaware_nav.nodes.mapping_table import MAPPING_PARAMETERS
 from riskaware_nav.perception.loading import load_segmenter
 from riskaware_nav.planning.planner import plan
 from riskaware_nav.semantics.classes import DEFAULT_CLASS_COSTS
@@ -107,11 +112,12 @@ def corner_pairs(known: np.ndarray, n: int, seed: int) -> list[tuple[tuple[int, 
 
 
 def flight_fusion_ms(
-    bag: Path, rules: tuple[str, ...]
+    bag: Path, rules: tuple[str, ...], read_every: int = 0
 ) -> tuple[dict[str, list[float]], dict[str, list[float]]]:
     """Projection + fusion of every frame of the bag into fresh maps, timed alone: wall-clock
     and CPU seconds (the process's; on a loaded machine the wall clock also counts the waits
-    for a core).
+    for a core). ``read_every`` > 0: the map is read (``read_layers``) after every that many
+    frames, its CPU seconds under ``'<rule> read'`` in both; ``'<rule> made'``: making the map.
 
     evaluate_flight times the same work between segmentations, where torch's OpenMP threads
     still spin on the cores; a mapping_node runs in a process of its own. Layers: the frame's
@@ -123,8 +129,12 @@ def flight_fusion_ms(
     times: dict[str, list[float]] = {rule: [] for rule in rules}
     cpu: dict[str, list[float]] = {rule: [] for rule in rules}
     for rule in rules:
+        t0, c0 = time.perf_counter(), time.process_time()
         fused = FusedMap(flight.world_geometry, rule, DEFAULT_CLASS_COSTS)
-        for frame in frames:
+        times[f'{rule} made'] = [time.perf_counter() - t0]
+        cpu[f'{rule} made'] = [time.process_time() - c0]
+        times[f'{rule} read'], cpu[f'{rule} read'] = [], []
+        for n, frame in enumerate(frames, 1):
             assert frame.labels is not None and frame.stamp_ns is not None
             labels = np.minimum(frame.labels, 11)
             layers, quanta = rule_layers(rule, labels, rng.random(labels.shape, np.float32))
@@ -133,11 +143,41 @@ def flight_fusion_ms(
             fused.fuse(place(flight.camera, pose, fused, layers), quanta)
             times[rule].append(time.perf_counter() - t0)
             cpu[rule].append(time.process_time() - c0)
+            if read_every and n % read_every == 0:
+                t0, c0 = time.perf_counter(), time.process_time()
+                fused.read_layers()
+                times[f'{rule} read'].append(time.perf_counter() - t0)
+                cpu[f'{rule} read'].append(time.process_time() - c0)
     return times, cpu
 
 
+def print_reads(bag: Path) -> None:
+    """log_probability's frames and reads over the flight: a read after every frame, and after
+    every k frames (mapping_node's default publish_rate at the flight's frame rate); CPU ms."""
+    stamps = sorted(read_flight(bag).poses)
+    publish_rate = {spec.name: spec for spec in MAPPING_PARAMETERS}['publish_rate'].default
+    assert isinstance(publish_rate, float)
+    period = float(np.median(np.diff(stamps))) / 1e9
+    k = max(1, round(1 / (publish_rate * period)))
+    print("log_probability's layers made when the map is read (read_layers), CPU ms:")
+    for every, why in (
+        (1, 'one publish a frame'),
+        (k, f'{publish_rate:g} Hz at {1 / period:g} Hz'),
+    ):
+        _, cpu = flight_fusion_ms(bag, ('log_probability',), every)
+        frames, reads = cpu['log_probability'], cpu['log_probability read']
+        share = 1e3 * (sum(frames) + sum(reads)) / len(frames)
+        print(
+            f'  a read every {every} frame(s) ({why}): frame '
+            f'{1e3 * statistics.median(frames):.2f} (median), read '
+            f'{1e3 * statistics.median(reads):.2f} (median of {len(reads)}); frame + its share '
+            f'of the reads {share:.2f} (mean; frames alone {1e3 * statistics.mean(frames):.2f})'
+        )
+
+
 def against_one_warp(segmented: FusedMap, camera: CameraModel, pose: CameraPose) -> None:
-    """Projection + fusion of one frame vs one plain single-channel warp of it, interleaved."""
+    """Projection + fusion of one frame (and its read) vs one plain single-channel warp of it,
+    interleaved."""
     rng = np.random.default_rng(0)
     labels = rng.integers(0, 12, (camera.height, camera.width)).astype(np.uint8)
     cost = DEFAULT_CLASS_COSTS[labels].astype(np.float32)
@@ -165,6 +205,7 @@ def against_one_warp(segmented: FusedMap, camera: CameraModel, pose: CameraPose)
         for _ in range(30):
             t0 = time.perf_counter()
             fused.fuse(place(camera, pose, fused, layers), quanta)
+            fused.read_layers()  # log_probability: its layers (the others' are made already)
             t1 = time.perf_counter()
             cv2.warpPerspective(cost, to_pixel, (window.cols, window.rows), flags=flags)
             t2 = time.perf_counter()
@@ -204,10 +245,13 @@ def main() -> None:
             )
             for rule in FUSION_RULES:
                 ms = 1e3 * statistics.median(alone[rule])
+                made, made_cpu = alone[f'{rule} made'][0], cpu[f'{rule} made'][0]
                 print(
                     f'  {rule:16s} {ms:7.2f} ms alone ({ms / TARGET_MS:4.2f}× the target), '
-                    f'{1e3 * statistics.median(cpu[rule]):7.2f} ms CPU'
+                    f'{1e3 * statistics.median(cpu[rule]):7.2f} ms CPU; the map made in '
+                    f'{1e3 * made:.0f} ms ({1e3 * made_cpu:.0f} CPU)'
                 )
+            print_reads(bag)
             blank = FusedMap(read_flight(bag).world_geometry, 'latest', DEFAULT_CLASS_COSTS)
             against_one_warp(blank, pinhole(360, 480, 70.0), waypoints[len(waypoints) // 2].pose())
             print(f'load after: {", ".join(f"{v:.2f}" for v in os.getloadavg())}')

@@ -218,15 +218,20 @@ def test_bayesian_uncertainty_stays_exact_over_many_agreeing_frames() -> None:
             assert fused.uncertainty[0, 0] == pytest.approx(0.05, rel=1e-3), n
 
 
-def nadir_view(window: Window = CORNER, area: MapGeometry = AREA) -> GroundView:
-    """A nadir camera whose pixels land one to one on the cells of ``window`` (1 m cells)."""
+def nadir_view(
+    window: Window = CORNER, area: MapGeometry = AREA, *, exact: bool = True
+) -> GroundView:
+    """A nadir camera whose pixels land one to one on the cells of ``window`` (1 m cells).
+
+    Not ``exact``: near it (a pixel's centre on a cell's edge may land on either cell).
+    """
     rows, cols = window.rows, window.cols
     camera = CameraModel(10.0, 10.0, (cols - 1) / 2, (rows - 1) / 2, rows, cols)
     x = area.origin_x + window.col0 + cols / 2
     y = area.origin_y + area.height - window.row0 - rows / 2
     pose = camera_pose([x, y, 10.0], quaternion_of(look_rotation(math.pi / 2, 0.0)))
     view = view_ground(camera, pose, area, max_range=1e3)
-    assert view.window == window
+    assert view.window == window or not exact
     return view
 
 
@@ -416,3 +421,33 @@ def test_log_probability_sees_the_cells_a_warped_projection_sees_with_their_pixe
     spread = fused.uncertainty[r0 : r0 + rows, c0 : c0 + cols][warped.valid]
     p = posterior / (posterior + 5.0)
     np.testing.assert_allclose(spread, 15.0 * np.sqrt(p * (1 - p)), rtol=1e-5)
+
+
+def test_log_probability_layers_read_once_are_those_read_after_every_frame() -> None:
+    # A frame updates only the posteriors; reading the map makes the layers of every cell fused
+    # since: after one frame or many, after a class-cost change, before a rolling-window move.
+    area = MapGeometry(6, 8, 1.0, 0.0, 0.0)
+    costs = np.array([20.0, 140.0, 5.0, math.inf, 90.0], np.float32)
+    every, once = (FusedMap(area, 'log_probability', costs) for _ in range(2))
+    rng = np.random.default_rng(9)
+    for n in range(40):
+        r0, c0 = (int(x) for x in rng.integers(0, [4, 5]))
+        rows = int(rng.integers(1, 7 - r0))
+        if n >= 20:  # the last frames only in the top rows: the others keep what they had
+            r0, rows = 0, min(rows, 2)
+        window = Window(r0, c0, rows, int(rng.integers(1, 9 - c0)))
+        view = nadir_view(window, every.area, exact=False)
+        size = (view.camera.height, view.camera.width)
+        quanta = quantise_probabilities(rng.dirichlet(np.ones(5), size))
+        if n == 20:  # the cells fused so far keep the L of the costs they were fused with
+            every.class_costs = once.class_costs = costs[[1, 0, 2, 3, 4]]
+        assert every.fuse(view, quanta) == once.fuse(view, quanta) > 0
+        every.read_layers()
+        if n == 30:
+            assert every.recentre(6.5, 4.5) and once.recentre(6.5, 4.5)
+    assert once.read_layers() > 0 and once.read_layers() == 0
+    for name in ('labels', 'class_cost', 'uncertainty'):
+        np.testing.assert_array_equal(getattr(once, name), getattr(every, name), err_msg=name)
+    assert 0 < once.coverage() < 1
+    known = once.class_cost[once.known()]
+    assert np.isin(known, costs).all() and (known == 140.0).any() and (known == 20.0).any()

@@ -13,11 +13,14 @@
  * - bayesian: `classes` votes, then Σw, the weighted mean cost M, Σw(L - M)^2 (West's
  *   weighted update, centred: no cancellation) and Σw V^2;
  * - log_probability: the cell's class posterior, normalised, each class at least FLOOR, 0
- *   past the last class (the state is padded to 4 classes). A view multiplies it by its
- *   pixel's tempered likelihoods, p^tau, looked up from the pixel's quanta (256 entries a
- *   table): the exp of adding tau log p to the log-posterior, renormalised as log-sum-exp
- *   would; four classes at a time.
+ *   past the last class (the state is padded to 4 classes; all 0 in a cell never seen). A view
+ *   multiplies it by its pixel's tempered likelihoods, p^tau, looked up from the pixel's quanta
+ *   (256 entries a table): the exp of adding tau log p to the log-posterior, renormalised as
+ *   log-sum-exp would; four classes at a time. A view changes only the posteriors and marks
+ *   the cells it changed (a span of columns a row); ra_read_posteriors makes their label, L
+ *   and V̂ when the map is read, once for all the views since the last read.
  */
+#include <limits.h>
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
@@ -67,19 +70,18 @@ typedef struct {
 } batch;
 
 /* One view of each cell of the batch into its posterior p (`state_width` floats: 4 per group,
- * 0 past the last class); sets its label, L and V̂. `floors` is FLOOR per class (0 past the
- * last), `spread` the class costs for V̂ (0 past the last). In float: the posterior is
- * normalised and V̂ centred, so nothing cancels. */
-static void update_posteriors(const batch *b, int32_t classes, const lanes *restrict floors,
-                              const lanes *restrict spread, const float *restrict class_costs,
-                              uint8_t *labels, float *cost, float *uncertainty, float *state,
-                              int64_t state_width) {
+ * 0 past the last class; all 0 in a cell never seen): multiplied by the view's likelihoods,
+ * renormalised and floored (`floors`: FLOOR per class, 0 past the last). The label, L and V̂
+ * are left to ra_read_posteriors. */
+static inline __attribute__((always_inline)) void
+update_posteriors(const batch *b, int32_t classes, const lanes *restrict floors, float *state,
+                  int64_t state_width) {
   const int32_t groups = (classes + LANES - 1) / LANES;
   lanes posterior[BATCH][MAX_GROUPS];
-  float inverse[BATCH], mean[BATCH], square[BATCH];
+  float inverse[BATCH];
   for (int32_t i = 0; i < b->count; ++i) {
     const float *p = state + b->cell[i] * state_width;
-    const int known = labels[b->cell[i]] != UNKNOWN;
+    const int known = p[0] != 0.0f; /* class 0 is at least FLOOR in a cell seen */
     lanes sum = {0.0f, 0.0f, 0.0f, 0.0f};
     for (int32_t g = 0; g < groups; ++g) {
       const lanes gained = gather(b->quanta[i], g * LANES, classes, b->likelihood[i]);
@@ -91,36 +93,12 @@ static void update_posteriors(const batch *b, int32_t classes, const lanes *rest
   for (int32_t i = 0; i < b->count; ++i) inverse[i] = 1.0f / inverse[i];
   for (int32_t i = 0; i < b->count; ++i) {
     float *p = state + b->cell[i] * state_width;
-    lanes moment = {0.0f, 0.0f, 0.0f, 0.0f};
     for (int32_t g = 0; g < groups; ++g) {
       const lanes value = posterior[i][g] * inverse[i];
       const masks above = value > floors[g];
-      posterior[i][g] = (lanes)(((masks)value & above) | ((masks)floors[g] & ~above));
-      *(lanes_at *)(p + g * LANES) = posterior[i][g];
-      moment += posterior[i][g] * spread[g];
+      *(lanes_at *)(p + g * LANES) = (lanes)(((masks)value & above) | ((masks)floors[g] & ~above));
     }
-    /* The posterior sums to 1 within float rounding (the floors add at most 254e-12). */
-    mean[i] = total_of(moment);
   }
-  for (int32_t i = 0; i < b->count; ++i) {
-    lanes squares = {0.0f, 0.0f, 0.0f, 0.0f};
-    for (int32_t g = 0; g < groups; ++g) {
-      const lanes d = spread[g] - mean[i];
-      squares += posterior[i][g] * d * d;
-    }
-    square[i] = total_of(squares);
-  }
-  for (int32_t i = 0; i < b->count; ++i) {
-    const float *p = state + b->cell[i] * state_width;
-    int32_t best = 0;
-    float top = p[0];
-    for (int32_t k = 1; k < classes; ++k)
-      if (p[k] > top) top = p[best = k];
-    labels[b->cell[i]] = (uint8_t)best;
-    cost[b->cell[i]] = class_costs[best];
-  }
-  for (int32_t i = 0; i < b->count; ++i) square[i] = sqrtf(square[i]);
-  for (int32_t i = 0; i < b->count; ++i) uncertainty[b->cell[i]] = square[i];
 }
 
 int64_t ra_fuse(int32_t rule, int32_t rows, int32_t cols, int64_t stride, int32_t classes,
@@ -163,6 +141,16 @@ int64_t ra_fuse(int32_t rule, int32_t rows, int32_t cols, int64_t stride, int32_
   return updated;
 }
 
+/* update_posteriors, inlined with the class count a constant for the usual 12 classes (their
+ * class loops unroll). */
+static void update_batch(const batch *b, int32_t classes, const lanes *restrict floors,
+                         float *state, int64_t state_width) {
+  if (classes == 12)
+    update_posteriors(b, 12, floors, state, state_width);
+  else
+    update_posteriors(b, classes, floors, state, state_width);
+}
+
 /* The weight level (1..levels) of a view of the ground through pixel (u, v); see the layout
  * of `view` at ra_fuse_view. w = min(1, cell / gsd) cos(theta) (1 - rho^2 / 2). */
 static int32_t weight_level(const double *view, double u, double v, int32_t levels) {
@@ -191,20 +179,20 @@ static int32_t weight_level(const double *view, double u, double v, int32_t leve
  * image_cols image; that pixel's quanta (`classes` bytes each) pick the tempered likelihoods
  * from `likelihood`: 256 entries, or with `weight_levels` > 0 one table of 256 per weight
  * level 1..weight_levels: each pixel's level (weight_level at its centre) is computed first,
- * into `levels` (image_rows x image_cols bytes; unused without weights).
+ * into `levels` (image_rows x image_cols bytes; unused without weights). Only the posteriors
+ * change: `dirty` (2 int32 a window row: the first and one past the last map column of the
+ * row's cells to read again; empty when first >= last) widens to every cell the view set,
+ * `col0` the window's first map column; ra_read_posteriors makes their label, L and V̂.
  */
 int64_t ra_fuse_view(int32_t rows, int32_t cols, int64_t stride, int32_t classes,
                      const double *view, int32_t image_rows, int32_t image_cols,
                      const uint8_t *probabilities, const float *likelihood,
-                     int32_t weight_levels, uint8_t *levels, const float *class_costs,
-                     const float *spread_costs, uint8_t *map_labels, float *map_cost,
-                     float *map_uncertainty, float *state, int64_t state_width) {
-  lanes floors[MAX_GROUPS], spread[MAX_GROUPS];
+                     int32_t weight_levels, uint8_t *levels, float *state, int64_t state_width,
+                     int32_t *dirty, int32_t col0) {
+  lanes floors[MAX_GROUPS];
   const int32_t groups = (classes + LANES - 1) / LANES;
-  for (int32_t k = 0; k < groups * LANES; ++k) {
+  for (int32_t k = 0; k < groups * LANES; ++k)
     floors[k / LANES][k % LANES] = k < classes ? FLOOR : 0.0f;
-    spread[k / LANES][k % LANES] = k < classes ? spread_costs[k] : 0.0f;
-  }
   if (weight_levels > 0)
     for (int32_t v = 0; v < image_rows; ++v)
       for (int32_t u = 0; u < image_cols; ++u)
@@ -215,6 +203,7 @@ int64_t ra_fuse_view(int32_t rows, int32_t cols, int64_t stride, int32_t classes
   for (int32_t r = 0; r < rows; ++r) {
     const int64_t out = (int64_t)r * stride;
     const double dy = view[10] - view[11] * r;
+    int32_t first = cols, last = -1; /* the row's cells this view sets */
     for (int32_t c = 0; c < cols; ++c) {
       const double depth = h[6] * c + h[7] * r + h[8];
       const double dx = view[9] + view[11] * c;
@@ -228,22 +217,111 @@ int64_t ra_fuse_view(int32_t rows, int32_t cols, int64_t stride, int32_t classes
       const int64_t source = (int64_t)(v + 0.5) * image_cols + (int64_t)(u + 0.5);
       PREFETCH(state + m * state_width);
       PREFETCH(state + m * state_width + state_width - 1);
+      if (first == cols) first = c;
+      last = c;
       pending.cell[pending.count] = m;
       pending.quanta[pending.count] = probabilities + source * classes;
       pending.likelihood[pending.count] =
           weight_levels > 0 ? likelihood + 256 * (levels[source] - 1) : likelihood;
       if (++pending.count == BATCH) {
-        update_posteriors(&pending, classes, floors, spread, class_costs, map_labels, map_cost,
-                          map_uncertainty, state, state_width);
+        update_batch(&pending, classes, floors, state, state_width);
         updated += pending.count;
         pending.count = 0;
       }
     }
+    if (last < 0) continue;
+    int32_t *span = dirty + 2 * (int64_t)r;
+    if (span[0] >= span[1]) {
+      span[0] = col0 + first;
+      span[1] = col0 + last + 1;
+    } else {
+      if (col0 + first < span[0]) span[0] = col0 + first;
+      if (col0 + last + 1 > span[1]) span[1] = col0 + last + 1;
+    }
   }
-  update_posteriors(&pending, classes, floors, spread, class_costs, map_labels, map_cost,
-                    map_uncertainty, state, state_width);
+  update_batch(&pending, classes, floors, state, state_width);
   updated += pending.count;
   return updated;
+}
+
+/* The first class of the greatest posterior p (as a scan from class 0 with > finds it); the
+ * lanes past the last class are 0, below every class's FLOOR. */
+static inline int32_t argmax_of(const float *p, int32_t groups) {
+  lanes top = *(const lanes_at *)p;
+  for (int32_t g = 1; g < groups; ++g) {
+    const lanes value = *(const lanes_at *)(p + g * LANES);
+    const masks above = value > top;
+    top = (lanes)(((masks)value & above) | ((masks)top & ~above));
+  }
+  const float a = top[0] > top[1] ? top[0] : top[1], b = top[2] > top[3] ? top[2] : top[3];
+  const float most = a > b ? a : b;
+  masks first = {INT32_MAX, INT32_MAX, INT32_MAX, INT32_MAX};
+  for (int32_t g = groups - 1; g >= 0; --g) {
+    const masks at = (lanes)(*(const lanes_at *)(p + g * LANES)) == most;
+    const masks index = (masks){0, 1, 2, 3} + g * LANES;
+    first = (index & at) | (first & ~at);
+  }
+  const int32_t c = first[0] < first[1] ? first[0] : first[1];
+  const int32_t d = first[2] < first[3] ? first[2] : first[3];
+  return c < d ? c : d;
+}
+
+/* The label, L and V̂ of map cells from .. to - 1 (skipping those never seen); returns how many.
+ * Inlined with `groups` a constant for 9 to 12 classes (the usual 12): the class loops unroll. */
+static inline __attribute__((always_inline)) int64_t
+read_cells(int64_t from, int64_t to, int32_t groups, const lanes *restrict spread,
+           const float *class_costs, uint8_t *map_labels, float *map_cost,
+           float *map_uncertainty, const float *state, int64_t state_width) {
+  int64_t read = 0;
+  for (int64_t m = from; m < to; ++m) {
+    const float *p = state + m * state_width;
+    if (p[0] == 0.0f) continue; /* never seen */
+    lanes moment = {0.0f, 0.0f, 0.0f, 0.0f}, squares = {0.0f, 0.0f, 0.0f, 0.0f};
+    for (int32_t g = 0; g < groups; ++g)
+      moment += (lanes)(*(const lanes_at *)(p + g * LANES)) * spread[g];
+    /* The posterior sums to 1 within float rounding (the floors add at most 254e-12). */
+    const float mean = total_of(moment);
+    for (int32_t g = 0; g < groups; ++g) {
+      const lanes d = spread[g] - mean;
+      squares += (lanes)(*(const lanes_at *)(p + g * LANES)) * d * d;
+    }
+    const int32_t best = argmax_of(p, groups);
+    map_labels[m] = (uint8_t)best;
+    map_cost[m] = class_costs[best];
+    map_uncertainty[m] = sqrtf(total_of(squares));
+    ++read;
+  }
+  return read;
+}
+
+/*
+ * log_probability: the label (the posterior's argmax), L (its class cost) and V̂ (the std of
+ * `spread_costs` under the posterior) of the cells of a rows-row map whose posteriors changed:
+ * in row r, map columns dirty[2r] .. dirty[2r + 1] - 1 (cells never seen, all 0, are skipped);
+ * every row's span is emptied. The layers and the state are the map's (rows `stride` cells
+ * apart). Returns the cells read. In float: the posterior is normalised and V̂ centred, so
+ * nothing cancels.
+ */
+int64_t ra_read_posteriors(int32_t rows, int64_t stride, int32_t classes, int32_t *dirty,
+                           const float *class_costs, const float *spread_costs,
+                           uint8_t *map_labels, float *map_cost, float *map_uncertainty,
+                           const float *state, int64_t state_width) {
+  lanes spread[MAX_GROUPS];
+  const int32_t groups = (classes + LANES - 1) / LANES;
+  for (int32_t k = 0; k < groups * LANES; ++k)
+    spread[k / LANES][k % LANES] = k < classes ? spread_costs[k] : 0.0f;
+  int64_t read = 0;
+  for (int32_t r = 0; r < rows; ++r) {
+    int32_t *span = dirty + 2 * (int64_t)r;
+    const int64_t from = r * stride + span[0], to = r * stride + span[1];
+#define READ_CELLS(n)                                                                          \
+  read_cells(from, to, (n), spread, class_costs, map_labels, map_cost, map_uncertainty, state, \
+             state_width)
+    read += groups == 3 ? READ_CELLS(3) : READ_CELLS(groups);
+#undef READ_CELLS
+    span[0] = span[1] = 0;
+  }
+  return read;
 }
 
 /* A rolling window's move: cell (r, c) of a rows x cols array of `cell_bytes`-byte cells goes

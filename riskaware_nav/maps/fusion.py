@@ -27,15 +27,17 @@ image- or window-sized is made per frame), updates the cells it sees under one o
   against a float64 log-domain reference over 10⁴ updates; float32 because the posterior is
   renormalised and floored at every view, so a rounding never grows, while 16-bit floats
   could not hold the floor and would drift by ~2⁻¹¹ a view; a quantum 0 counts as a quarter
-  quantum, p = 1/1020 for uint8, 1/60 for 4 bits). τ = ``view_weight`` in
-  (0, 1] tempers the views: frames of one network over one cell are correlated, and τ = 1
-  would count each as independent evidence. A class never falls below a posterior of 1e-12
+  quantum, p = 1/1020 for uint8, 1/60 for 4 bits). τ = ``view_weight`` in (0, 1] tempers
+  the views: frames of one network over one cell are correlated, and τ = 1 would count each
+  as independent evidence. A class never falls below a posterior of 1e-12
   (−27.6 nats), so the map can still change its mind. The fused class is the posterior's
   argmax and L its class cost (not the expected cost: L stays the cost of a class, exact,
   like the other rules); V̂ is the standard deviation of the class cost under the posterior,
   (Σₖ pₖ (Lₖ − E[L])²)^½, in cost units whatever the frames' uncertainty measure: it shrinks
   as agreeing views accumulate and grows where they disagree. A class that is not traversable
-  (+inf) enters V̂ at the largest finite class cost. The frames' own V̂ is not used.
+  (+inf) enters V̂ at the largest finite class cost. The frames' own V̂ is not used. A frame
+  updates only the posteriors; the label, L and V̂ of the cells it changed are made when the
+  map is next read (:meth:`FusedMap.read_layers`), once for all the frames since.
   With ``view_geometry``, each view of a cell is weighted as well: τ·w with
   w = min(1, s / g) · cos θ · (1 − ρ²/2), g the pixel's ground sampling distance (the square
   root of its footprint on the ground; s the map's cell size: a pixel finer than a cell is
@@ -60,11 +62,12 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 
 from riskaware_nav.maps.fusion_core import CORE as _CORE
+from riskaware_nav.maps.fusion_core import read_posteriors, spread_costs
 from riskaware_nav.maps.projection import GroundView
 from riskaware_nav.semantics.classes import IGNORE_LABEL
 
 if TYPE_CHECKING:
-    from collections.abc import Iterable, Sequence
+    from collections.abc import Sequence
 
     from numpy.typing import NDArray
 
@@ -217,8 +220,7 @@ class FusedMap:
         τ of ``log_probability``, in (0, 1]; ``view_geometry``: weight its views by their
         viewing geometry as well (the module's docstring).
         """
-        self.class_costs = np.asarray(class_costs, np.float32)
-        num_classes = len(self.class_costs)
+        num_classes = len(class_costs)
         if rule not in FUSION_RULES:
             msg = f'unknown fusion rule {rule!r} (choose from {", ".join(FUSION_RULES)})'
             raise FusionError(msg)
@@ -233,21 +235,63 @@ class FusedMap:
             raise FusionError(msg)
         self.area, self.rule, self.num_classes = area, rule, num_classes
         shape = (area.height, area.width)
-        self.labels = np.full(shape, IGNORE_LABEL, np.uint8)
-        self.class_cost = np.full(shape, np.nan, np.float32)
-        self.uncertainty = np.full(shape, np.nan, np.float32)
+        self._labels = np.full(shape, IGNORE_LABEL, np.uint8)
+        self._class_cost = np.full(shape, np.nan, np.float32)
+        self._uncertainty = np.full(shape, np.nan, np.float32)
+        # log_probability: per row, the columns [first, last) fused since read_layers.
+        self._unread = np.zeros((area.height if rule == 'log_probability' else 0, 2), np.int32)
+        self._class_costs = np.asarray(class_costs, np.float32)
         self.frames = 0
         # Per cell, together (bayesian: one cache line for 12 classes); empty for the stateless
-        # rules.
-        self._state = np.zeros((*shape, _state_floats(rule, num_classes)), np.float32)
+        # rules. Written now: its pages fault in here, not in the frames that first reach them.
+        self._state = np.full((*shape, _state_floats(rule, num_classes)), 0.0, np.float32)
         self.view_weight = view_weight
         self.view_geometry = view_geometry
 
     @property
     def nbytes(self) -> int:
         """Bytes held by the map's layers."""
-        arrays: Iterable[NDArray[np.generic]] = (self.labels, self.class_cost, self.uncertainty)
-        return sum(a.nbytes for a in (*arrays, self._state))
+        arrays = (self._labels, self._class_cost, self._uncertainty, self._state)
+        return sum(a.nbytes for a in arrays)  # and 8 bytes a row for _unread
+
+    @property
+    def class_costs(self) -> NDArray[np.float32]:
+        """L per class (+inf: not traversable); replace it, do not change it in place."""
+        return self._class_costs
+
+    @class_costs.setter
+    def class_costs(self, value: NDArray[np.floating]) -> None:
+        if not np.array_equal(costs := np.asarray(value, np.float32), self._class_costs):
+            self.read_layers()  # the cells fused so far take the costs they were fused with
+        self._class_costs = costs
+
+    @property
+    def labels(self) -> NDArray[np.uint8]:
+        """The fused class per cell (``IGNORE_LABEL``: never seen)."""
+        self.read_layers()
+        return self._labels
+
+    @property
+    def class_cost(self) -> NDArray[np.float32]:
+        """L per cell (NaN: never seen)."""
+        self.read_layers()
+        return self._class_cost
+
+    @property
+    def uncertainty(self) -> NDArray[np.float32]:
+        """V̂ per cell (NaN: never seen)."""
+        self.read_layers()
+        return self._uncertainty
+
+    def read_layers(self) -> int:
+        """Make the label, L and V̂ of the cells fused since the last read; return how many.
+
+        ``log_probability``, whose frames update only the posteriors (0 for the other rules).
+        """
+        if not self._unread[:, 1].any():
+            return 0
+        layers = (self._labels, self._class_cost, self._uncertainty)
+        return read_posteriors(self._state, self._unread, self._class_costs, layers)
 
     def known(self) -> NDArray[np.bool_]:
         """Cells seen by at least one frame."""
@@ -301,9 +345,9 @@ class FusedMap:
             stack.strides[0] // stack.itemsize,
             stack.strides[1] // stack.itemsize,
             table.ctypes.data,
-            self.labels.ctypes.data + first,
-            self.class_cost.ctypes.data + 4 * first,
-            self.uncertainty.ctypes.data + 4 * first,
+            self._labels.ctypes.data + first,
+            self._class_cost.ctypes.data + 4 * first,
+            self._uncertainty.ctypes.data + 4 * first,
             self._state.ctypes.data + 4 * first * width if width else None,
             width,
         )
@@ -339,10 +383,6 @@ class FusedMap:
         weights = np.arange(1, WEIGHT_LEVELS + 1) / WEIGHT_LEVELS if self.view_geometry else [1]
         exponents = self.view_weight * np.asarray(weights, np.float64)[:, None]
         likelihood = np.ascontiguousarray(steps[None, :] ** exponents, np.float32)
-        table = np.ascontiguousarray(self.class_costs, np.float32)
-        finite = table[np.isfinite(table)]
-        spread = np.where(np.isfinite(table), table, finite.max() if finite.size else 0)
-        spread = spread.astype(np.float32)  # held here: the core reads it
         pixel_levels = np.empty(image if self.view_geometry else 0, np.uint8)
         geometry = np.ascontiguousarray(view.geometry, np.float64)
         first = r0 * self.area.width + c0
@@ -359,13 +399,10 @@ class FusedMap:
             likelihood.ctypes.data,
             WEIGHT_LEVELS if self.view_geometry else 0,
             pixel_levels.ctypes.data,
-            table.ctypes.data,
-            spread.ctypes.data,
-            self.labels.ctypes.data + first,
-            self.class_cost.ctypes.data + 4 * first,
-            self.uncertainty.ctypes.data + 4 * first,
             self._state.ctypes.data + 4 * first * width,
             width,
+            self._unread.ctypes.data + 8 * r0,
+            c0,
         )
         self.frames += updated > 0
         return int(updated)
@@ -409,11 +446,12 @@ class FusedMap:
         up = round((moved.origin_y - area.origin_y) / res)
         if right == 0 and up == 0:
             return False
+        self.read_layers()  # the spans of unread cells stay where they are
         unknown = np.float32(np.nan).tobytes()
         for array, fill in (
-            (self.labels, bytes([IGNORE_LABEL])),
-            (self.class_cost, unknown),
-            (self.uncertainty, unknown),
+            (self._labels, bytes([IGNORE_LABEL])),
+            (self._class_cost, unknown),
+            (self._uncertainty, unknown),
             (self._state, bytes(4 * self._state.shape[2])),
         ):
             if fill:  # the stateless rules' state holds nothing
@@ -439,9 +477,7 @@ class FusedMap:
         if self.rule != 'log_probability':
             msg = f'the {self.rule} rule keeps no class posterior: no expected cost'
             raise FusionError(msg)
-        table = np.asarray(self.class_costs, np.float64)
-        finite = table[np.isfinite(table)]
-        spread = np.where(np.isfinite(table), table, finite.max() if finite.size else 0)
+        spread = spread_costs(self.class_costs)
         expected = (self._state[..., : self.num_classes] @ spread).astype(np.float32)
         expected[~self.known()] = np.nan
         return expected
