@@ -291,26 +291,35 @@ def test_log_probability_marks_a_class_not_to_be_traversed_and_keeps_its_uncerta
     assert fused.uncertainty[0, 0] == pytest.approx(cost_std(posterior, np.array([20, 5, 20])))
 
 
-def test_log_probability_matches_a_float64_reference_over_ten_thousand_updates() -> None:
+@pytest.mark.parametrize(
+    'costs',
+    [
+        [20.0, 140.0, 5.0, 1.0, 90.0],
+        [20.0, 140.0, 5.0, 1.0, 90.0, 3.0, 150.0, 10.0, 2.0, 60.0, 30.0, 8.0],  # the core's 12
+    ],
+)
+def test_log_probability_matches_a_float64_reference_over_ten_thousand_updates(
+    costs: list[float],
+) -> None:
     area = MapGeometry(3, 20, 1.0, 0.0, 0.0)  # rows longer than the core reads ahead
-    costs = np.array([20.0, 140.0, 5.0, 1.0, 90.0], np.float32)
+    classes = len(costs)
     weight, floor = 0.05, 1e-12
-    fused = FusedMap(area, 'log_probability', costs, view_weight=weight)
+    fused = FusedMap(area, 'log_probability', np.array(costs, np.float32), view_weight=weight)
     rng = np.random.default_rng(5)
     view = nadir_view(Window(0, 0, 3, 20), area)
-    log_posterior = np.zeros((3, 20, 5))
+    log_posterior = np.zeros((3, 20, classes))
     met = [math.inf, 0.0]  # the least and largest V̂ checked
     for n in range(10_000):
         # Views that disagree at random (the log-posterior wanders: cells are often unsure),
         # in spells where one class is favoured (cells also reach the floor).
-        favoured = 40.0 * (np.arange(5) == n // 1000) if n % 2000 >= 1000 else 0.0
-        quanta = quantise_probabilities(rng.dirichlet(np.ones(5) + favoured, (3, 20)))
+        favoured = 40.0 * (np.arange(classes) == n // 1000) if n % 2000 >= 1000 else 0.0
+        quanta = quantise_probabilities(rng.dirichlet(np.ones(classes) + favoured, (3, 20)))
         assert fused.fuse(view, quanta) == 60
         log_posterior += weight * np.log(np.maximum(quanta, 0.25) / 255.0)
         log_posterior -= np.logaddexp.reduce(log_posterior, axis=-1, keepdims=True)
         log_posterior = np.log(np.maximum(np.exp(log_posterior), floor))
         if n % 97 == 0:
-            reference = cost_std(np.exp(log_posterior), costs.astype(np.float64))
+            reference = cost_std(np.exp(log_posterior), np.array(costs))
             np.testing.assert_allclose(fused.uncertainty, reference, rtol=1e-3, atol=1e-3)
             met = [min(met[0], reference.min()), max(met[1], reference.max())]
             top = np.sort(log_posterior, axis=-1)

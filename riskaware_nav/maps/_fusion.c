@@ -141,16 +141,6 @@ int64_t ra_fuse(int32_t rule, int32_t rows, int32_t cols, int64_t stride, int32_
   return updated;
 }
 
-/* update_posteriors, inlined with the class count a constant for the usual 12 classes (their
- * class loops unroll). */
-static void update_batch(const batch *b, int32_t classes, const lanes *restrict floors,
-                         float *state, int64_t state_width) {
-  if (classes == 12)
-    update_posteriors(b, 12, floors, state, state_width);
-  else
-    update_posteriors(b, classes, floors, state, state_width);
-}
-
 /* The weight level (1..levels) of a view of the ground through pixel (u, v); see the layout
  * of `view` at ra_fuse_view. w = min(1, cell / gsd) cos(theta) (1 - rho^2 / 2). */
 static int32_t weight_level(const double *view, double u, double v, int32_t levels) {
@@ -168,27 +158,13 @@ static int32_t weight_level(const double *view, double u, double v, int32_t leve
   return level < 1 ? 1 : level > levels ? levels : level;
 }
 
-/*
- * log_probability: one frame into a rows x cols window of the map, projected here cell by
- * cell. `view` (doubles): [0..8] the homography window cell (col, row, 1) -> homogeneous image
- * pixel (row-major); [9], [10] the ground offset (x, y) of cell (0, 0) from the camera, [11]
- * the cell size, [12] max_range squared; [13..16] fx, fy, cx, cy; [17..19] the map z of the
- * optical frame's x, y, z axes; [20] the camera's height, [21] the cell size, [22] the image's
- * half-diagonal squared (px^2). A cell is seen when it is in front of the camera, within
- * max_range of the point below it and its nearest pixel lies inside the image_rows x
- * image_cols image; that pixel's quanta (`classes` bytes each) pick the tempered likelihoods
- * from `likelihood`: 256 entries, or with `weight_levels` > 0 one table of 256 per weight
- * level 1..weight_levels: each pixel's level (weight_level at its centre) is computed first,
- * into `levels` (image_rows x image_cols bytes; unused without weights). Only the posteriors
- * change: `dirty` (2 int32 a window row: the first and one past the last map column of the
- * row's cells to read again; empty when first >= last) widens to every cell the view set,
- * `col0` the window's first map column; ra_read_posteriors makes their label, L and V̂.
- */
-int64_t ra_fuse_view(int32_t rows, int32_t cols, int64_t stride, int32_t classes,
-                     const double *view, int32_t image_rows, int32_t image_cols,
-                     const uint8_t *probabilities, const float *likelihood,
-                     int32_t weight_levels, uint8_t *levels, float *state, int64_t state_width,
-                     int32_t *dirty, int32_t col0) {
+/* ra_fuse_view's work, inlined with the class count a constant for the usual 12 classes (the
+ * class loops unroll, and nothing is reloaded around the batches' updates). */
+static inline __attribute__((always_inline)) int64_t
+fuse_view(int32_t rows, int32_t cols, int64_t stride, int32_t classes, const double *view,
+          int32_t image_rows, int32_t image_cols, const uint8_t *probabilities,
+          const float *likelihood, int32_t weight_levels, uint8_t *levels, float *state,
+          int64_t state_width, int32_t *dirty, int32_t col0) {
   lanes floors[MAX_GROUPS];
   const int32_t groups = (classes + LANES - 1) / LANES;
   for (int32_t k = 0; k < groups * LANES; ++k)
@@ -224,7 +200,7 @@ int64_t ra_fuse_view(int32_t rows, int32_t cols, int64_t stride, int32_t classes
       pending.likelihood[pending.count] =
           weight_levels > 0 ? likelihood + 256 * (levels[source] - 1) : likelihood;
       if (++pending.count == BATCH) {
-        update_batch(&pending, classes, floors, state, state_width);
+        update_posteriors(&pending, classes, floors, state, state_width);
         updated += pending.count;
         pending.count = 0;
       }
@@ -239,9 +215,37 @@ int64_t ra_fuse_view(int32_t rows, int32_t cols, int64_t stride, int32_t classes
       if (col0 + last + 1 > span[1]) span[1] = col0 + last + 1;
     }
   }
-  update_batch(&pending, classes, floors, state, state_width);
+  update_posteriors(&pending, classes, floors, state, state_width);
   updated += pending.count;
   return updated;
+}
+
+/*
+ * log_probability: one frame into a rows x cols window of the map, projected here cell by
+ * cell. `view` (doubles): [0..8] the homography window cell (col, row, 1) -> homogeneous image
+ * pixel (row-major); [9], [10] the ground offset (x, y) of cell (0, 0) from the camera, [11]
+ * the cell size, [12] max_range squared; [13..16] fx, fy, cx, cy; [17..19] the map z of the
+ * optical frame's x, y, z axes; [20] the camera's height, [21] the cell size, [22] the image's
+ * half-diagonal squared (px^2). A cell is seen when it is in front of the camera, within
+ * max_range of the point below it and its nearest pixel lies inside the image_rows x
+ * image_cols image; that pixel's quanta (`classes` bytes each) pick the tempered likelihoods
+ * from `likelihood`: 256 entries, or with `weight_levels` > 0 one table of 256 per weight
+ * level 1..weight_levels: each pixel's level (weight_level at its centre) is computed first,
+ * into `levels` (image_rows x image_cols bytes; unused without weights). Only the posteriors
+ * change: `dirty` (2 int32 a window row: the first and one past the last map column of the
+ * row's cells to read again; empty when first >= last) widens to every cell the view set,
+ * `col0` the window's first map column; ra_read_posteriors makes their label, L and V̂.
+ */
+int64_t ra_fuse_view(int32_t rows, int32_t cols, int64_t stride, int32_t classes,
+                     const double *view, int32_t image_rows, int32_t image_cols,
+                     const uint8_t *probabilities, const float *likelihood,
+                     int32_t weight_levels, uint8_t *levels, float *state, int64_t state_width,
+                     int32_t *dirty, int32_t col0) {
+#define FUSE_VIEW(n)                                                                         \
+  fuse_view(rows, cols, stride, (n), view, image_rows, image_cols, probabilities, likelihood, \
+            weight_levels, levels, state, state_width, dirty, col0)
+  return classes == 12 ? FUSE_VIEW(12) : FUSE_VIEW(classes);
+#undef FUSE_VIEW
 }
 
 /* The first class of the greatest posterior p (as a scan from class 0 with > finds it); the
