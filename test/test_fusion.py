@@ -218,15 +218,20 @@ def test_bayesian_uncertainty_stays_exact_over_many_agreeing_frames() -> None:
             assert fused.uncertainty[0, 0] == pytest.approx(0.05, rel=1e-3), n
 
 
-def nadir_view(window: Window = CORNER, area: MapGeometry = AREA) -> GroundView:
-    """A nadir camera whose pixels land one to one on the cells of ``window`` (1 m cells)."""
+def nadir_view(
+    window: Window = CORNER, area: MapGeometry = AREA, *, exact: bool = True
+) -> GroundView:
+    """A nadir camera whose pixels land one to one on the cells of ``window`` (1 m cells).
+
+    Not ``exact``: near it (a pixel's centre on a cell's edge may land on either cell).
+    """
     rows, cols = window.rows, window.cols
     camera = CameraModel(10.0, 10.0, (cols - 1) / 2, (rows - 1) / 2, rows, cols)
     x = area.origin_x + window.col0 + cols / 2
     y = area.origin_y + area.height - window.row0 - rows / 2
     pose = camera_pose([x, y, 10.0], quaternion_of(look_rotation(math.pi / 2, 0.0)))
     view = view_ground(camera, pose, area, max_range=1e3)
-    assert view.window == window
+    assert view.window == window or not exact
     return view
 
 
@@ -286,26 +291,35 @@ def test_log_probability_marks_a_class_not_to_be_traversed_and_keeps_its_uncerta
     assert fused.uncertainty[0, 0] == pytest.approx(cost_std(posterior, np.array([20, 5, 20])))
 
 
-def test_log_probability_matches_a_float64_reference_over_ten_thousand_updates() -> None:
+@pytest.mark.parametrize(
+    'costs',
+    [
+        [20.0, 140.0, 5.0, 1.0, 90.0],
+        [20.0, 140.0, 5.0, 1.0, 90.0, 3.0, 150.0, 10.0, 2.0, 60.0, 30.0, 8.0],  # the core's 12
+    ],
+)
+def test_log_probability_matches_a_float64_reference_over_ten_thousand_updates(
+    costs: list[float],
+) -> None:
     area = MapGeometry(3, 20, 1.0, 0.0, 0.0)  # rows longer than the core reads ahead
-    costs = np.array([20.0, 140.0, 5.0, 1.0, 90.0], np.float32)
+    classes = len(costs)
     weight, floor = 0.05, 1e-12
-    fused = FusedMap(area, 'log_probability', costs, view_weight=weight)
+    fused = FusedMap(area, 'log_probability', np.array(costs, np.float32), view_weight=weight)
     rng = np.random.default_rng(5)
     view = nadir_view(Window(0, 0, 3, 20), area)
-    log_posterior = np.zeros((3, 20, 5))
+    log_posterior = np.zeros((3, 20, classes))
     met = [math.inf, 0.0]  # the least and largest V̂ checked
     for n in range(10_000):
         # Views that disagree at random (the log-posterior wanders: cells are often unsure),
         # in spells where one class is favoured (cells also reach the floor).
-        favoured = 40.0 * (np.arange(5) == n // 1000) if n % 2000 >= 1000 else 0.0
-        quanta = quantise_probabilities(rng.dirichlet(np.ones(5) + favoured, (3, 20)))
+        favoured = 40.0 * (np.arange(classes) == n // 1000) if n % 2000 >= 1000 else 0.0
+        quanta = quantise_probabilities(rng.dirichlet(np.ones(classes) + favoured, (3, 20)))
         assert fused.fuse(view, quanta) == 60
         log_posterior += weight * np.log(np.maximum(quanta, 0.25) / 255.0)
         log_posterior -= np.logaddexp.reduce(log_posterior, axis=-1, keepdims=True)
         log_posterior = np.log(np.maximum(np.exp(log_posterior), floor))
         if n % 97 == 0:
-            reference = cost_std(np.exp(log_posterior), costs.astype(np.float64))
+            reference = cost_std(np.exp(log_posterior), np.array(costs))
             np.testing.assert_allclose(fused.uncertainty, reference, rtol=1e-3, atol=1e-3)
             met = [min(met[0], reference.min()), max(met[1], reference.max())]
             top = np.sort(log_posterior, axis=-1)
@@ -416,3 +430,33 @@ def test_log_probability_sees_the_cells_a_warped_projection_sees_with_their_pixe
     spread = fused.uncertainty[r0 : r0 + rows, c0 : c0 + cols][warped.valid]
     p = posterior / (posterior + 5.0)
     np.testing.assert_allclose(spread, 15.0 * np.sqrt(p * (1 - p)), rtol=1e-5)
+
+
+def test_log_probability_layers_read_once_are_those_read_after_every_frame() -> None:
+    # A frame updates only the posteriors; reading the map makes the layers of every cell fused
+    # since: after one frame or many, after a class-cost change, before a rolling-window move.
+    area = MapGeometry(6, 8, 1.0, 0.0, 0.0)
+    costs = np.array([20.0, 140.0, 5.0, math.inf, 90.0], np.float32)
+    every, once = (FusedMap(area, 'log_probability', costs) for _ in range(2))
+    rng = np.random.default_rng(9)
+    for n in range(40):
+        r0, c0 = (int(x) for x in rng.integers(0, [4, 5]))
+        rows = int(rng.integers(1, 7 - r0))
+        if n >= 20:  # the last frames only in the top rows: the others keep what they had
+            r0, rows = 0, min(rows, 2)
+        window = Window(r0, c0, rows, int(rng.integers(1, 9 - c0)))
+        view = nadir_view(window, every.area, exact=False)
+        size = (view.camera.height, view.camera.width)
+        quanta = quantise_probabilities(rng.dirichlet(np.ones(5), size))
+        if n == 20:  # the cells fused so far keep the L of the costs they were fused with
+            every.class_costs = once.class_costs = costs[[1, 0, 2, 3, 4]]
+        assert every.fuse(view, quanta) == once.fuse(view, quanta) > 0
+        every.read_layers()
+        if n == 30:
+            assert every.recentre(6.5, 4.5) and once.recentre(6.5, 4.5)
+    assert once.read_layers() > 0 and once.read_layers() == 0
+    for name in ('labels', 'class_cost', 'uncertainty'):
+        np.testing.assert_array_equal(getattr(once, name), getattr(every, name), err_msg=name)
+    assert 0 < once.coverage() < 1
+    known = once.class_cost[once.known()]
+    assert np.isin(known, costs).all() and (known == 140.0).any() and (known == 20.0).any()
