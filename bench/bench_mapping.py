@@ -153,25 +153,28 @@ def flight_fusion_ms(
 
 def print_reads(bag: Path) -> None:
     """log_probability's frames and reads over the flight: a read after every frame, and after
-    every k frames (mapping_node's default publish_rate at the flight's frame rate); CPU ms."""
+    every k frames (mapping_node's default publish_rate at the flight's frame rate); wall ms
+    (the core's threads: fusion_core.in_parallel) and CPU ms."""
     stamps = sorted(read_flight(bag).poses)
     publish_rate = {spec.name: spec for spec in MAPPING_PARAMETERS}['publish_rate'].default
     assert isinstance(publish_rate, float)
     period = float(np.median(np.diff(stamps))) / 1e9
     k = max(1, round(1 / (publish_rate * period)))
-    print("log_probability's layers made when the map is read (read_layers), CPU ms:")
+    print("log_probability's layers made when the map is read (read_layers), wall / CPU ms:")
     for every, why in (
         (1, 'one publish a frame'),
         (k, f'{publish_rate:g} Hz at {1 / period:g} Hz'),
     ):
-        _, cpu = flight_fusion_ms(bag, ('log_probability',), every)
-        frames, reads = cpu['log_probability'], cpu['log_probability read']
-        share = 1e3 * (sum(frames) + sum(reads)) / len(frames)
+        figures = []
+        for clock in flight_fusion_ms(bag, ('log_probability',), every):
+            frames, reads = clock['log_probability'], clock['log_probability read']
+            share = 1e3 * (sum(frames) + sum(reads)) / len(frames)
+            figures.append((statistics.median(frames), statistics.median(reads), share))
+        (frame, read, share), (frame_cpu, read_cpu, share_cpu) = figures
         print(
-            f'  a read every {every} frame(s) ({why}): frame '
-            f'{1e3 * statistics.median(frames):.2f} (median), read '
-            f'{1e3 * statistics.median(reads):.2f} (median of {len(reads)}); frame + its share '
-            f'of the reads {share:.2f} (mean; frames alone {1e3 * statistics.mean(frames):.2f})'
+            f'  a read every {every} frame(s) ({why}): frame {1e3 * frame:.2f} / '
+            f'{1e3 * frame_cpu:.2f} (median), read {1e3 * read:.2f} / {1e3 * read_cpu:.2f} '
+            f'(median); frame + its share of the reads {share:.2f} / {share_cpu:.2f} (mean)'
         )
 
 

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
 import re
 
 import numpy as np
 import pytest
 
+from riskaware_nav.maps import fusion_core
 from riskaware_nav.maps.fusion import (
     FUSION_RULES,
     FusedMap,
@@ -17,6 +19,7 @@ from riskaware_nav.maps.fusion import (
     check_frame,
     quantise_probabilities,
 )
+from riskaware_nav.maps.fusion_core import PARALLEL_CELLS
 from riskaware_nav.maps.grid import MapGeometry
 from riskaware_nav.maps.projection import (
     CameraModel,
@@ -460,3 +463,36 @@ def test_log_probability_layers_read_once_are_those_read_after_every_frame() -> 
     assert 0 < once.coverage() < 1
     known = once.class_cost[once.known()]
     assert np.isin(known, costs).all() and (known == 140.0).any() and (known == 20.0).any()
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason='one CPU: nothing runs in parallel')
+@pytest.mark.parametrize('geometry', [False, True])
+def test_log_probability_fuses_and_reads_a_large_window_on_several_threads_as_on_one(
+    monkeypatch: pytest.MonkeyPatch, geometry: bool
+) -> None:
+    area = MapGeometry(640, 640, 0.5, -160.0, -160.0)
+    camera = CameraModel(100.0, 100.0, 79.5, 59.5, 120, 160)
+    costs = np.array([20.0, 140.0, 5.0, math.inf, 90.0, 1.0, 60.0, 150.0, 2.0], np.float32)
+    rng = np.random.default_rng(4)
+    views = []
+    for k in range(6):
+        tilt = quaternion_of(look_rotation(0.5 * k, math.radians(5 * k)))
+        pose = camera_pose([6.0 * k - 15.0, 4.0 * k - 10.0, 100.0], tilt)
+        view = view_ground(camera, pose, area, max_range=1e3)
+        quanta = quantise_probabilities(rng.dirichlet(np.full(len(costs), 0.3), (120, 160)))
+        views.append((view, quanta))
+    assert min(view.window.rows * view.window.cols for view, _ in views) >= PARALLEL_CELLS
+    threaded, alone = (
+        FusedMap(area, 'log_probability', costs, view_weight=0.7, view_geometry=geometry)
+        for _ in range(2)
+    )
+    for fused, cells in ((threaded, PARALLEL_CELLS), (alone, area.height * area.width + 1)):
+        monkeypatch.setattr(fusion_core, 'PARALLEL_CELLS', cells)
+        for n, (view, quanta) in enumerate(views):
+            assert fused.fuse(view, quanta) > 0
+            if n == 2:
+                fused.read_layers()  # a read between frames as well
+        fused.read_layers()
+    for name in ('labels', 'class_cost', 'uncertainty'):
+        np.testing.assert_array_equal(getattr(threaded, name), getattr(alone, name), err_msg=name)
+    assert 0.1 < threaded.coverage() < 1

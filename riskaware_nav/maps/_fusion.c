@@ -161,22 +161,19 @@ static int32_t weight_level(const double *view, double u, double v, int32_t leve
 /* ra_fuse_view's work, inlined with the class count a constant for the usual 12 classes (the
  * class loops unroll, and nothing is reloaded around the batches' updates). */
 static inline __attribute__((always_inline)) int64_t
-fuse_view(int32_t rows, int32_t cols, int64_t stride, int32_t classes, const double *view,
-          int32_t image_rows, int32_t image_cols, const uint8_t *probabilities,
-          const float *likelihood, int32_t weight_levels, uint8_t *levels, float *state,
-          int64_t state_width, int32_t *dirty, int32_t col0) {
+fuse_view(int32_t row0, int32_t row1, int32_t cols, int64_t stride, int32_t classes,
+          const double *view, int32_t image_rows, int32_t image_cols,
+          const uint8_t *probabilities, const float *likelihood, int32_t weight_levels,
+          const uint8_t *levels, float *state, int64_t state_width, int32_t *dirty,
+          int32_t col0) {
   lanes floors[MAX_GROUPS];
   const int32_t groups = (classes + LANES - 1) / LANES;
   for (int32_t k = 0; k < groups * LANES; ++k)
     floors[k / LANES][k % LANES] = k < classes ? FLOOR : 0.0f;
-  if (weight_levels > 0)
-    for (int32_t v = 0; v < image_rows; ++v)
-      for (int32_t u = 0; u < image_cols; ++u)
-        levels[(int64_t)v * image_cols + u] = (uint8_t)weight_level(view, u, v, weight_levels);
   const double *h = view;
   batch pending = {0, {0}, {0}, {0}};
   int64_t updated = 0;
-  for (int32_t r = 0; r < rows; ++r) {
+  for (int32_t r = row0; r < row1; ++r) {
     const int64_t out = (int64_t)r * stride;
     const double dy = view[10] - view[11] * r;
     int32_t first = cols, last = -1; /* the row's cells this view sets */
@@ -220,9 +217,19 @@ fuse_view(int32_t rows, int32_t cols, int64_t stride, int32_t classes, const dou
   return updated;
 }
 
+/* Each pixel's weight level (1..weight_levels: weight_level at its centre) into `levels`
+ * (image_rows x image_cols bytes), for ra_fuse_view with view_geometry weights. */
+void ra_weight_levels(const double *view, int32_t image_rows, int32_t image_cols,
+                      int32_t weight_levels, uint8_t *levels) {
+  for (int32_t v = 0; v < image_rows; ++v)
+    for (int32_t u = 0; u < image_cols; ++u)
+      levels[(int64_t)v * image_cols + u] = (uint8_t)weight_level(view, u, v, weight_levels);
+}
+
 /*
- * log_probability: one frame into a rows x cols window of the map, projected here cell by
- * cell. `view` (doubles): [0..8] the homography window cell (col, row, 1) -> homogeneous image
+ * log_probability: one frame into rows row0 .. row1 - 1 of a window of the map (cols columns;
+ * `state` and `dirty` at the window's row 0), projected here cell by cell: calls on disjoint
+ * row ranges may run at once. `view` (doubles): [0..8] the homography window cell (col, row, 1) -> homogeneous image
  * pixel (row-major); [9], [10] the ground offset (x, y) of cell (0, 0) from the camera, [11]
  * the cell size, [12] max_range squared; [13..16] fx, fy, cx, cy; [17..19] the map z of the
  * optical frame's x, y, z axes; [20] the camera's height, [21] the cell size, [22] the image's
@@ -230,20 +237,20 @@ fuse_view(int32_t rows, int32_t cols, int64_t stride, int32_t classes, const dou
  * max_range of the point below it and its nearest pixel lies inside the image_rows x
  * image_cols image; that pixel's quanta (`classes` bytes each) pick the tempered likelihoods
  * from `likelihood`: 256 entries, or with `weight_levels` > 0 one table of 256 per weight
- * level 1..weight_levels: each pixel's level (weight_level at its centre) is computed first,
- * into `levels` (image_rows x image_cols bytes; unused without weights). Only the posteriors
+ * level 1..weight_levels, the pixel's in `levels` (ra_weight_levels; unused without weights).
+ * Only the posteriors
  * change: `dirty` (2 int32 a window row: the first and one past the last map column of the
  * row's cells to read again; empty when first >= last) widens to every cell the view set,
  * `col0` the window's first map column; ra_read_posteriors makes their label, L and V̂.
  */
-int64_t ra_fuse_view(int32_t rows, int32_t cols, int64_t stride, int32_t classes,
+int64_t ra_fuse_view(int32_t row0, int32_t row1, int32_t cols, int64_t stride, int32_t classes,
                      const double *view, int32_t image_rows, int32_t image_cols,
                      const uint8_t *probabilities, const float *likelihood,
-                     int32_t weight_levels, uint8_t *levels, float *state, int64_t state_width,
-                     int32_t *dirty, int32_t col0) {
-#define FUSE_VIEW(n)                                                                         \
-  fuse_view(rows, cols, stride, (n), view, image_rows, image_cols, probabilities, likelihood, \
-            weight_levels, levels, state, state_width, dirty, col0)
+                     int32_t weight_levels, const uint8_t *levels, float *state,
+                     int64_t state_width, int32_t *dirty, int32_t col0) {
+#define FUSE_VIEW(n)                                                                        \
+  fuse_view(row0, row1, cols, stride, (n), view, image_rows, image_cols, probabilities,     \
+            likelihood, weight_levels, levels, state, state_width, dirty, col0)
   return classes == 12 ? FUSE_VIEW(12) : FUSE_VIEW(classes);
 #undef FUSE_VIEW
 }

@@ -62,7 +62,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 
 from riskaware_nav.maps.fusion_core import CORE as _CORE
-from riskaware_nav.maps.fusion_core import read_posteriors, spread_costs
+from riskaware_nav.maps.fusion_core import fuse_view, read_posteriors, spread_costs
 from riskaware_nav.maps.projection import GroundView
 from riskaware_nav.semantics.classes import IGNORE_LABEL
 
@@ -383,27 +383,11 @@ class FusedMap:
         weights = np.arange(1, WEIGHT_LEVELS + 1) / WEIGHT_LEVELS if self.view_geometry else [1]
         exponents = self.view_weight * np.asarray(weights, np.float64)[:, None]
         likelihood = np.ascontiguousarray(steps[None, :] ** exponents, np.float32)
-        pixel_levels = np.empty(image if self.view_geometry else 0, np.uint8)
         geometry = np.ascontiguousarray(view.geometry, np.float64)
-        first = r0 * self.area.width + c0
-        width = self._state.shape[2]
-        updated = _CORE.ra_fuse_view(
-            rows,
-            cols,
-            self.area.width,
-            self.num_classes,
-            geometry.ctypes.data,
-            image[0],
-            image[1],
-            quanta.ctypes.data,
-            likelihood.ctypes.data,
-            WEIGHT_LEVELS if self.view_geometry else 0,
-            pixel_levels.ctypes.data,
-            self._state.ctypes.data + 4 * first * width,
-            width,
-            self._unread.ctypes.data + 8 * r0,
-            c0,
-        )
+        window = (r0, c0, rows, cols)
+        weight_levels = WEIGHT_LEVELS if self.view_geometry else 0
+        args = (geometry, quanta, image, likelihood, weight_levels, self.num_classes)
+        updated = fuse_view(self._state, self._unread, window, *args)
         self.frames += updated > 0
         return int(updated)
 
