@@ -35,6 +35,7 @@ from riskaware_nav.evaluation import (
 from riskaware_nav.io.bags import IMAGE_TOPIC, LABEL_TOPIC, LabelledImage, write_bag
 from riskaware_nav.perception.checkpoint import ModelMeta, save_checkpoint
 from riskaware_nav.perception.loading import load_segmenter
+from riskaware_nav.perception.sampler import Segmenter
 from riskaware_nav.planning.planner import NoPathError, plan
 from riskaware_nav.report import headline, title, write_report
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES, DEFAULT_CLASS_COSTS
@@ -407,13 +408,19 @@ def checkpoints(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
     return paths
 
 
-def test_every_method_is_evaluated_on_the_same_pairs_with_one_segmentation_per_lambda_sweep(
-    tmp_path: Path, checkpoints: list[Path]
-) -> None:
+@pytest.fixture
+def two_scenes(tmp_path: Path, checkpoints: list[Path]) -> tuple[Path, Segmenter]:
+    """A bag of two scenes and the tiny checkpoints' segmenter (torch on one thread)."""
     torch.set_num_threads(1)
     bag = tmp_path / 'bag'
     write_bag(bag, [scene(k) for k in range(2)])
-    segmenter = load_segmenter(checkpoints, 'cpu')
+    return bag, load_segmenter(checkpoints, 'cpu')
+
+
+def test_every_method_is_evaluated_on_the_same_pairs_with_one_segmentation_per_lambda_sweep(
+    tmp_path: Path, two_scenes: tuple[Path, Segmenter]
+) -> None:
+    bag, segmenter = two_scenes
     sweep = settings(
         ['ground_truth', 'deterministic', 'dropout', 'bootstrap', 'combined'], [0, 8], [2], [2]
     )
@@ -443,12 +450,9 @@ def test_every_method_is_evaluated_on_the_same_pairs_with_one_segmentation_per_l
 
 
 def test_the_risk_measures_are_evaluated_and_the_temperatures_reported(
-    tmp_path: Path, checkpoints: list[Path]
+    two_scenes: tuple[Path, Segmenter],
 ) -> None:
-    torch.set_num_threads(1)
-    bag = tmp_path / 'bag'
-    write_bag(bag, [scene(k) for k in range(2)])
-    segmenter = load_segmenter(checkpoints, 'cpu')
+    bag, segmenter = two_scenes
     for measure, weight in (('expected_cost', 0.0), ('cvar', 1.0)):
         sweep = settings(
             ['deterministic', 'dropout'], [weight], [2], [2], measure=measure, cvar_alpha=0.2
@@ -466,12 +470,9 @@ def test_the_risk_measures_are_evaluated_and_the_temperatures_reported(
 
 
 def test_cvar_settings_of_another_alpha_get_their_own_maps(
-    tmp_path: Path, checkpoints: list[Path]
+    two_scenes: tuple[Path, Segmenter],
 ) -> None:
-    torch.set_num_threads(1)
-    bag = tmp_path / 'bag'
-    write_bag(bag, [scene(k) for k in range(2)])
-    segmenter = load_segmenter(checkpoints, 'cpu')
+    bag, segmenter = two_scenes
     tails = [Setting('dropout', 4.0, 2, 0, 'cvar', cvar_alpha=a) for a in (0.05, 1.0)]
     both = EvaluationConfig(settings=(Setting('deterministic', 0.0, 0, 0), *tails), pairs=6)
     together = evaluate_bag(bag, segmenter, both, progress=False)
