@@ -384,10 +384,17 @@ class FusedMap:
         exponents = self.view_weight * np.asarray(weights, np.float64)[:, None]
         likelihood = np.ascontiguousarray(steps[None, :] ** exponents, np.float32)
         geometry = np.ascontiguousarray(view.geometry, np.float64)
-        window = (r0, c0, rows, cols)
-        weight_levels = WEIGHT_LEVELS if self.view_geometry else 0
-        args = (geometry, quanta, image, likelihood, weight_levels, self.num_classes)
-        updated = fuse_view(self._state, self._unread, window, *args)
+        updated = fuse_view(
+            self._state,
+            self._unread,
+            (r0, c0, rows, cols),
+            geometry,
+            quanta,
+            image,
+            likelihood,
+            WEIGHT_LEVELS if self.view_geometry else 0,
+            self.num_classes,
+        )
         self.frames += updated > 0
         return int(updated)
 
