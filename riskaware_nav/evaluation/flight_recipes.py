@@ -53,8 +53,11 @@ class FlightRecipe(NamedTuple):
 HELD_OUT = (
     FlightRecipe('lawnmower_11', 11, 'lawnmower'),
     FlightRecipe('freeform_12', 12, 'freeform'),
+    FlightRecipe('lawnmower_13', 13, 'lawnmower'),
+    FlightRecipe('freeform_19', 19, 'freeform'),
 )
-"""The flights τ and λ are chosen on; never scored."""
+"""The flights τ and λ are chosen on; never scored. Free-form 14–18 are not among them: their
+covered ground has fewer than 20 pairs a footprint apart (14 none)."""
 SCORED = (
     FlightRecipe('bundled_2026', 2026, 'lawnmower', 'bags/flight_synth'),
     FlightRecipe('lawnmower_4242', 4242, 'lawnmower'),
