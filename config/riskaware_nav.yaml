@@ -45,6 +45,7 @@ segmentation_node:
                                  # link (map_source: compact): 18 -> 45 KB at 120x160 (run-time)
     diagnostics_window: 10.0     # s, 2..86400: a bad input or error keeps /diagnostics WARN this
                                  # long (the counts in it stay cumulative)
+    diagnostics_period: 1.0      # s, 0.05..1: the time between two /diagnostics (start-up only)
     autostart: true              # configure and activate at start-up; false: stay unconfigured
                                  # for a lifecycle manager (lifecycle_msgs services; start-up)
 
@@ -73,6 +74,7 @@ planner_node:
     max_planning_time: 5.0  # s, 0.001..3600: a longer search is stopped (action: TIMEOUT)
     diagnostics_window: 10.0  # s, 2..86400: a failed plan or refused start keeps /diagnostics
                           # WARN this long (the counts in it stay cumulative)
+    diagnostics_period: 1.0   # s, 0.05..1: the time between two /diagnostics (start-up only)
 
 # mapping_node: per-frame maps (/risk_costmap/full) placed by the camera's pose and fused into one
 # persistent map of an area: /fused/risk_costmap (OccupancyGrid), /fused/risk_costmap/full.
@@ -118,6 +120,7 @@ mapping_node:
     unknown_cost: -1.0           # cost of never-seen cells in /fused/risk_costmap/full; < 0 = +inf, else >= 0.001
     occupancy_max_cost: 250.0    # cost C published as 99 in /fused/risk_costmap, 1e-6..1e6
     diagnostics_window: 10.0     # s, 2..86400: a skipped frame keeps /diagnostics WARN this long
+    diagnostics_period: 1.0      # s, 0.05..1: the time between two /diagnostics (start-up only)
     autostart: true              # configure and activate at start-up; false: stay unconfigured
                                  # for a lifecycle manager (lifecycle_msgs services; start-up)
 

@@ -64,6 +64,7 @@ def test_t_and_k_fit_the_messages_uint16() -> None:
         ('device', 'foo', "device: must be auto, cpu, cuda or cuda:N, got 'foo'"),
         ('method', True, 'method must be one of'),
         ('max_image_pixels', 0, 'max_image_pixels must be an integer in'),
+        ('diagnostics_period', 0.01, r'diagnostics_period must .* in \[0.05, 1\] s'),
     ],
 )
 def test_segmentation_refusals_name_the_parameter_and_range(
@@ -76,7 +77,13 @@ def test_segmentation_refusals_name_the_parameter_and_range(
 
 @pytest.mark.parametrize(
     ('name', 'value'),
-    [('start', [1.0]), ('start', [math.inf, 0.0]), ('connectivity', 5), ('map_source', 'foo')],
+    [
+        ('start', [1.0]),
+        ('start', [math.inf, 0.0]),
+        ('connectivity', 5),
+        ('map_source', 'foo'),
+        ('diagnostics_period', 2.0),
+    ],
 )
 def test_planner_refusals(name: str, value: object) -> None:
     assert check(PLANNER[name], value) is not None  # type: ignore[arg-type]
@@ -237,6 +244,7 @@ def test_evaluator_refusals_name_the_parameter_and_range(
         ('unknown_cost', 0.0, r'unknown_cost: must be < 0 \(\+inf\) or >= 0.001'),
         ('occupancy_max_cost', math.inf, 'occupancy_max_cost must be a finite number'),
         ('frame_id', '', 'frame_id: must not be empty'),
+        ('diagnostics_period', math.nan, 'diagnostics_period must be a finite number'),
     ],
 )
 def test_mapping_refusals_name_the_parameter_and_range(

@@ -7,6 +7,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.client import Client
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -52,6 +53,14 @@ class ManagedNode(LifecycleNode):
     ) -> None:
         """Declare a parameter table; a refused start-up value fails the next configure."""
         declare_table(self, specs, extra, refused=self._refused)
+
+    def create_diagnostics(self, publish: Callable[[], None]) -> LifecyclePublisher:
+        """The /diagnostics publisher, and a timer calling ``publish`` every diagnostics_period."""
+        diagnostics: LifecyclePublisher = self.create_lifecycle_publisher(
+            DiagnosticArray, '/diagnostics', 10
+        )
+        self.create_timer(float(self.get_parameter('diagnostics_period').value), publish)
+        return diagnostics
 
     # -- what a node does in each state -----------------------------------------------------
 

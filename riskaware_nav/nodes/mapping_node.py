@@ -118,9 +118,8 @@ class MappingNode(ManagedNode):
         self._full_pub = self.create_lifecycle_publisher(
             RiskCostMap, 'fused/risk_costmap/full', MAP_QOS
         )
-        self._diagnostics = self.create_lifecycle_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._diagnostics = self.create_diagnostics(self._publish_diagnostics)
         self._publish_timer = self.create_timer(1.0 / self._value('publish_rate'), self._publish)
-        self.create_timer(1.0, self._publish_diagnostics)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.get_logger().info(
             f'ready: {self._value("fusion")} fusion of a {width_m:g} × {height_m:g} m area '

@@ -8,7 +8,13 @@ from typing import TYPE_CHECKING
 from riskaware_nav.maps.fusion import FUSION_RULES, bytes_per_cell
 from riskaware_nav.maps.projection import PoseError, rotation_of
 from riskaware_nav.nodes.parameter_spec import Spec, cost_or_negative, not_empty
-from riskaware_nav.nodes.tables import AUTOSTART, DIAGNOSTICS_WINDOW, MAX_COST, MIN_COST
+from riskaware_nav.nodes.tables import (
+    AUTOSTART,
+    DIAGNOSTICS_PERIOD,
+    DIAGNOSTICS_WINDOW,
+    MAX_COST,
+    MIN_COST,
+)
 from riskaware_nav.semantics.classes import AEROSCAPES_CLASSES
 
 if TYPE_CHECKING:
@@ -185,6 +191,7 @@ MAPPING_PARAMETERS: tuple[Spec, ...] = (
     ),
     Spec('occupancy_max_cost', 'float', 250.0, 'cost C published as 99', low=1e-6, high=MAX_COST),
     DIAGNOSTICS_WINDOW,
+    DIAGNOSTICS_PERIOD,
     AUTOSTART,
 )
 """mapping_node's parameters (config/riskaware_nav.yaml documents each one)."""

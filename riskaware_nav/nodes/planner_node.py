@@ -84,8 +84,7 @@ class PlannerNode(ManagedNode):
     def configure(self) -> None:
         """Make the path publisher, the /diagnostics and the compute_path_to_pose server."""
         self._path_pub = self.create_lifecycle_publisher(Path, 'plan', 1)
-        self._diagnostics = self.create_lifecycle_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_timer(1.0, self._publish_diagnostics)
+        self._diagnostics = self.create_diagnostics(self._publish_diagnostics)
         self._plan_action = PlanAction(
             self, self._plan_goal, self._count_failure, self.counts, lambda: self.active
         )

@@ -152,8 +152,7 @@ class SegmentationNode(ManagedNode):
         self._debug['confidence'] = self.create_lifecycle_publisher(
             Image, 'segmentation/confidence', MAP_QOS
         )
-        self._diagnostics = self.create_lifecycle_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_timer(1.0, self._publish_diagnostics)
+        self._diagnostics = self.create_diagnostics(self._publish_diagnostics)
         assert self._segmenter is not None  # loaded: wait_ready returned
         self.get_logger().info(
             f'ready: {self._value("method")}, {self._num_bootstraps_loaded} bootstrap members, '

@@ -24,6 +24,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     'AUTOSTART',
+    'DIAGNOSTICS_PERIOD',
     'DIAGNOSTICS_WINDOW',
     'EVALUATOR_PARAMETERS',
     'MAX_COST',
@@ -60,6 +61,17 @@ DIAGNOSTICS_WINDOW = Spec(
     high=86400.0,
 )
 """The recent window of a node's /diagnostics level (the counts stay cumulative)."""
+DIAGNOSTICS_PERIOD = Spec(
+    'diagnostics_period',
+    'float',
+    1.0,
+    "the time between two /diagnostics (diagnostic_updater's diagnostic_updater.period)",
+    's',
+    low=0.05,
+    high=1.0,  # at least two statuses in the shortest diagnostics_window
+    read_only=True,
+)
+"""How often the managed nodes publish /diagnostics."""
 AUTOSTART = Spec(
     'autostart',
     'bool',
@@ -229,6 +241,7 @@ SEGMENTATION_PARAMETERS: tuple[Spec, ...] = (
         high=3600.0,
     ),
     DIAGNOSTICS_WINDOW,
+    DIAGNOSTICS_PERIOD,
     AUTOSTART,
 )
 """segmentation_node's parameters (config/riskaware_nav.yaml documents each one)."""
@@ -282,6 +295,7 @@ PLANNER_PARAMETERS: tuple[Spec, ...] = (
         high=3600.0,
     ),
     DIAGNOSTICS_WINDOW,
+    DIAGNOSTICS_PERIOD,
 )
 """planner_node's parameters (config/riskaware_nav.yaml documents each one)."""
 
