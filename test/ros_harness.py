@@ -30,6 +30,8 @@ def resolve_executable(executable: str, package: str = PACKAGE) -> Path:
 
 PARAMS_FILE = Path(__file__).resolve().parents[1] / 'config' / 'riskaware_nav.yaml'
 """The shipped parameters of every node."""
+FAST_DIAGNOSTICS = 0.1
+"""``diagnostics_period`` (s) of the nodes whose tests wait on their /diagnostics counts."""
 LARGE_DATA_PROFILE = (
     Path(__file__).resolve().parents[1] / 'config' / 'fastdds_large_data_localhost.xml'
 )

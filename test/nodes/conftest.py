@@ -9,6 +9,7 @@ import torch
 import yaml
 
 from riskaware_nav.perception.checkpoint import ModelMeta, save_checkpoint
+from ros_harness import FAST_DIAGNOSTICS
 
 TINY_INPUT = (32, 48)
 
@@ -42,6 +43,7 @@ def segmentation_params(tmp_path: Path, tiny_weights: dict[str, object]) -> Path
         'image_reliability': 'reliable',
         'frame_id': 'map',
         'resolution': 0.5,
+        'diagnostics_period': FAST_DIAGNOSTICS,
     }
     path = tmp_path / 'segmentation_node.yaml'
     path.write_text(yaml.safe_dump({'segmentation_node': {'ros__parameters': params}}))

@@ -27,7 +27,7 @@ from sensor_msgs.msg import CameraInfo
 from test_hardening import FLOAT32, FUZZ, INTS, WILD_FLOATS
 from test_mapping_node import NORTH_UP, camera_info, diagnostics_of, frame_cdr, pose_msg
 
-from ros_harness import NodeProcess, Probe
+from ros_harness import FAST_DIAGNOSTICS, NodeProcess, Probe
 
 GOOD = (20.0, 20.0, 30.0)
 QUEUE = QoSProfile(
@@ -108,7 +108,12 @@ class Mapping:
 
 
 def start(tmp: Path, ns: str, *args: str) -> NodeProcess:
-    params = {'area_origin': [0.0, 0.0], 'area_size': [40.0, 40.0], 'resolution': 0.5}
+    params = {
+        'area_origin': [0.0, 0.0],
+        'area_size': [40.0, 40.0],
+        'resolution': 0.5,
+        'diagnostics_period': FAST_DIAGNOSTICS,
+    }
     path = tmp / 'mapping_node.yaml'
     path.write_text(yaml.safe_dump({'/**': {'ros__parameters': params}}))  # namespaced
     node = NodeProcess.ros2_run(

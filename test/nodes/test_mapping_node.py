@@ -34,7 +34,7 @@ from riskaware_nav.synthesis.flight import (
     read_flight,
     write_flight_bag,
 )
-from ros_harness import NodeProcess, Probe, Processes, diagnostics_of
+from ros_harness import FAST_DIAGNOSTICS, NodeProcess, Probe, Processes, diagnostics_of
 
 NORTH_UP = (1.0, 0.0, 0.0, 0.0)  # a nadir camera, image top towards map +y
 
@@ -94,7 +94,13 @@ def frame_cdr(
 
 
 def mapping_params(tmp_path: Path, **extra: object) -> Path:
-    params = {'area_origin': [0.0, 0.0], 'area_size': [40.0, 40.0], 'resolution': 0.5, **extra}
+    params = {
+        'area_origin': [0.0, 0.0],
+        'area_size': [40.0, 40.0],
+        'resolution': 0.5,
+        'diagnostics_period': FAST_DIAGNOSTICS,
+        **extra,
+    }
     path = tmp_path / 'mapping_node.yaml'
     path.write_text(yaml.safe_dump({'mapping_node': {'ros__parameters': params}}))
     return path
@@ -577,6 +583,27 @@ def test_poses_in_another_frame_or_with_bad_stamps_are_refused_and_jumps_still_c
     assert "in frame 'odom', the area is in 'map'" in out
     assert 's after the clock' in out and 'more than 30 s' in out
     assert node.alive()
+
+
+def test_diagnostics_come_every_diagnostics_period(
+    probe: Probe, processes: Processes, tmp_path: Path
+) -> None:
+    node = processes.ros2_run(
+        'mapping_node', '--ros-args', '--params-file', str(mapping_params(tmp_path))
+    )
+    diagnostics = probe.collect(DiagnosticArray, '/diagnostics')
+
+    def stamps() -> list[float]:
+        """The stamps (the node's clock) of mapping_node's statuses, in s."""
+        return [
+            d.header.stamp.sec + 1e-9 * d.header.stamp.nanosec
+            for d in diagnostics
+            if any(s.name == 'riskaware_nav: mapping_node' for s in d.status)
+        ]
+
+    probe.spin_until(lambda: len(stamps()) >= 8, 20, 'eight /diagnostics', node)
+    gaps = np.diff(stamps()[:8])  # at the 1 s default: 1 s
+    assert np.median(gaps) == pytest.approx(FAST_DIAGNOSTICS, abs=0.05), gaps
 
 
 def test_a_skipped_frame_turns_diagnostics_warn_for_the_window_then_a_fused_one_makes_it_ok(

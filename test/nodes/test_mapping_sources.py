@@ -211,18 +211,23 @@ def test_two_uavs_over_overlapping_ground_fuse_into_one_area_map(
     assert (counts['fused'], counts['fused_uav1'], counts['fused_uav2']) == ('6', '3', '3'), counts
     last_stamp = flights[1][2].stamp_ns
 
-    def stamp_of_last() -> int | None:
-        return (
-            fused[-1].header.stamp.sec * 10**9 + fused[-1].header.stamp.nanosec if fused else None
-        )
+    def columns_seen() -> np.ndarray:
+        """The last map's 0.5 m columns seen by some frame."""
+        return (grid_to_image(np.asarray(fused[-1].labels), 80, 120) != 255).any(axis=0)
 
-    probe.spin_until(lambda: stamp_of_last() == last_stamp, 10, 'the map of both flights', node)
+    def both_flights() -> bool:
+        # Both UAVs' last frames share a stamp: the maps of that stamp made before the second
+        # one's last frame may still arrive, so wait for the map that has it.
+        stamp = fused[-1].header.stamp if fused else None
+        at_last = stamp is not None and stamp.sec * 10**9 + stamp.nanosec == last_stamp
+        return at_last and bool(columns_seen()[2 * 5 : 2 * 50].all())
+
+    probe.spin_until(both_flights, 10, 'the map of both flights', node)
     labels = grid_to_image(np.asarray(fused[-1].labels), 80, 120)
     known = labels != 255
-    columns = known.any(axis=0)  # 0.5 m columns seen by some frame
+    columns = columns_seen()
     # Only uav1 sees x < 16 m, only uav2 x > 38 m: both are in the one map.
     assert columns[: 2 * 10].any() and columns[2 * 45 :].any()
-    assert columns[2 * 5 : 2 * 50].all()
     truth = world.labels[1::2, 1::2]  # the world at the centres of the 0.5 m cells
     scored = known & (truth != 255)
     assert (labels[scored] == truth[scored]).mean() > 0.85
