@@ -25,9 +25,16 @@ from rclpy.serialization import deserialize_message, serialize_message
 from riskaware_nav.msg import RiskCostMap
 from sensor_msgs.msg import CameraInfo
 from test_hardening import FLOAT32, FUZZ, INTS, WILD_FLOATS
-from test_mapping_node import NORTH_UP, camera_info, diagnostics_of, frame_cdr, pose_msg
+from test_mapping_node import (
+    MAPPING_PARAMS,
+    NORTH_UP,
+    camera_info,
+    diagnostics_of,
+    frame_cdr,
+    pose_msg,
+)
 
-from ros_harness import FAST_DIAGNOSTICS, NodeProcess, Probe
+from ros_harness import NodeProcess, Probe
 
 GOOD = (20.0, 20.0, 30.0)
 QUEUE = QoSProfile(
@@ -108,14 +115,8 @@ class Mapping:
 
 
 def start(tmp: Path, ns: str, *args: str) -> NodeProcess:
-    params = {
-        'area_origin': [0.0, 0.0],
-        'area_size': [40.0, 40.0],
-        'resolution': 0.5,
-        'diagnostics_period': FAST_DIAGNOSTICS,
-    }
     path = tmp / 'mapping_node.yaml'
-    path.write_text(yaml.safe_dump({'/**': {'ros__parameters': params}}))  # namespaced
+    path.write_text(yaml.safe_dump({'/**': {'ros__parameters': MAPPING_PARAMS}}))  # namespaced
     node = NodeProcess.ros2_run(
         'mapping_node',
         '--ros-args',

@@ -93,14 +93,17 @@ def frame_cdr(
     )
 
 
+MAPPING_PARAMS = {
+    'area_origin': [0.0, 0.0],
+    'area_size': [40.0, 40.0],
+    'resolution': 0.5,
+    'diagnostics_period': FAST_DIAGNOSTICS,
+}
+"""mapping_node's parameters in these tests: a 40 m area of 0.5 m cells, /diagnostics at 0.1 s."""
+
+
 def mapping_params(tmp_path: Path, **extra: object) -> Path:
-    params = {
-        'area_origin': [0.0, 0.0],
-        'area_size': [40.0, 40.0],
-        'resolution': 0.5,
-        'diagnostics_period': FAST_DIAGNOSTICS,
-        **extra,
-    }
+    params = {**MAPPING_PARAMS, **extra}
     path = tmp_path / 'mapping_node.yaml'
     path.write_text(yaml.safe_dump({'mapping_node': {'ros__parameters': params}}))
     return path
