@@ -225,7 +225,7 @@ def test_two_uavs_over_overlapping_ground_fuse_into_one_area_map(
     probe.spin_until(both_flights, 10, 'the map of both flights', node)
     labels = grid_to_image(np.asarray(fused[-1].labels), 80, 120)
     known = labels != 255
-    columns = columns_seen()
+    columns = known.any(axis=0)  # 0.5 m columns seen by some frame
     # Only uav1 sees x < 16 m, only uav2 x > 38 m: both are in the one map.
     assert columns[: 2 * 10].any() and columns[2 * 45 :].any()
     truth = world.labels[1::2, 1::2]  # the world at the centres of the 0.5 m cells
